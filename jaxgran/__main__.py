@@ -1,0 +1,110 @@
+"""Command line: `python -m jaxgran evaluate GENOME... [--preset P] [--dtype D] [--set F=V ...] [--json]`.
+
+Bad input exits with status 2 and one line on stderr, nothing on stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+
+from jaxgran import gates
+from jaxgran.scene import DTYPES, PRESETS, Scene, preset
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise ValueError(message)
+
+
+def _field_value(scene: Scene, assignment: str):
+    """`(name, value)` from `FIELD=VALUE`, VALUE parsed to the type of the field's current value."""
+    if "=" not in assignment:
+        raise ValueError(f"--set expects FIELD=VALUE, got {assignment!r}")
+    name, text = assignment.split("=", 1)
+    fields = {f.name: f for f in dataclasses.fields(Scene)}
+    if name not in fields:
+        raise ValueError(f"--set: unknown Scene field {name!r}; known fields: {sorted(fields)}")
+    current = getattr(scene, name)
+    if text.lower() == "none":
+        return name, None
+    try:
+        if isinstance(current, tuple):
+            return name, tuple(type(current[0])(v) for v in text.split(","))
+        if isinstance(current, bool) or isinstance(current, str):
+            return name, text
+        if isinstance(current, int):
+            return name, int(text)
+        return name, float(text)
+    except ValueError:
+        raise ValueError(f"--set {name}: cannot read {text!r} as {type(current).__name__}") from None
+
+
+def _scene(args) -> Scene:
+    scene = preset(args.preset, dtype=args.dtype)
+    changes = dict(_field_value(scene, a) for a in args.set)
+    return scene.replace(**changes)
+
+
+def _records(result, scene: Scene) -> list[dict]:
+    records = []
+    for i, bits in enumerate(result.genomes):
+        gains = {format(w, "g"): {case: float(result.gains[i, f, c]) for c, case in enumerate(gates.CASES)}
+                 for f, w in enumerate(scene.frequencies)}
+        records.append({
+            "genome": "".join(str(int(b)) for b in bits),
+            "andness": float(result.andness[i]),
+            "xorness": float(result.xorness[i]),
+            "gains": gains,
+            "band_gap": {"start": float(result.band_gap.start[i]), "end": float(result.band_gap.end[i]),
+                         "width": float(result.band_gap.width[i])},
+            "relaxation": {"converged": bool(result.relaxation.converged[i]),
+                           "steps": int(result.relaxation.steps[i]),
+                           "residual": float(result.relaxation.residual[i])},
+            "finite": bool(result.finite[i]),
+            "exact_fallback": bool(result.exact_fallback[i]),
+            "valid": bool(result.valid[i]),
+        })
+    return records
+
+
+def _table(records: list[dict], scene: Scene) -> str:
+    w1, w2 = (format(w, "g") for w in (scene.frequencies[0], scene.frequencies[-1]))
+    head = f"{'genome':<{scene.n_disks}}  {'AND@' + w1:>9} {'XOR@' + w2:>9}  {'gap start':>9} {'gap end':>9}  FIRE"
+    lines = [head, "-" * len(head)]
+    for r in records:
+        fire = f"{r['relaxation']['steps']} steps" + ("" if r["relaxation"]["converged"] else " NOT CONVERGED")
+        lines.append(f"{r['genome']}  {r['andness']:9.5f} {r['xorness']:9.5f}  "
+                     f"{r['band_gap']['start']:9.4f} {r['band_gap']['end']:9.4f}  {fire}"
+                     + ("" if r["finite"] else "  BLEW UP"))
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    parser = _Parser(prog="python -m jaxgran", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    ev = sub.add_parser("evaluate", help="relax, drive and measure genomes")
+    ev.add_argument("genomes", nargs="+", metavar="GENOME", help="bit strings, 1 = stiff disk")
+    ev.add_argument("--preset", default="physical", choices=sorted(PRESETS))
+    ev.add_argument("--dtype", default="float64", choices=DTYPES)
+    ev.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="change a Scene field (tuples comma-separated, 'none' for None)")
+    ev.add_argument("--json", action="store_true", help="print one JSON list, one object per genome")
+    try:
+        args = parser.parse_args(argv)
+        scene = _scene(args)
+        from jaxgran.evaluation import as_genomes, evaluate
+
+        as_genomes(args.genomes, scene)
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    records = _records(evaluate(args.genomes, scene), scene)
+    print(json.dumps(records, indent=1) if args.json else _table(records, scene))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

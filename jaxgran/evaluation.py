@@ -1,0 +1,187 @@
+"""`evaluate(genomes, scene)`: a whole population, relaxed, driven and measured in one jitted call.
+
+For each genome: FIRE from the ideal lattice, the spectrum and band gap at the relaxed state, and one
+driven run per (frequency, driven case); gains and objectives follow. The population is split over all
+devices with `jax.shard_map` (every CPU core is a device, see `jaxgran/__init__.py`); each device runs
+its genomes independently, so results do not depend on the number of devices.
+
+In the physical model with `Scene.neighbours_per_disk` set, each driven run computes its nearest
+candidates only and proves afterwards that no other pair came into contact (`physics.unproven_contact`);
+the runs it cannot prove are run again with all pairs (a second jitted call over those runs only), and
+`Evaluation.exact_fallback` says which genomes needed it.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, PartitionSpec
+
+from jaxgran import gates, physics, spectra
+from jaxgran.scene import Scene
+
+Array = jax.Array
+
+
+class Evaluation(NamedTuple):
+    """Everything measured on a population of `G` genomes (numpy arrays, `F` drive frequencies).
+
+    genomes: int8 `[G, N]`.
+    andness: `[G]`, AND at `Scene.frequencies[0]`; xorness: `[G]`, XOR at `Scene.frequencies[-1]`.
+    gains: `[G, F, 3]`, output gain per frequency and driven case (`gates.CASES`: 11, 10, 01).
+    band_gap: `BandGap` of `[G]` arrays; eigenfrequencies: `[G, 2N]`.
+    relaxation: `physics.Relaxation` of the FIRE runs (positions `[G, N, 2]`, converged, steps, residual).
+    finite: bool `[G]`, every driven run stayed finite.
+    exact_fallback: bool `[G]`, some run was re-run with all pairs (physical model, guarded search).
+    rebuilds: int `[G, F, 3]`, Verlet-list rebuilds per run (gecco2022 model; 0 otherwise).
+    valid: bool `[G]`: relaxation converged, runs finite, objectives finite and positive.
+    """
+
+    genomes: np.ndarray
+    andness: np.ndarray
+    xorness: np.ndarray
+    gains: np.ndarray
+    band_gap: spectra.BandGap
+    eigenfrequencies: np.ndarray
+    relaxation: physics.Relaxation
+    finite: np.ndarray
+    exact_fallback: np.ndarray
+    rebuilds: np.ndarray
+    valid: np.ndarray
+
+
+def as_genomes(genomes, scene: Scene) -> np.ndarray:
+    """Validated int8 `[G, N]` from bits `[G, N]` or `[N]`, or strings of '0'/'1'."""
+    if isinstance(genomes, str) or (isinstance(genomes, (list, tuple)) and genomes
+                                    and isinstance(genomes[0], str)):
+        genomes = [genomes] if isinstance(genomes, str) else list(genomes)
+        for g in genomes:
+            if len(g) != scene.n_disks or set(g) - {"0", "1"}:
+                raise ValueError(f"genome {g!r} must be {scene.n_disks} characters, each '0' or '1'")
+        genomes = [[int(c) for c in g] for g in genomes]
+    bits = np.asarray(genomes)
+    if bits.ndim == 1:
+        bits = bits[None]
+    if bits.ndim != 2 or bits.shape[1] != scene.n_disks:
+        raise ValueError(f"genomes must have shape [G, {scene.n_disks}] (one bit per disk), got {bits.shape}")
+    if bits.shape[0] == 0:
+        raise ValueError("genomes must hold at least one genome")
+    if not np.isin(bits, (0, 1)).all():
+        raise ValueError("genomes must hold bits 0 (soft) or 1 (stiff) only, got values "
+                         f"{sorted(set(np.unique(bits).tolist()) - {0, 1})[:5]}")
+    return bits.astype(np.int8)
+
+
+def _mesh() -> Mesh:
+    return Mesh(np.array(jax.devices()), ("batch",))
+
+
+def _sharded(fn, n_args: int):
+    """`fn` split over all devices along the leading axis of each of its `n_args` inputs."""
+    spec = PartitionSpec("batch")
+    # check_vma=False: with it on, jax 0.10.1 gives wrong while_loop results under vmap (seen in FIRE)
+    return jax.shard_map(fn, mesh=_mesh(), in_specs=(spec,) * n_args, out_specs=spec, check_vma=False)
+
+
+def _pad(arrays, multiple: int):
+    """Pad the leading axis of each array to a multiple by repeating its first row."""
+    n = arrays[0].shape[0]
+    extra = -n % multiple
+    return [np.concatenate([a, np.repeat(a[:1], extra, axis=0)]) for a in arrays], n
+
+
+def _drive_plan(scene: Scene):
+    """Per run `(w [R], amplitudes [R, 2], bin0 [R], fraction [R])`, runs ordered (frequency, case)."""
+    amps = gates.case_amplitudes(scene.amplitude)
+    plan = [(w, a, *spectra.frequency_bins(scene, w)) for w in scene.frequencies for a in amps]
+    w, a, b, f = zip(*plan)
+    return np.array(w), np.stack(a), np.array(b, np.int32), np.array(f)
+
+
+def _materials(s, scene: Scene):
+    """Relaxed state and dynamical matrix of one material with stiffness fractions `s [N]`."""
+    k = physics.stiffness(s, scene)
+    relaxed = physics.relax_fn(scene)(k)
+    return relaxed, spectra.dynamical_matrix_fn(scene)(relaxed.position, k)
+
+
+def _runs(scene: Scene, s, r, w, amplitudes, bin0):
+    """Driven runs of one material `s [N]` at `r [N, 2]`, one per entry of `w [R]`.
+
+    Returns complex bins `[R, 2]`, unproven contacts `[R]`, finite `[R]`, list rebuilds `[R]`.
+    """
+    if scene.contact_model == "gecco2022":
+        contacts = physics.verlet_list(scene, r)
+    else:
+        contacts = physics.nearest_candidates(scene, r)
+    run = physics.drive_fn(scene)
+    out = jax.vmap(run, (None, None, None, 0, 0, 0))(r, physics.stiffness(s, scene), contacts, w,
+                                                     amplitudes, bin0)
+    unproven = jax.vmap(lambda c: physics.unproven_contact(scene, c))(out.contacts)
+    if scene.contact_model == "gecco2022" or scene.neighbours_per_disk is None:
+        unproven = jnp.zeros_like(unproven)
+    return out.bins, unproven, out.finite, out.contacts.rebuilds
+
+
+# Relaxation and driving are two jitted calls: fused into one program split over two CPU devices,
+# jax 0.10.1 hangs (both device threads idle) once the FIRE while_loop feeds the driven scans.
+@functools.partial(jax.jit, static_argnums=1)
+def _relax_batch(s: Array, scene: Scene):
+    """FIRE and dynamical matrices of a population `s [G, N]`, split over devices."""
+    return _sharded(jax.vmap(lambda si: _materials(si, scene)), 1)(s)
+
+
+@functools.partial(jax.jit, static_argnums=5)
+def _drive_batch(s, r, w, amplitudes, bin0, scene: Scene):
+    """Driven runs of `M` materials, `R` runs each: `s [M, N]`, `r [M, N, 2]`, `w, bin0 [M, R]`,
+    `amplitudes [M, R, 2]`; split over devices. Returns what `_runs` returns, with a leading `M`."""
+    return _sharded(jax.vmap(lambda *a: _runs(scene, *a)), 5)(s, r, w, amplitudes, bin0)
+
+
+def evaluate(genomes, scene: Scene | None = None) -> Evaluation:
+    """Relax, drive and measure every genome; see `Evaluation` for what comes back.
+
+    Args:
+      genomes: bits `[G, N]` or `[N]` (1 = stiff), or strings of '0'/'1'.
+      scene: the `Scene` (default `Scene()`, the physical preset).
+    """
+    scene = Scene() if scene is None else scene
+    bits = as_genomes(genomes, scene)
+    n_dev = len(jax.devices())
+    (padded,), g = _pad([bits.astype(scene.dtype)], n_dev)
+    relaxed, matrices = _relax_batch(padded, scene)
+    freqs = spectra.eigenfrequencies(matrices)
+    w, amplitudes, bin0, fraction = _drive_plan(scene)
+    tile = lambda a: np.broadcast_to(a, (len(padded),) + a.shape)
+    runs = _drive_batch(padded, relaxed.position, tile(w), tile(amplitudes), tile(bin0), scene)
+    relaxed, freqs, (bins, unproven, finite, rebuilds) = jax.tree.map(
+        lambda x: np.array(x[:g]), (relaxed, freqs, runs))
+
+    if unproven.any():  # the guarded search could not prove these runs: run them with all pairs
+        gi, ri = np.nonzero(unproven)
+        m = len(gi)
+        bucket = max(n_dev, 1 << (m - 1).bit_length())  # few distinct shapes, few compilations
+        args, _ = _pad([bits[gi].astype(scene.dtype), relaxed.position[gi], w[ri, None],
+                        amplitudes[ri, None], bin0[ri, None]], bucket)
+        exact = _drive_batch(*args, scene.replace(neighbours_per_disk=None))
+        bins[gi, ri] = np.asarray(exact[0])[:m, 0]
+        finite[gi, ri] = np.asarray(exact[2])[:m, 0]
+
+    n_freq = len(scene.frequencies)
+    out_mag = np.asarray(spectra.interpolate(bins, fraction, scene.window)).reshape(g, n_freq, 3)
+    in_mag = np.array([spectra.input_magnitude(scene, wf) for wf in scene.frequencies])
+    driven = (amplitudes != 0).sum(-1).reshape(n_freq, 3)
+    gains = out_mag / (in_mag[:, None] * driven)
+    band = spectra.BandGap(*[np.asarray(x) for x in jax.vmap(spectra.band_gap, (0, None))(
+        freqs, scene.spectrum_cutoff)])
+    and_ = np.asarray(gates.andness(gains[:, 0]))
+    xor_ = np.asarray(gates.xorness(gains[:, -1]))
+    finite = finite.all(-1)
+    objectives_ok = np.isfinite(and_) & np.isfinite(xor_) & (and_ > 0) & (xor_ > 0)
+    valid = np.asarray(relaxed.converged) & finite & objectives_ok
+    return Evaluation(bits, and_, xor_, gains, band, np.asarray(freqs), relaxed, finite,
+                      unproven.any(-1), rebuilds.reshape(g, n_freq, 3), valid)

@@ -1,0 +1,243 @@
+"""The one configuration object of jaxgran: a frozen, validated `Scene`.
+
+A `Scene` holds every constant of the simulated experiment (geometry, contact law, driven protocol,
+FIRE relaxation, contact model and float type). Its defaults are the values measured on the authors'
+simulator (`shared/SPEC.md`). Derived quantities (disk diameter, box, time step, DFT bins) are
+properties, so a Scene is fully described by its fields and is hashable: it is the static argument of
+every jitted function.
+
+Presets are functions returning Scenes: `physical()` (the default, no contact is ever missed) and
+`gecco2022()` (the authors' Verlet lists, emulated exactly, so that the paper's numbers reproduce).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Optional
+
+# Largest number of equal disks that can touch one disk in 2-D (the kissing number), plus one wall:
+# the Gershgorin bound on the stiffest row of the dynamical matrix uses it.
+_MAX_CONTACTS = 7
+
+CONTACT_MODELS = ("physical", "gecco2022")
+DTYPES = ("float64", "float32")
+
+
+@dataclasses.dataclass(frozen=True)
+class Scene:
+    """Every constant of one simulated experiment.
+
+    Geometry: `rows` x `cols` disks on a hexagonal lattice of spacing `d0`, periodic in x, between flat
+    walls in y; all disks share one diameter `D = d0*sqrt(1 + dphi/phi0)` (see `diameter`).
+    Contacts: `U = 0.5*k*(1 - r/D)^2` for `r < D`, `k` from the pair table (`k_soft`, `k_stiff`,
+    `k_mixed`, default `k_soft*k_stiff/(k_soft+k_stiff)`); walls act as a disk's mirror image.
+    Driven runs: velocity Verlet with time step `dt` (default `D/40`) for `steps` steps, linear drag
+    `drag`, inputs `input_disks` driven as `amplitude*sin(w*t)` in x for each `w` in `frequencies`
+    (angular frequencies), the output disk's x recorded from step `record_start` on.
+    Relaxation: FIRE with the authors' parameters (`fire_dt0` default `0.01*D*sqrt(10/11)`; `dt_max`,
+    `dt_min` as ratios of it); converged when the L1 norm of all force
+    components is below `fire_tolerance` (default 1e-11 in float64, 1e-5 in float32).
+    `contact_model`: "physical" never misses a contact; "gecco2022" emulates the authors' lists.
+    `neighbours_per_disk`: in the physical model, the driven runs compute each disk's forces from its
+    nearest `neighbours_per_disk` disks at the relaxed state, and afterwards prove from the largest
+    displacements that no other pair came into contact; runs that cannot be proven are re-run with
+    all pairs. `None` computes all pairs in every run (the exact path, slower).
+    """
+
+    rows: int = 5
+    cols: int = 6
+    d0: float = 0.1
+    dphi: float = 0.1
+    k_soft: float = 1.0
+    k_stiff: float = 10.0
+    k_mixed: Optional[float] = None
+    mass: float = 1.0
+    drag: float = 1.0
+    dt: Optional[float] = None
+    steps: int = 10_000
+    record_start: int = 5_000
+    amplitude: float = 0.01
+    frequencies: tuple = (7.0, 10.0)
+    input_disks: tuple = (2, 4)
+    output_disk: int = 27
+    contact_model: str = "physical"
+    neighbours_per_disk: Optional[int] = 8
+    verlet_cutoff: float = 1.2
+    verlet_skin: float = 0.2
+    dtype: str = "float64"
+    fire_dt0: Optional[float] = None
+    fire_dt_max_ratio: float = 10.0
+    fire_dt_min_ratio: float = 0.05
+    fire_n_delay: int = 20
+    fire_f_inc: float = 1.1
+    fire_f_dec: float = 0.5
+    fire_alpha_start: float = 0.15
+    fire_f_alpha: float = 0.99
+    fire_tolerance: Optional[float] = None
+    fire_max_uphill: int = 2000
+    fire_max_steps: int = 1_000_000
+    spectrum_cutoff: float = 1e-4
+
+    def __post_init__(self):
+        object.__setattr__(self, "frequencies", tuple(float(w) for w in self.frequencies))
+        object.__setattr__(self, "input_disks", tuple(int(i) for i in self.input_disks))
+        _validate(self)
+
+    # ---- derived geometry -------------------------------------------------------------------
+    @property
+    def n_disks(self) -> int:
+        return self.rows * self.cols
+
+    @property
+    def box(self) -> tuple:
+        """`(Lx, Ly)`: periodic length in x, distance between the walls in y."""
+        return self.cols * self.d0, (self.rows - 1) * math.sqrt(3) / 2 * self.d0 + self.d0
+
+    @property
+    def diameter(self) -> float:
+        lx, ly = self.box
+        phi0 = self.n_disks * math.pi * self.d0**2 / 4 / (lx * ly)
+        return self.d0 * math.sqrt(1 + self.dphi / phi0)
+
+    @property
+    def packing_fraction(self) -> float:
+        lx, ly = self.box
+        return self.n_disks * math.pi * self.diameter**2 / 4 / (lx * ly)
+
+    @property
+    def k_mix(self) -> float:
+        """Stiffness of a soft-stiff pair."""
+        if self.k_mixed is not None:
+            return self.k_mixed
+        return self.k_soft * self.k_stiff / (self.k_soft + self.k_stiff)
+
+    # ---- derived protocol -------------------------------------------------------------------
+    @property
+    def time_step(self) -> float:
+        return self.diameter / 40 if self.dt is None else self.dt
+
+    @property
+    def window(self) -> int:
+        """Number of recorded samples (the DFT length)."""
+        return self.steps - self.record_start
+
+    @property
+    def max_stable_dt(self) -> float:
+        """Velocity-Verlet limit `2/omega_max`, `omega_max^2` the Gershgorin bound of the stiffest disk."""
+        k_max = max(self.k_soft, self.k_stiff, self.k_mix)
+        omega_max = math.sqrt(2 * _MAX_CONTACTS * k_max / (self.mass * self.diameter**2))
+        return 2.0 / omega_max
+
+    def frequency_bin(self, w: float) -> float:
+        """Fractional DFT bin of angular frequency `w` in the recorded window."""
+        return w * self.window * self.time_step / (2 * math.pi)
+
+    @property
+    def nyquist(self) -> float:
+        """Largest angular frequency whose two surrounding bins exist (`pi/dt` less one bin)."""
+        return 2 * math.pi * (self.window // 2 - 1) / (self.window * self.time_step)
+
+    @property
+    def min_frequency(self) -> float:
+        """Smallest angular frequency read without the mean (bin 0): one bin spacing."""
+        return 2 * math.pi / (self.window * self.time_step)
+
+    # ---- derived relaxation -----------------------------------------------------------------
+    @property
+    def fire_dt_initial(self) -> float:
+        return 0.01 * self.diameter * math.sqrt(10 / 11) if self.fire_dt0 is None else self.fire_dt0
+
+    @property
+    def fire_tol(self) -> float:
+        if self.fire_tolerance is not None:
+            return self.fire_tolerance
+        return 1e-11 if self.dtype == "float64" else 1e-5
+
+    def replace(self, **changes) -> "Scene":
+        """A copy with `changes` applied (validated); unknown field names raise `ValueError`."""
+        known = {f.name for f in dataclasses.fields(self)}
+        unknown = sorted(set(changes) - known)
+        if unknown:
+            raise ValueError(f"unknown Scene field(s) {unknown}; known fields: {sorted(known)}")
+        return dataclasses.replace(self, **changes)
+
+
+def physical(**changes) -> Scene:
+    """The default scene: the authors' constants, no contact ever missed."""
+    return Scene().replace(**changes)
+
+
+def gecco2022(**changes) -> Scene:
+    """The authors' simulator as run for the paper, Verlet-list contact misses included."""
+    return Scene(contact_model="gecco2022").replace(**changes)
+
+
+PRESETS = {"physical": physical, "gecco2022": gecco2022}
+
+
+def preset(name: str, **changes) -> Scene:
+    if name not in PRESETS:
+        raise ValueError(f"preset must be one of {sorted(PRESETS)}, got {name!r}")
+    return PRESETS[name](**changes)
+
+
+# ---- validation ---------------------------------------------------------------------------------
+def _positive(scene: Scene, name: str, allow_none: bool = False):
+    value = getattr(scene, name)
+    if value is None and allow_none:
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"Scene.{name} must be a finite number > 0, got {value!r}")
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"Scene.{name} must be a finite number > 0, got {value!r}")
+
+
+def _integer(scene: Scene, name: str, low: int, high: Optional[int] = None):
+    value = getattr(scene, name)
+    ok = isinstance(value, int) and not isinstance(value, bool) and value >= low
+    ok = ok and (high is None or value <= high)
+    if not ok:
+        bound = f"in [{low}, {high}]" if high is not None else f">= {low}"
+        raise ValueError(f"Scene.{name} must be an integer {bound}, got {value!r}")
+
+
+def _validate(s: Scene):
+    for name in ("d0", "dphi", "k_soft", "k_stiff", "mass", "drag", "amplitude", "verlet_cutoff",
+                 "verlet_skin", "fire_dt_max_ratio", "fire_dt_min_ratio", "fire_f_inc", "fire_f_dec",
+                 "fire_alpha_start", "fire_f_alpha", "spectrum_cutoff"):
+        _positive(s, name)
+    for name in ("k_mixed", "dt", "fire_dt0", "fire_tolerance"):
+        _positive(s, name, allow_none=True)
+    _integer(s, "rows", 2)
+    _integer(s, "cols", 3)
+    _integer(s, "steps", 2)
+    _integer(s, "record_start", 0, s.steps - 4)
+    _integer(s, "fire_n_delay", 0)
+    _integer(s, "fire_max_uphill", 1)
+    _integer(s, "fire_max_steps", 1)
+    if s.neighbours_per_disk is not None:
+        _integer(s, "neighbours_per_disk", 1, s.n_disks - 1)
+    if s.contact_model not in CONTACT_MODELS:
+        raise ValueError(f"Scene.contact_model must be one of {CONTACT_MODELS}, got {s.contact_model!r}")
+    if s.dtype not in DTYPES:
+        raise ValueError(f"Scene.dtype must be one of {DTYPES}, got {s.dtype!r}")
+    if s.time_step >= s.max_stable_dt:
+        raise ValueError(
+            f"Scene.dt = {s.time_step:.4g} is past the stability limit of the stiffest contact: it must be "
+            f"in (0, {s.max_stable_dt:.4g}) for k = {max(s.k_soft, s.k_stiff, s.k_mix):g}, "
+            f"mass = {s.mass:g}, D = {s.diameter:.4g}")
+    if not s.frequencies:
+        raise ValueError("Scene.frequencies must hold at least one angular frequency")
+    for w in s.frequencies:
+        if not math.isfinite(w) or not s.min_frequency <= w <= s.nyquist:
+            raise ValueError(
+                f"Scene.frequencies: {w!r} must be in [{s.min_frequency:.4g}, {s.nyquist:.4g}] (one DFT bin "
+                f"up to the Nyquist limit of a {s.window}-sample record at dt = {s.time_step:.4g})")
+    disks = s.input_disks + (s.output_disk,)
+    if len(s.input_disks) != 2 or len(set(disks)) != 3:
+        raise ValueError(f"Scene.input_disks must be two distinct disks, other than output_disk; "
+                         f"got inputs {s.input_disks}, output {s.output_disk}")
+    for i in disks:
+        if not isinstance(i, int) or not 0 <= i < s.n_disks:
+            raise ValueError(f"Scene.input_disks/output_disk must be disk indices in [0, {s.n_disks - 1}], got {i!r}")
