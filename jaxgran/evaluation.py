@@ -5,8 +5,8 @@ driven run per (frequency, driven case); gains and objectives follow. The popula
 devices with `jax.shard_map` (every CPU core is a device, see `jaxgran/__init__.py`); each device runs
 its genomes independently, so results do not depend on the number of devices.
 
-In the physical model with `Scene.neighbours_per_disk` set, each driven run computes its nearest
-candidates only and proves afterwards that no other pair came into contact (`physics.unproven_contact`);
+In the physical model with `Scene.candidate_shells` set, each driven run computes its nearest
+candidates only and proves as it goes that no other pair came into contact (`physics.close_segment`);
 the runs it cannot prove are run again with all pairs (a second jitted call over those runs only), and
 `Evaluation.exact_fallback` says which genomes needed it.
 """
@@ -103,28 +103,25 @@ def _drive_plan(scene: Scene):
 
 
 def _materials(s, scene: Scene):
-    """Relaxed state and dynamical matrix of one material with stiffness fractions `s [N]`."""
-    k = physics.stiffness(s, scene)
+    """FIRE and dynamical matrices of materials `s [G, N]` (stiffness fractions), batch-first out."""
+    k = physics.stiffness(s.T, scene)
     relaxed = physics.relax_fn(scene)(k)
-    return relaxed, spectra.dynamical_matrix_fn(scene)(relaxed.position, k)
+    relaxed = relaxed._replace(position=jnp.moveaxis(relaxed.position, -1, 0))
+    k_first = jax.tree.map(lambda a: jnp.moveaxis(a, -1, 0), k)
+    matrices = jax.vmap(spectra.dynamical_matrix_fn(scene))(relaxed.position, k_first)
+    return relaxed, matrices
 
 
 def _runs(scene: Scene, s, r, w, amplitudes, bin0):
-    """Driven runs of one material `s [N]` at `r [N, 2]`, one per entry of `w [R]`.
-
-    Returns complex bins `[R, 2]`, unproven contacts `[R]`, finite `[R]`, list rebuilds `[R]`.
-    """
-    if scene.contact_model == "gecco2022":
-        contacts = physics.verlet_list(scene, r)
-    else:
-        contacts = physics.nearest_candidates(scene, r)
-    run = physics.drive_fn(scene)
-    out = jax.vmap(run, (None, None, None, 0, 0, 0))(r, physics.stiffness(s, scene), contacts, w,
-                                                     amplitudes, bin0)
-    unproven = jax.vmap(lambda c: physics.unproven_contact(scene, c))(out.contacts)
-    if scene.contact_model == "gecco2022" or scene.neighbours_per_disk is None:
-        unproven = jnp.zeros_like(unproven)
-    return out.bins, unproven, out.finite, out.contacts.rebuilds
+    """Driven runs of `G` materials, `R` each: `s [G, N]`, `r [G, N, 2]`, `w, bin0 [G, R]`,
+    `amplitudes [G, R, 2]`. Returns complex bins `[G, R, 2]`, unproven contacts, finite and list
+    rebuilds `[G, R]`."""
+    g, n_runs = w.shape
+    last = lambda a: jnp.moveaxis(jnp.repeat(a, n_runs, axis=0), 0, -1)  # [G, ...] -> [..., G*R]
+    out = physics.drive_fn(scene)(last(r), physics.stiffness(last(s), scene), w.reshape(-1),
+                                  amplitudes.reshape(-1, 2).T, bin0.reshape(-1))
+    first = lambda a: jnp.moveaxis(a, -1, 0).reshape((g, n_runs) + a.shape[:-1])
+    return first(out.bins), first(out.contacts.unproven), first(out.finite), first(out.contacts.rebuilds)
 
 
 # Relaxation and driving are two jitted calls: fused into one program split over two CPU devices,
@@ -132,14 +129,14 @@ def _runs(scene: Scene, s, r, w, amplitudes, bin0):
 @functools.partial(jax.jit, static_argnums=1)
 def _relax_batch(s: Array, scene: Scene):
     """FIRE and dynamical matrices of a population `s [G, N]`, split over devices."""
-    return _sharded(jax.vmap(lambda si: _materials(si, scene)), 1)(s)
+    return _sharded(lambda si: _materials(si, scene), 1)(s)
 
 
 @functools.partial(jax.jit, static_argnums=5)
 def _drive_batch(s, r, w, amplitudes, bin0, scene: Scene):
     """Driven runs of `M` materials, `R` runs each: `s [M, N]`, `r [M, N, 2]`, `w, bin0 [M, R]`,
     `amplitudes [M, R, 2]`; split over devices. Returns what `_runs` returns, with a leading `M`."""
-    return _sharded(jax.vmap(lambda *a: _runs(scene, *a)), 5)(s, r, w, amplitudes, bin0)
+    return _sharded(lambda *a: _runs(scene, *a), 5)(s, r, w, amplitudes, bin0)
 
 
 def evaluate(genomes, scene: Scene | None = None) -> Evaluation:
@@ -167,7 +164,7 @@ def evaluate(genomes, scene: Scene | None = None) -> Evaluation:
         bucket = max(n_dev, 1 << (m - 1).bit_length())  # few distinct shapes, few compilations
         args, _ = _pad([bits[gi].astype(scene.dtype), relaxed.position[gi], w[ri, None],
                         amplitudes[ri, None], bin0[ri, None]], bucket)
-        exact = _drive_batch(*args, scene.replace(neighbours_per_disk=None))
+        exact = _drive_batch(*args, scene.replace(candidate_shells=None))
         bins[gi, ri] = np.asarray(exact[0])[:m, 0]
         finite[gi, ri] = np.asarray(exact[2])[:m, 0]
 

@@ -1,18 +1,22 @@
 """The soft-disk sheet: lattice, space, energy, contacts, FIRE relaxation and the driven run.
 
 Every builder here takes a static `Scene` and returns pure functions over arrays, the way jax-md builds
-physics from a space: `periodic_x` returns `(displacement_fn, shift_fn)`, `energy_fn` and `force_fn`
-turn stiffnesses into an energy and forces, `relax_fn` returns a FIRE program (`jax.lax.while_loop`)
-and `drive_fn` the driven velocity-Verlet run (`jax.lax.scan`). All of them work on one material and
-are batched with `jax.vmap`.
+physics from a space: `periodic_x` returns `(displacement_fn, shift_fn)`, `energy_fn` turns
+stiffnesses into the total energy (jax-md's `soft_sphere`, alpha 2, walls as mirror images),
+`force_fn` gives its forces over a static `PairTable`, `relax_fn` returns a FIRE program
+(`jax.lax.while_loop`) and `drive_fn` the driven velocity-Verlet run (`jax.lax.scan`).
 
-Shapes: `N` disks, positions `[N, 2]`; contact candidates `[N, K]`.
+Layout: the simulation functions take any number of trailing batch axes `*B` (one per material or
+run), positions `[N, 2, *B]`, per-pair values `[P, *B]`. With the batch innermost, every operation of a
+step is vectorised over the whole population, and pairs are gathered with static indices:
+this is several times faster on a CPU than `vmap` over batch-first arrays. `energy_fn` works on one
+material `[N, 2]` (it is differentiated, not stepped).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Callable, NamedTuple
+from typing import Callable, NamedTuple, Optional
 
 import jax
 import jax.numpy as jnp
@@ -33,15 +37,20 @@ def lattice(scene: Scene) -> np.ndarray:
     return np.stack([x, y], axis=-1)
 
 
-def periodic_x(lx: float) -> tuple[Callable, Callable]:
-    """A jax-md space periodic in x (minimum image `dx - round(dx/lx)*lx`) and free in y.
+def minimum_image(dx: Array, lx: float) -> Array:
+    """Periodic x separation, the authors' way: `dx - round(dx/lx)*lx`."""
+    return dx - jnp.round(dx / lx) * lx
 
-    Returns `(displacement_fn, shift_fn)`; positions are never wrapped.
+
+def periodic_x(lx: float) -> tuple[Callable, Callable]:
+    """A jax-md space periodic in x and free in y: `(displacement_fn, shift_fn)` over `[..., 2]`.
+
+    Positions are never wrapped; only separations take the minimum image in x.
     """
 
     def displacement_fn(ra: Array, rb: Array, **unused) -> Array:
         d = ra - rb
-        return d.at[..., 0].set(d[..., 0] - jnp.round(d[..., 0] / lx) * lx)
+        return jnp.stack([minimum_image(d[..., 0], lx), d[..., 1]], axis=-1)
 
     def shift_fn(r: Array, dr: Array, **unused) -> Array:
         return r + dr
@@ -51,153 +60,218 @@ def periodic_x(lx: float) -> tuple[Callable, Callable]:
 
 # ---- stiffness -----------------------------------------------------------------------------------
 class Stiffness(NamedTuple):
-    """Contact stiffnesses of one material: `pair [N, N]` (disk-disk) and `wall [N]` (disk-wall)."""
+    """Contact stiffnesses: `pair [N, N, *B]` (disk-disk) and `wall [N, *B]` (disk-wall)."""
 
     pair: Array
     wall: Array
 
 
 def stiffness(s: Array, scene: Scene) -> Stiffness:
-    """Stiffness table of a material with per-disk stiffness fraction `s` `[N]` (1 = stiff, 0 = soft).
+    """Stiffness table of materials with per-disk stiffness fraction `s [N, *B]` (1 stiff, 0 soft).
 
     Pairs follow the bilinear extension of the 2x2 table (soft-soft `k_soft`, stiff-stiff `k_stiff`,
     mixed `k_mix`), walls the linear one: exact at binary `s`, smooth and symmetric in between.
     """
     s = jnp.asarray(s)
     soft = 1 - s
-    pair = (scene.k_soft * soft[:, None] * soft[None, :]
-            + scene.k_mix * (s[:, None] * soft[None, :] + soft[:, None] * s[None, :])
-            + scene.k_stiff * s[:, None] * s[None, :])
-    wall = scene.k_soft * soft + scene.k_stiff * s
-    return Stiffness(pair, wall)
+    si, sj, ti, tj = s[:, None], s[None, :], soft[:, None], soft[None, :]
+    pair = scene.k_soft * ti * tj + scene.k_mix * (si * tj + ti * sj) + scene.k_stiff * si * sj
+    return Stiffness(pair, scene.k_soft * soft + scene.k_stiff * s)
+
+
+# ---- pair tables ---------------------------------------------------------------------------------
+class PairTable(NamedTuple):
+    """A static set of `P` disk pairs and, for each disk, the pairs it belongs to.
+
+    i, j: int `[P]`, the two disks of each pair (`i < j`).
+    incidence: int `[N, M]`, the pairs of each disk (padded with `P`, a pair that feels nothing).
+    sign: `[N, M]`, +1 where the disk is the pair's `i`, -1 where it is `j`, 0 for padding.
+    """
+
+    i: np.ndarray
+    j: np.ndarray
+    incidence: np.ndarray
+    sign: np.ndarray
+
+
+def pair_table(pairs: np.ndarray, n: int) -> PairTable:
+    """The `PairTable` of pairs `[P, 2]` among `n` disks."""
+    pairs = np.sort(np.asarray(pairs).reshape(-1, 2), axis=1)
+    members = [[(p, +1.0) for p, (a, _) in enumerate(pairs) if a == d]
+               + [(p, -1.0) for p, (_, b) in enumerate(pairs) if b == d] for d in range(n)]
+    width = max(1, max(len(m) for m in members))
+    incidence = np.full((n, width), len(pairs))
+    sign = np.zeros((n, width))
+    for d, m in enumerate(members):
+        for slot, (p, sg) in enumerate(m):
+            incidence[d, slot], sign[d, slot] = p, sg
+    return PairTable(pairs[:, 0], pairs[:, 1], incidence, sign)
+
+
+def all_pairs(n: int) -> PairTable:
+    """Every pair of `n` disks."""
+    return pair_table(np.stack(np.triu_indices(n, 1), axis=1), n)
+
+
+def lattice_shells(scene: Scene, shells: int) -> np.ndarray:
+    """Pairs `[P, 2]` of lattice sites at most `shells` neighbour shells apart (1: the 78 contacts
+    of the ideal lattice; 2: also the second neighbours, at `sqrt(3)*d0`)."""
+    r = lattice(scene)
+    i, j = np.triu_indices(scene.n_disks, 1)
+    d = r[i] - r[j]
+    d[:, 0] -= np.round(d[:, 0] / scene.box[0]) * scene.box[0]
+    dist = np.round(np.hypot(d[:, 0], d[:, 1]) / scene.d0, 6)
+    radius = np.unique(dist)[min(shells, len(np.unique(dist))) - 1]
+    return np.stack([i, j], axis=1)[dist <= radius]
+
+
+def candidate_pairs(scene: Scene) -> PairTable:
+    """The pairs whose forces the driven runs compute.
+
+    gecco2022, or `candidate_shells=None`: every pair. Physical model otherwise: the lattice pairs
+    within `candidate_shells` neighbour shells, a shortcut that `close_segment` proves complete
+    during every run.
+    """
+    if scene.contact_model == "gecco2022" or scene.candidate_shells is None:
+        return all_pairs(scene.n_disks)
+    return pair_table(lattice_shells(scene, scene.candidate_shells), scene.n_disks)
+
+
+def pair_stiffness(k: Stiffness, table: PairTable) -> Array:
+    """Stiffness of each pair of `table`, `[P, *B]`."""
+    return k.pair[table.i, table.j]
 
 
 # ---- energy and forces ---------------------------------------------------------------------------
-def _pair_energy(dr: Array, k: Array, diameter: float) -> Array:
-    """Soft-sphere (alpha 2) energy of one pair with displacement `dr [2]`."""
-    return energy.soft_sphere(space.distance(dr), sigma=diameter, epsilon=k, alpha=2)
-
-
-def _wall_energy(y: Array, k: Array, diameter: float, ly: float) -> Array:
-    """Energy of one disk at height `y` with both walls: each wall acts as the disk's mirror image."""
-    return _pair_energy(jnp.stack([0.0 * y, 2 * y]), k, diameter) + _pair_energy(
-        jnp.stack([0.0 * y, 2 * (ly - y)]), k, diameter)
-
-
-def all_pairs(n: int) -> np.ndarray:
-    """Candidate table holding every other disk: int `[n, n-1]`."""
-    idx = np.arange(n)
-    return np.stack([np.delete(idx, i) for i in idx])
+def _pair_energy(distance: Array, k: Array, diameter: float) -> Array:
+    return energy.soft_sphere(distance, sigma=diameter, epsilon=k, alpha=2)
 
 
 def energy_fn(scene: Scene) -> Callable[[Array, Stiffness], Array]:
-    """Total potential energy `U(R [N, 2], Stiffness) -> scalar` over all pairs and both walls."""
+    """Total potential energy `U(R [N, 2], Stiffness) -> scalar` of one material.
+
+    Disk pairs: jax-md `soft_sphere` (alpha 2) over every pair, minimum image in x. Walls: each disk
+    against its mirror image in each wall (same law, so `U = 0.5*k_i*(1 - d/(D/2))^2`).
+    """
     displacement, _ = periodic_x(scene.box[0])
-    idx = all_pairs(scene.n_disks)
+    table = all_pairs(scene.n_disks)
     diameter, ly = scene.diameter, scene.box[1]
-    pair = jax.vmap(jax.vmap(_pair_energy, (0, 0, None)), (0, 0, None))
-    wall = jax.vmap(_wall_energy, (0, 0, None, None))
 
     def total_energy(r: Array, k: Stiffness) -> Array:
-        dr = displacement(r[:, None, :], r[idx])
-        k_rows = jnp.take_along_axis(k.pair, jnp.asarray(idx), axis=1)
-        return 0.5 * jnp.sum(pair(dr, k_rows, diameter)) + jnp.sum(wall(r[:, 1], k.wall, diameter, ly))
+        dist = space.distance(displacement(r[table.i], r[table.j]))
+        y = r[:, 1]
+        walls = _pair_energy(2 * y, k.wall, diameter) + _pair_energy(2 * (ly - y), k.wall, diameter)
+        return jnp.sum(_pair_energy(dist, pair_stiffness(k, table), diameter)) + jnp.sum(walls)
 
     return total_energy
 
 
-def force_fn(scene: Scene) -> Callable[[Array, Array, Array, Array, Array], Array]:
-    """Forces `F(R [N,2], idx [N,K], mask [N,K], k_rows [N,K], k_wall [N]) -> [N, 2]`.
+def _separations(scene: Scene, r: Array, table: PairTable) -> tuple[Array, Array]:
+    """`(dx, dy)` `[P, *B]` from each pair's `j` to its `i`, positions `r [N, 2, *B]`."""
+    d = r[table.i] - r[table.j]
+    return minimum_image(d[:, 0], scene.box[0]), d[:, 1]
 
-    Disk `i` feels the pairs `(i, idx[i, k])` where `mask[i, k]`, with stiffness `k_rows[i, k]`, and
-    the walls. Each row is summed on its own (no scatter), so the table need not be symmetric.
+
+def _distances(scene: Scene, r: Array, table: PairTable) -> Array:
+    return jnp.hypot(*_separations(scene, r, table))
+
+
+def force_fn(scene: Scene, table: PairTable) -> Callable:
+    """Forces `F(R [N,2,*B], k_pairs [P,*B], k_wall [N,*B], mask [P,*B]|None) -> [N,2,*B]`.
+
+    `-grad` of `energy_fn` restricted to the pairs of `table` (where `mask`), written out: each pair
+    is computed once, and each disk sums its pairs through the static `table.incidence`.
     """
-    displacement, _ = periodic_x(scene.box[0])
-    diameter, ly = scene.diameter, scene.box[1]
-    pair_force = jax.vmap(jax.vmap(jax.grad(lambda dr, k: -_pair_energy(dr, k, diameter))))
-    wall_force = jax.vmap(jax.grad(lambda y, k: -_wall_energy(y, k, diameter, ly)))
+    ly, diameter = scene.box[1], scene.diameter
+    incidence, sign = table.incidence, table.sign
 
-    def forces(r, idx, mask, k_rows, k_wall):
-        f = pair_force(displacement(r[:, None, :], r[idx]), k_rows)
-        f = jnp.sum(jnp.where(mask[..., None], f, 0.0), axis=1)
-        return f.at[:, 1].add(wall_force(r[:, 1], k_wall))
+    def forces(r, k_pairs, k_wall, mask=None):
+        dx, dy = _separations(scene, r, table)
+        dist = jnp.sqrt(dx * dx + dy * dy)
+        overlap = 1 - dist / diameter
+        touching = overlap > 0 if mask is None else (overlap > 0) & mask
+        magnitude = jnp.where(touching, k_pairs * overlap / (diameter * dist), 0.0)
+        f = jnp.stack([magnitude * dx, magnitude * dy], axis=1)  # on i, from j: [P, 2, *B]
+        f = jnp.concatenate([f, jnp.zeros_like(f[:1])])
+        s = sign.reshape(sign.shape + (1,) * (f.ndim - 1)).astype(f.dtype)
+        total = jnp.sum(f[incidence] * s, axis=1)
+        y = r[:, 1]
+        bottom, top = 1 - 2 * y / diameter, 1 - 2 * (ly - y) / diameter
+        wall = 2 * k_wall / diameter * (jnp.maximum(bottom, 0) - jnp.maximum(top, 0))
+        return total.at[:, 1].add(wall)
 
     return forces
 
 
-# ---- contact candidates --------------------------------------------------------------------------
+# ---- contact records -----------------------------------------------------------------------------
 class Contacts(NamedTuple):
-    """Which pairs are computed, and what proves the others stayed apart.
+    """Which candidate pairs feel forces, and what proves the others stayed apart.
 
-    idx: int `[N, K]`, the candidate partners of each disk.
-    mask: bool `[N, K]`, candidates that feel forces (the gecco2022 Verlet list; all true otherwise).
-    reference: `[N, 2]`, positions when the table was built.
-    max_move: `[N]`, the largest displacement of each disk since that build (physical model: relative
-      to the mean displacement of all disks, which no distance depends on).
-    rebuilds: int, number of list rebuilds (gecco2022 driven runs).
+    mask: bool `[P, *B]`, the gecco2022 Verlet list over all pairs (None: every candidate pair).
+    reference: `[N, 2, *B]`, positions when the record was built.
+    max_move: `[N, *B]`, the largest displacement of each disk since that build (physical model:
+      relative to the mean displacement of all disks, which no distance depends on).
+    rebuilds: int `[*B]`, Verlet-list rebuilds (gecco2022).
+    unproven: bool `[*B]`, a pair outside the candidate table may have touched (physical model).
     """
 
-    idx: Array
-    mask: Array
+    mask: Optional[Array]
     reference: Array
     max_move: Array
     rebuilds: Array
+    unproven: Array
 
 
-def _distances(scene: Scene, r: Array, idx: Array) -> Array:
-    displacement, _ = periodic_x(scene.box[0])
-    return space.distance(displacement(r[:, None, :], r[idx]))
-
-
-def verlet_list(scene: Scene, r: Array) -> Contacts:
-    """The authors' list built at `r`: all pairs closer than `verlet_cutoff*D` (minimum image)."""
-    idx = jnp.asarray(all_pairs(scene.n_disks))
-    mask = _distances(scene, r, idx) < scene.verlet_cutoff * scene.diameter
-    return Contacts(idx, mask, r, jnp.zeros(scene.n_disks, r.dtype), jnp.zeros((), jnp.int32))
-
-
-def nearest_candidates(scene: Scene, r: Array) -> Contacts:
-    """Each disk's `neighbours_per_disk` nearest disks at `r` (all others if it is None)."""
-    idx = jnp.asarray(all_pairs(scene.n_disks))
-    if scene.neighbours_per_disk is not None:
-        order = jnp.argsort(_distances(scene, r, idx), axis=1)[:, : scene.neighbours_per_disk]
-        idx = jnp.take_along_axis(idx, order, axis=1)
-    return Contacts(idx, jnp.ones(idx.shape, bool), r, jnp.zeros(scene.n_disks, r.dtype),
-                    jnp.zeros((), jnp.int32))
+def contacts_at(scene: Scene, r: Array) -> Contacts:
+    """A fresh record at `r [N, 2, *B]`: the authors' list in gecco2022 (pairs closer than
+    `verlet_cutoff*D`), every candidate otherwise."""
+    mask = None
+    if scene.contact_model == "gecco2022":
+        mask = _distances(scene, r, all_pairs(scene.n_disks)) < scene.verlet_cutoff * scene.diameter
+    batch = r.shape[2:]
+    return Contacts(mask, r, jnp.zeros(r.shape[:1] + batch, r.dtype), jnp.zeros(batch, jnp.int32),
+                    jnp.zeros(batch, bool))
 
 
 def track(scene: Scene, c: Contacts, r: Array) -> Contacts:
-    """Update the contact record after a move to `r`; the gecco2022 list rebuilds after a skin's move."""
+    """Update the record after a move to `r`; the gecco2022 list rebuilds after a whole skin's move."""
     u = r - c.reference
-    if scene.contact_model != "gecco2022":  # distances ignore a common shift: measure from the mean
-        move = jnp.linalg.norm(u - jnp.mean(u, axis=0), axis=-1)
+    if scene.contact_model != "gecco2022":
+        move = jnp.linalg.norm(u - jnp.mean(u, axis=0), axis=1)
         return c._replace(max_move=jnp.maximum(c.max_move, move))
-    move = jnp.linalg.norm(u, axis=-1)
-    rebuild = jnp.max(move) >= scene.verlet_skin * scene.diameter
-    fresh = verlet_list(scene, r)
-    pick = lambda new, old: jnp.where(rebuild, new, old)
-    return Contacts(c.idx, pick(fresh.mask, c.mask), pick(r, c.reference),
-                    pick(fresh.max_move, jnp.maximum(c.max_move, move)), c.rebuilds + rebuild)
+    move = jnp.linalg.norm(u, axis=1)
+    rebuild = jnp.max(move, axis=0) >= scene.verlet_skin * scene.diameter
+    fresh = contacts_at(scene, r)
+    return Contacts(jnp.where(rebuild, fresh.mask, c.mask), jnp.where(rebuild, r, c.reference),
+                    jnp.where(rebuild, 0.0, jnp.maximum(c.max_move, move)), c.rebuilds + rebuild,
+                    c.unproven)
 
 
-def unproven_contact(scene: Scene, c: Contacts) -> Array:
-    """True when some pair outside `c.idx` may have touched since `c.reference` (bool scalar).
+def unlisted_pairs(scene: Scene, table: PairTable) -> PairTable:
+    """Every pair that `table` leaves out."""
+    listed = set(zip(table.i.tolist(), table.j.tolist()))
+    everyone = all_pairs(scene.n_disks)
+    rest = [(a, b) for a, b in zip(everyone.i.tolist(), everyone.j.tolist()) if (a, b) not in listed]
+    return pair_table(np.array(rest, dtype=int).reshape(-1, 2), scene.n_disks)
 
-    With `u_i(t)` a disk's displacement and `c(t)` the mean displacement, `|r_ij(t)| >= |r_ij(ref)|
-    - |u_i - c| - |u_j - c|` (triangle inequality), so a pair `(i, j)` not in row `i` stayed apart if
-    `|r_ij(ref)| - max_move_i - max_move_j > D`: that proves row `i`'s force complete for the run.
+
+def close_segment(scene: Scene, others: PairTable, c: Contacts, r: Array) -> Contacts:
+    """End a guard segment at positions `r`: prove that no pair of `others` (those the force
+    computation leaves out) touched since `c.reference`, and start the next segment at `r`.
+
+    With `u_i(t)` a disk's displacement and `m(t)` the mean displacement, `|r_ij(t)| >= |r_ij(ref)|
+    - |u_i - m| - |u_j - m|` (triangle inequality), so a pair stayed apart if
+    `|r_ij(ref)| - max_move_i - max_move_j > D`. Short segments (`Scene.guard_interval` steps) keep
+    `max_move` small, so the proof rarely fails where no contact was missed.
     """
-    n = scene.n_disks
-    everyone = jnp.asarray(all_pairs(n))
-    gap = _distances(scene, c.reference, everyone) - c.max_move[:, None] - c.max_move[everyone]
-    listed = jnp.any(everyone[:, :, None] == c.idx[:, None, :], axis=-1)
-    margin = scene.diameter * (1 + 1e-9)
-    return jnp.any(~listed & (gap <= margin))
+    gap = _distances(scene, c.reference, others) - c.max_move[others.i] - c.max_move[others.j]
+    missed = jnp.any(gap <= scene.diameter * (1 + 1e-9), axis=0)
+    return Contacts(c.mask, r, jnp.zeros_like(c.max_move), c.rebuilds, c.unproven | missed)
 
 
 # ---- FIRE relaxation -----------------------------------------------------------------------------
 class FireState(NamedTuple):
-    """State of one FIRE minimisation (positions and forces `[N, 2]`, scalars otherwise)."""
+    """State of FIRE minimisations: positions, velocities, forces `[N, 2, *B]`, the rest `[*B]`."""
 
     position: Array
     velocity: Array
@@ -211,7 +285,7 @@ class FireState(NamedTuple):
 
 
 class Relaxation(NamedTuple):
-    """Result of FIRE for one material: positions `[N, 2]`, and the report."""
+    """Result of FIRE: positions `[N, 2, *B]`; converged, steps and L1 force residual `[*B]`."""
 
     position: Array
     converged: Array
@@ -222,37 +296,39 @@ class Relaxation(NamedTuple):
 def relax_fn(scene: Scene) -> Callable[[Stiffness], Relaxation]:
     """The authors' FIRE (SPEC.md section 3) from the ideal lattice: `relax(Stiffness) -> Relaxation`.
 
-    Contacts: all pairs in the physical model; in gecco2022 the list built once at the lattice.
+    Contacts: every pair in the physical model; in gecco2022 the authors' list, built once at the
+    lattice and never rebuilt. Each material stops on its own (converged, 2000 uphill steps in a row,
+    or `fire_max_steps`); the loop ends when all have stopped.
     """
     dtype = jnp.dtype(scene.dtype)
-    forces = force_fn(scene)
-    r0 = jnp.asarray(lattice(scene), dtype)
-    if scene.contact_model == "gecco2022":
-        contacts = verlet_list(scene, r0)
-    else:
-        contacts = nearest_candidates(scene.replace(neighbours_per_disk=None), r0)
+    table = all_pairs(scene.n_disks)
+    forces = force_fn(scene, table)
     dt0 = scene.fire_dt_initial
     dt_max, dt_min = dt0 * scene.fire_dt_max_ratio, dt0 * scene.fire_dt_min_ratio
     tol = scene.fire_tol
 
     def relax(k: Stiffness) -> Relaxation:
-        k_rows = jnp.take_along_axis(k.pair, contacts.idx, axis=1).astype(dtype)
-        k_wall = k.wall.astype(dtype)
-        f_of = lambda r: forces(r, contacts.idx, contacts.mask, k_rows, k_wall)
+        batch = k.wall.shape[1:]
+        r0 = jnp.broadcast_to(jnp.asarray(lattice(scene), dtype).reshape((-1, 2) + (1,) * len(batch)),
+                              k.wall.shape[:1] + (2,) + batch)
+        mask = contacts_at(scene, r0).mask
+        k_pairs, k_wall = pair_stiffness(k, table).astype(dtype), k.wall.astype(dtype)
+        f_of = lambda r: forces(r, k_pairs, k_wall, mask)
+        l1 = lambda f: jnp.sum(jnp.abs(f), axis=(0, 1))
+        norm = lambda a: jnp.sqrt(jnp.sum(a * a, axis=(0, 1)))
         f0 = f_of(r0)
-        zero = jnp.zeros((), jnp.int32)
-        state = FireState(r0, jnp.zeros_like(r0), f0, jnp.asarray(dt0, dtype),
-                          jnp.asarray(scene.fire_alpha_start, dtype), zero, zero, zero,
-                          jnp.sum(jnp.abs(f0)))
+        zero = jnp.zeros(batch, jnp.int32)
+        full = lambda v: jnp.full(batch, v, dtype)
+        state = FireState(r0, jnp.zeros_like(r0), f0, full(dt0), full(scene.fire_alpha_start),
+                          zero, zero, zero, l1(f0))
 
-        def running(s: FireState):
+        def running(s: FireState) -> Array:
             return ((s.residual >= tol) & (s.uphill_run < scene.fire_max_uphill)
                     & (s.step < scene.fire_max_steps))
 
         def fire_step(s: FireState) -> FireState:
             x, v, f, dt, alpha = s.position, s.velocity, s.force, s.dt, s.alpha
-            power = jnp.sum(v * f)
-            downhill = power > 0
+            downhill = jnp.sum(v * f, axis=(0, 1)) > 0
             positive_run = jnp.where(downhill, s.positive_run + 1, 0)
             uphill_run = jnp.where(downhill, 0, s.uphill_run + 1)
             speed_up = downhill & (positive_run > scene.fire_n_delay)
@@ -265,16 +341,18 @@ def relax_fn(scene: Scene) -> Callable[[Stiffness], Relaxation]:
             x = jnp.where(restart, x - v * dt / 2, x)
             v = jnp.where(restart, 0.0, v)
             v = v + f * dt / 2
-            f_norm = jnp.linalg.norm(f)
-            mix = jnp.where(f_norm > 0, jnp.linalg.norm(v) / jnp.where(f_norm > 0, f_norm, 1), 0)
+            f_norm = norm(f)
+            mix = jnp.where(f_norm > 0, norm(v) / jnp.where(f_norm > 0, f_norm, 1), 0)
             v = (1 - alpha) * v + alpha * mix * f
             x = x + v * dt
             f = f_of(x)
-            residual = jnp.sum(jnp.abs(f))
+            residual = l1(f)
             v = jnp.where(residual < tol, v, v + f * dt / 2)
-            return FireState(x, v, f, dt, alpha, positive_run, uphill_run, s.step + 1, residual)
+            new = FireState(x, v, f, dt, alpha, positive_run, uphill_run, s.step + 1, residual)
+            go = running(s)
+            return jax.tree.map(lambda a, b: jnp.where(go, a, b), new, s)
 
-        final = jax.lax.while_loop(running, fire_step, state)
+        final = jax.lax.while_loop(lambda s: jnp.any(running(s)), fire_step, state)
         return Relaxation(final.position, final.residual < tol, final.step, final.residual)
 
     return relax
@@ -282,57 +360,66 @@ def relax_fn(scene: Scene) -> Callable[[Stiffness], Relaxation]:
 
 # ---- driven run ----------------------------------------------------------------------------------
 class DriveResult(NamedTuple):
-    """One driven run: the two DFT bins around the drive frequency (complex `[2]`), the contact
-    record at the end, whether the run stayed finite, and the output record `[window]` if asked."""
+    """Driven runs: the two DFT bins around each drive frequency (complex `[2, *B]`), the contact
+    record at the end, whether each run stayed finite (`[*B]`), and the output record
+    (`[window, *B]`, when asked for)."""
 
     bins: Array
     contacts: Contacts
     finite: Array
-    record: Array
+    record: Optional[Array]
 
 
 def drive_fn(scene: Scene, record: bool = False) -> Callable:
-    """Driven velocity-Verlet run exactly as SPEC.md section 4.
+    """Driven velocity-Verlet runs exactly as SPEC.md section 4.
 
-    Returns `run(r0 [N,2], k: Stiffness, contacts: Contacts, w, amplitudes [2], bin0) -> DriveResult`:
-    the input disks follow `r0 + amplitudes*sin(w*n*dt)` in x; the DFT of the output disk's x is
-    accumulated over the recorded window at integer bins `bin0` and `bin0 + 1`.
+    Returns `run(r0 [N,2,*B], k: Stiffness, w [*B], amplitudes [2,*B], bin0 [*B]) -> DriveResult`.
+    The input disks follow `r0 + amplitudes*sin(w*n*dt)` in x (clamped in y); the DFT of the output
+    disk's x is accumulated over the recorded window at integer bins `bin0` and `bin0 + 1`. Forces
+    come from `candidate_pairs(scene)` (and the authors' Verlet list in gecco2022); with a partial
+    table, `contacts.unproven` says where `close_segment` could not prove it complete.
     """
     dtype = jnp.dtype(scene.dtype)
-    forces = force_fn(scene)
+    table = candidate_pairs(scene)
+    forces = force_fn(scene, table)
+    others = unlisted_pairs(scene, table)
     dt, drag, mass = scene.time_step, scene.drag, scene.mass
-    inputs, out = jnp.asarray(scene.input_disks), scene.output_disk
-    window = scene.window
+    out, window, start = scene.output_disk, scene.window, scene.record_start
+    guarded = len(others.i) > 0
 
-    def run(r0, k: Stiffness, contacts: Contacts, w, amplitudes, bin0) -> DriveResult:
+    def run(r0, k: Stiffness, w, amplitudes, bin0) -> DriveResult:
         r0 = r0.astype(dtype)
-        k_rows = jnp.take_along_axis(k.pair, contacts.idx, axis=1).astype(dtype)
-        k_wall = k.wall.astype(dtype)
-        x_in, y_in = r0[inputs, 0], r0[inputs, 1]
-        amplitudes = amplitudes.astype(dtype)
+        k_pairs, k_wall = pair_stiffness(k, table).astype(dtype), k.wall.astype(dtype)
+        w, amplitudes = jnp.asarray(w, dtype), jnp.asarray(amplitudes, dtype)
         bins = jnp.stack([bin0, bin0 + 1])
         x_out0 = r0[out, 0]
 
         def step(carry, n, recording):
             x, v, a_old, c, acc = carry
             x = x + v * dt + a_old * (dt * dt / 2)
-            x = x.at[inputs, 0].set(x_in + amplitudes * jnp.sin(w * n * dt))
-            x = x.at[inputs, 1].set(y_in)
+            drive = jnp.sin(w * n.astype(dtype) * dt)
+            for j, i in enumerate(scene.input_disks):
+                x = x.at[i].set(r0[i].at[0].add(amplitudes[j] * drive))
             c = track(scene, c, x)
-            a = (forces(x, c.idx, c.mask, k_rows, k_wall) - drag * v) / mass
+            if guarded:
+                c = jax.lax.cond((n + 1) % scene.guard_interval == 0,
+                                 lambda c: close_segment(scene, others, c, x), lambda c: c, c)
+            a = (forces(x, k_pairs, k_wall, c.mask) - drag * v) / mass
             v = v + (a_old + a) * (dt / 2)
             if recording:  # the mean only enters bin 0, so the rest position is taken out
-                phase = (2 * math.pi / window) * ((bins * (n - scene.record_start)) % window).astype(dtype)
-                acc = acc + (x[out, 0] - x_out0) * jnp.stack([jnp.cos(phase), -jnp.sin(phase)])
+                phase = (2 * math.pi / window) * ((bins * (n - start)) % window).astype(dtype)
+                acc = acc + (x[out, 0] - x_out0) * jnp.stack([jnp.cos(phase), -jnp.sin(phase)], axis=1)
             return (x, v, a, c, acc), (x[out, 0] if record and recording else None)
 
-        carry = (r0, jnp.zeros_like(r0), jnp.zeros_like(r0), contacts, jnp.zeros((2, 2), dtype))
-        carry, _ = jax.lax.scan(lambda cr, n: step(cr, n, False), carry, jnp.arange(scene.record_start))
-        carry, trace = jax.lax.scan(lambda cr, n: step(cr, n, True), carry,
-                                    jnp.arange(scene.record_start, scene.steps))
+        zero = jnp.zeros_like(r0)
+        carry = (r0, zero, zero, contacts_at(scene, r0), jnp.zeros((2, 2) + w.shape, dtype))
+        carry, _ = jax.lax.scan(lambda cr, n: step(cr, n, False), carry, jnp.arange(start))
+        carry, trace = jax.lax.scan(lambda cr, n: step(cr, n, True), carry, jnp.arange(start, scene.steps))
         x, v, _, c, acc = carry
-        finite = jnp.all(jnp.isfinite(x)) & jnp.all(jnp.isfinite(v)) & jnp.all(jnp.isfinite(acc))
-        trace = trace if record else jnp.zeros((0,), dtype)
-        return DriveResult(acc[0] + 1j * acc[1], c, finite, trace)
+        if guarded:
+            c = close_segment(scene, others, c, x)
+        finite = (jnp.all(jnp.isfinite(x), axis=(0, 1)) & jnp.all(jnp.isfinite(v), axis=(0, 1))
+                  & jnp.all(jnp.isfinite(acc), axis=(0, 1)))
+        return DriveResult(acc[:, 0] + 1j * acc[:, 1], c, finite, trace if record else None)
 
     return run

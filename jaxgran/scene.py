@@ -16,6 +16,8 @@ import dataclasses
 import math
 from typing import Optional
 
+import numpy as np
+
 # Largest number of equal disks that can touch one disk in 2-D (the kissing number), plus one wall:
 # the Gershgorin bound on the stiffest row of the dynamical matrix uses it.
 _MAX_CONTACTS = 7
@@ -37,11 +39,12 @@ class Scene:
     (angular frequencies), the output disk's x recorded from step `record_start` on.
     Relaxation: FIRE with the authors' parameters (`fire_dt0` default `0.01*D*sqrt(10/11)`; `dt_max`,
     `dt_min` as ratios of it); converged when the L1 norm of all force
-    components is below `fire_tolerance` (default 1e-11 in float64, 1e-5 in float32).
+    components is below `fire_tolerance` (default 1e-11 scaled by the dtype's machine epsilon:
+    1e-11 in float64, 5.4e-3 in float32).
     `contact_model`: "physical" never misses a contact; "gecco2022" emulates the authors' lists.
-    `neighbours_per_disk`: in the physical model, the driven runs compute each disk's forces from its
-    nearest `neighbours_per_disk` disks at the relaxed state, and afterwards prove from the largest
-    displacements that no other pair came into contact; runs that cannot be proven are re-run with
+    `candidate_shells`: in the physical model, the driven runs compute only the pairs of lattice sites
+    at most this many neighbour shells apart, and prove every `guard_interval` steps, from the largest
+    displacements, that no other pair came into contact; runs that cannot be proven are re-run with
     all pairs. `None` computes all pairs in every run (the exact path, slower).
     """
 
@@ -62,7 +65,8 @@ class Scene:
     input_disks: tuple = (2, 4)
     output_disk: int = 27
     contact_model: str = "physical"
-    neighbours_per_disk: Optional[int] = 8
+    candidate_shells: Optional[int] = 1
+    guard_interval: int = 10
     verlet_cutoff: float = 1.2
     verlet_skin: float = 0.2
     dtype: str = "float64"
@@ -152,7 +156,7 @@ class Scene:
     def fire_tol(self) -> float:
         if self.fire_tolerance is not None:
             return self.fire_tolerance
-        return 1e-11 if self.dtype == "float64" else 1e-5
+        return 1e-11 * float(np.finfo(self.dtype).eps / np.finfo(np.float64).eps)
 
     def replace(self, **changes) -> "Scene":
         """A copy with `changes` applied (validated); unknown field names raise `ValueError`."""
@@ -216,8 +220,9 @@ def _validate(s: Scene):
     _integer(s, "fire_n_delay", 0)
     _integer(s, "fire_max_uphill", 1)
     _integer(s, "fire_max_steps", 1)
-    if s.neighbours_per_disk is not None:
-        _integer(s, "neighbours_per_disk", 1, s.n_disks - 1)
+    _integer(s, "guard_interval", 1)
+    if s.candidate_shells is not None:
+        _integer(s, "candidate_shells", 1)
     if s.contact_model not in CONTACT_MODELS:
         raise ValueError(f"Scene.contact_model must be one of {CONTACT_MODELS}, got {s.contact_model!r}")
     if s.dtype not in DTYPES:
