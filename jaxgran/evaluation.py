@@ -139,6 +139,19 @@ def _drive_batch(s, r, w, amplitudes, bin0, scene: Scene):
     return _sharded(lambda *a: _runs(scene, *a), 5)(s, r, w, amplitudes, bin0)
 
 
+def relax(genomes, scene: Scene | None = None) -> tuple[physics.Relaxation, np.ndarray]:
+    """FIRE for every genome, and the eigenfrequencies `[G, 2N]` at the relaxed states.
+
+    Returns the `Relaxation` as numpy arrays (positions `[G, N, 2]`, converged, steps, residual `[G]`).
+    """
+    scene = Scene() if scene is None else scene
+    bits = as_genomes(genomes, scene)
+    (padded,), g = _pad([bits.astype(scene.dtype)], len(jax.devices()))
+    relaxed, matrices = _relax_batch(padded, scene)
+    freqs = spectra.eigenfrequencies(matrices)
+    return jax.tree.map(lambda x: np.array(x[:g]), (relaxed, freqs))
+
+
 def evaluate(genomes, scene: Scene | None = None) -> Evaluation:
     """Relax, drive and measure every genome; see `Evaluation` for what comes back.
 
@@ -149,14 +162,12 @@ def evaluate(genomes, scene: Scene | None = None) -> Evaluation:
     scene = Scene() if scene is None else scene
     bits = as_genomes(genomes, scene)
     n_dev = len(jax.devices())
-    (padded,), g = _pad([bits.astype(scene.dtype)], n_dev)
-    relaxed, matrices = _relax_batch(padded, scene)
-    freqs = spectra.eigenfrequencies(matrices)
+    relaxed, freqs = relax(bits, scene)
     w, amplitudes, bin0, fraction = _drive_plan(scene)
+    (padded, positions), g = _pad([bits.astype(scene.dtype), relaxed.position], n_dev)
     tile = lambda a: np.broadcast_to(a, (len(padded),) + a.shape)
-    runs = _drive_batch(padded, relaxed.position, tile(w), tile(amplitudes), tile(bin0), scene)
-    relaxed, freqs, (bins, unproven, finite, rebuilds) = jax.tree.map(
-        lambda x: np.array(x[:g]), (relaxed, freqs, runs))
+    runs = _drive_batch(padded, positions, tile(w), tile(amplitudes), tile(bin0), scene)
+    bins, unproven, finite, rebuilds = (np.array(x[:g]) for x in runs)
 
     if unproven.any():  # the guarded search could not prove these runs: run them with all pairs
         gi, ri = np.nonzero(unproven)

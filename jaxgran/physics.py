@@ -172,7 +172,8 @@ def _separations(scene: Scene, r: Array, table: PairTable) -> tuple[Array, Array
     return minimum_image(d[:, 0], scene.box[0]), d[:, 1]
 
 
-def _distances(scene: Scene, r: Array, table: PairTable) -> Array:
+def pair_distances(scene: Scene, r: Array, table: PairTable) -> Array:
+    """Minimum-image distance of each pair of `table`, `[P, *B]`, positions `r [N, 2, *B]`."""
     return jnp.hypot(*_separations(scene, r, table))
 
 
@@ -227,7 +228,7 @@ def contacts_at(scene: Scene, r: Array) -> Contacts:
     `verlet_cutoff*D`), every candidate otherwise."""
     mask = None
     if scene.contact_model == "gecco2022":
-        mask = _distances(scene, r, all_pairs(scene.n_disks)) < scene.verlet_cutoff * scene.diameter
+        mask = pair_distances(scene, r, all_pairs(scene.n_disks)) < scene.verlet_cutoff * scene.diameter
     batch = r.shape[2:]
     return Contacts(mask, r, jnp.zeros(r.shape[:1] + batch, r.dtype), jnp.zeros(batch, jnp.int32),
                     jnp.zeros(batch, bool))
@@ -264,7 +265,7 @@ def close_segment(scene: Scene, others: PairTable, c: Contacts, r: Array) -> Con
     `|r_ij(ref)| - max_move_i - max_move_j > D`. Short segments (`Scene.guard_interval` steps) keep
     `max_move` small, so the proof rarely fails where no contact was missed.
     """
-    gap = _distances(scene, c.reference, others) - c.max_move[others.i] - c.max_move[others.j]
+    gap = pair_distances(scene, c.reference, others) - c.max_move[others.i] - c.max_move[others.j]
     missed = jnp.any(gap <= scene.diameter * (1 + 1e-9), axis=0)
     return Contacts(c.mask, r, jnp.zeros_like(c.max_move), c.rebuilds, c.unproven | missed)
 
@@ -361,11 +362,13 @@ def relax_fn(scene: Scene) -> Callable[[Stiffness], Relaxation]:
 # ---- driven run ----------------------------------------------------------------------------------
 class DriveResult(NamedTuple):
     """Driven runs: the two DFT bins around each drive frequency (complex `[2, *B]`), the contact
-    record at the end, whether each run stayed finite (`[*B]`), and the output record
-    (`[window, *B]`, when asked for)."""
+    record, positions and velocities (`[N, 2, *B]`) at the end, whether each run stayed finite
+    (`[*B]`), and the output disk's x over the recorded window (`[window, *B]`, when asked for)."""
 
     bins: Array
     contacts: Contacts
+    position: Array
+    velocity: Array
     finite: Array
     record: Optional[Array]
 
@@ -388,7 +391,7 @@ def drive_fn(scene: Scene, record: bool = False) -> Callable:
     guarded = len(others.i) > 0
 
     def run(r0, k: Stiffness, w, amplitudes, bin0) -> DriveResult:
-        r0 = r0.astype(dtype)
+        r0 = jnp.asarray(r0, dtype)
         k_pairs, k_wall = pair_stiffness(k, table).astype(dtype), k.wall.astype(dtype)
         w, amplitudes = jnp.asarray(w, dtype), jnp.asarray(amplitudes, dtype)
         bins = jnp.stack([bin0, bin0 + 1])
@@ -420,6 +423,6 @@ def drive_fn(scene: Scene, record: bool = False) -> Callable:
             c = close_segment(scene, others, c, x)
         finite = (jnp.all(jnp.isfinite(x), axis=(0, 1)) & jnp.all(jnp.isfinite(v), axis=(0, 1))
                   & jnp.all(jnp.isfinite(acc), axis=(0, 1)))
-        return DriveResult(acc[:, 0] + 1j * acc[:, 1], c, finite, trace if record else None)
+        return DriveResult(acc[:, 0] + 1j * acc[:, 1], c, x, v, finite, trace if record else None)
 
     return run

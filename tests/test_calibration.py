@@ -1,0 +1,58 @@
+"""SPEC.md section 10: the authors' simulator's values, reproduced by the gecco2022 preset."""
+
+import numpy as np
+import pytest
+
+import jaxgran
+from jaxgran import physics
+
+# genome -> AND-ness, XOR-ness, gains at w=7 (11/10/01), gains at w=10, band gap start, end
+CALIBRATION = {
+    "0" * 30: (0.962539, 0.635508, (0.243285, 0.252732, 0.252775), (0.469642, 0.298458, 0.298464),
+               3.77875, 7.05742),
+    "1" * 30: (0.738500, 1.000566, (1.487600, 2.014367, 2.014340), (0.598979, 0.599318, 0.599318),
+               11.94945, 22.31752),
+}
+
+
+@pytest.fixture(scope="module")
+def calibrated():
+    return jaxgran.evaluate(list(CALIBRATION), jaxgran.gecco2022())
+
+
+def test_calibration_values(calibrated):
+    for i, (a, x, g7, g10, start, end) in enumerate(CALIBRATION.values()):
+        np.testing.assert_allclose(calibrated.andness[i], a, atol=1e-6)
+        np.testing.assert_allclose(calibrated.xorness[i], x, atol=1e-6)
+        np.testing.assert_allclose(calibrated.gains[i, 0], g7, atol=1e-6)
+        np.testing.assert_allclose(calibrated.gains[i, 1], g10, atol=1e-6)
+        np.testing.assert_allclose(calibrated.band_gap.start[i], start, atol=1e-5)
+        np.testing.assert_allclose(calibrated.band_gap.end[i], end, atol=1e-5)
+    assert calibrated.relaxation.converged.all() and calibrated.valid.all()
+
+
+def test_all_soft_fire_state(calibrated):
+    scene = jaxgran.gecco2022()
+    r = calibrated.relaxation.position[0]
+    k = physics.stiffness(np.zeros(30), scene)
+    np.testing.assert_allclose(physics.energy_fn(scene)(r, k), 0.1233583, atol=1e-7)
+    everyone = physics.all_pairs(30)
+    disk_contacts = int((physics.pair_distances(scene, r[..., None], everyone) < scene.diameter).sum())
+    wall_contacts = int(((r[:, 1] < scene.diameter / 2) | (scene.box[1] - r[:, 1] < scene.diameter / 2)).sum())
+    assert (disk_contacts, wall_contacts) == (78, 12)
+    np.testing.assert_allclose(np.abs(r - physics.lattice(scene)).max(), 3.129e-4, atol=1e-6)
+
+
+def test_contact_models_agree_on_all_soft(calibrated):
+    physical = jaxgran.evaluate("0" * 30, jaxgran.physical())
+    np.testing.assert_allclose(physical.gains[0], calibrated.gains[0], rtol=1e-9)
+    np.testing.assert_allclose(physical.andness[0], calibrated.andness[0], rtol=1e-9)
+
+
+def test_input_reference_magnitudes():
+    from jaxgran import spectra
+
+    scene = jaxgran.gecco2022()
+    np.testing.assert_allclose(spectra.input_magnitude(scene, 7.0), 0.0035575, atol=1e-7)
+    np.testing.assert_allclose(spectra.input_magnitude(scene, 10.0), 0.0049741, atol=1e-7)
+    assert spectra.frequency_bins(scene, 7.0)[0] == 14 and spectra.frequency_bins(scene, 10.0)[0] == 20

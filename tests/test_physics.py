@@ -1,0 +1,153 @@
+"""Physics invariants, and the JAX run against an independent NumPy implementation."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxgran
+from jaxgran import physics, spectra
+from jaxgran.evaluation import relax
+
+
+def relaxed(genome, scene):
+    return relax(np.asarray(genome), scene)[0].position[0]
+
+
+def test_forces_are_minus_energy_gradient(random_genomes):
+    scene = jaxgran.physical()
+    s = random_genomes[0].astype(float)
+    k = physics.stiffness(s, scene)
+    r = physics.lattice(scene) + np.random.default_rng(0).normal(0, 0.01, (30, 2))
+    table = physics.all_pairs(30)
+    f = physics.force_fn(scene, table)(r, physics.pair_stiffness(k, table), k.wall)
+    np.testing.assert_allclose(f, -jax.grad(physics.energy_fn(scene))(jnp.asarray(r), k), atol=1e-12)
+
+
+def test_stiffness_extension_exact_at_bits():
+    scene = jaxgran.physical()
+    k = physics.stiffness(np.array([0.0, 1.0, 0.0, 1.0]), scene)
+    np.testing.assert_allclose(k.pair[0, 2], 1.0)
+    np.testing.assert_allclose(k.pair[1, 3], 10.0)
+    np.testing.assert_allclose(k.pair[0, 1], 10 / 11)
+    np.testing.assert_allclose(k.wall, [1, 10, 1, 10])
+    half = physics.stiffness(np.array([0.5, 0.5]), scene)
+    assert 1.0 < half.pair[0, 1] < 10.0
+
+
+def test_stiff_spectrum_is_sqrt10_soft():
+    scene = jaxgran.physical()
+    both = jaxgran.evaluate(["0" * 30, "1" * 30], scene.replace(steps=3000, record_start=1500))
+    soft, stiff = both.eigenfrequencies
+    np.testing.assert_allclose(stiff[1:], np.sqrt(10) * soft[1:], rtol=1e-6)
+    np.testing.assert_allclose(both.band_gap.width[1], np.sqrt(10) * both.band_gap.width[0], rtol=1e-6)
+
+
+def test_mirror_symmetry(short):
+    """A genome symmetric under x -> 0.6 - x: case 10 driven with +A equals case 01 with -A."""
+    rows, cols = np.divmod(np.arange(30), 6)
+    mirror = rows * 6 + np.where(rows % 2 == 1, 5 - cols, (6 - cols) % 6)
+    genome = np.random.default_rng(5).integers(0, 2, 30)
+    genome = np.maximum(genome, genome[mirror])
+    assert (genome == genome[mirror]).all() and mirror[2] == 4 and mirror[27] == 27
+    r = relaxed(genome, short)
+    k = physics.stiffness(np.repeat(genome[:, None], 2, 1).astype(float), short)
+    a = short.amplitude
+    run = physics.drive_fn(short, record=True)
+    out = run(np.repeat(r[..., None], 2, -1), k, np.array([7.0, 7.0]), np.array([[a, 0.0], [0.0, -a]]),
+              np.array([spectra.frequency_bins(short, 7.0)[0]] * 2))
+    x0 = r[27, 0]
+    np.testing.assert_allclose(out.record[:, 0] - x0, -(out.record[:, 1] - x0), atol=1e-12)
+    np.testing.assert_allclose(np.abs(out.bins[:, 0]), np.abs(out.bins[:, 1]), rtol=1e-9)
+
+
+def test_energy_balance_without_drive_or_drag(short):
+    """No drive, no drag: energy stays constant to the integrator's O(dt^2); drag removes it.
+
+    The protocol starts with `a_old = 0` (exact at a FIRE state); from a perturbed start that costs
+    an O(dt) error in the first step, so energy is compared between later times. All pairs are
+    computed: a contact the lattice table missed would break the balance.
+    """
+    short = short.replace(candidate_shells=None, frequencies=(100.0,))
+    genome = np.random.default_rng(7).integers(0, 2, 30)
+    rest = relaxed(genome, short)
+    r0 = rest + np.random.default_rng(8).normal(0, 0.0005, (30, 2))
+    k = physics.stiffness(genome.astype(float), short)
+    energy = physics.energy_fn(short)
+    free = np.setdiff1d(np.arange(30), short.input_disks)
+
+    def energy_after(steps, **changes):
+        scene = short.replace(steps=steps, record_start=steps // 2, **changes)
+        out = physics.drive_fn(scene)(r0, k, 100.0, np.zeros(2), 1)
+        return float(energy(out.position, k) + 0.5 * scene.mass * np.sum(np.asarray(out.velocity)[free] ** 2))
+
+    def drift(refine):
+        undamped = dict(drag=1e-300, dt=short.time_step / refine)
+        e = [energy_after(n * refine, **undamped) for n in (500, 1000, 1500, 2000)]
+        return max(abs(x - e[0]) for x in e[1:]), e[0]
+
+    (coarse, e), (fine, _) = drift(1), drift(4)
+    assert coarse / e < 1e-4 and fine < coarse / 3, (e, coarse, fine)
+    excess = lambda steps: energy_after(steps) - float(energy(rest, k))  # above the relaxed state
+    assert 0 < excess(2000) < 0.5 * excess(500)
+
+
+def numpy_driven_run(r0, genome, scene, w, amplitudes, steps):
+    """An independent all-pairs NumPy transcription of SPEC.md section 4 (the output's x per step)."""
+    n, lx, ly, d, dt = 30, scene.box[0], scene.box[1], scene.diameter, scene.time_step
+    ks = np.where(genome == 1, scene.k_stiff, scene.k_soft)
+    kij = np.where(genome[:, None] == genome[None, :], ks[:, None], 10 / 11)
+
+    def force(x):
+        dx = x[:, None, 0] - x[None, :, 0]
+        dx -= np.round(dx / lx) * lx
+        dy = x[:, None, 1] - x[None, :, 1]
+        r = np.hypot(dx, dy) + np.eye(n)
+        f = np.where((r < d) & ~np.eye(n, dtype=bool), kij * (1 - r / d) / d / r, 0.0)
+        out = np.stack([(f * dx).sum(1), (f * dy).sum(1)], 1)
+        y = x[:, 1]
+        out[:, 1] += np.where(y < d / 2, ks * (1 - y / (d / 2)) / (d / 2), 0.0)
+        out[:, 1] -= np.where(ly - y < d / 2, ks * (1 - (ly - y) / (d / 2)) / (d / 2), 0.0)
+        return out
+
+    x, v, a_old = r0.copy(), np.zeros_like(r0), np.zeros_like(r0)
+    inputs = list(scene.input_disks)
+    record = []
+    for step in range(steps):
+        x = x + v * dt + a_old * dt**2 / 2
+        x[inputs, 0] = r0[inputs, 0] + amplitudes * np.sin(w * step * dt)
+        x[inputs, 1] = r0[inputs, 1]
+        a = (force(x) - scene.drag * v) / scene.mass
+        v = v + (a_old + a) * dt / 2
+        a_old = a
+        record.append(x[scene.output_disk, 0])
+    return np.array(record)
+
+
+@pytest.mark.parametrize("preset", ["physical", "gecco2022"])
+def test_numpy_reference_run(preset):
+    scene = jaxgran.preset(preset, steps=400, record_start=0, frequencies=(10.0,))
+    genome = np.random.default_rng(11).integers(0, 2, 30)
+    r0 = relaxed(genome, scene)
+    amps = np.array([scene.amplitude, scene.amplitude])
+    k = physics.stiffness(genome.astype(float), scene)
+    out = physics.drive_fn(scene, record=True)(r0, k, 10.0, amps, spectra.frequency_bins(scene, 10.0)[0])
+    np.testing.assert_allclose(out.record, numpy_driven_run(r0, genome, scene, 10.0, amps, 400), atol=1e-13)
+
+
+def test_fire_reports_non_convergence():
+    scene = jaxgran.physical(fire_max_steps=50, steps=3000, record_start=1500)
+    out = jaxgran.evaluate("0" * 30, scene)
+    assert not out.relaxation.converged[0] and out.relaxation.steps[0] == 50
+    assert not out.valid[0]
+
+
+def test_non_finite_run_is_reported_per_run(short):
+    genome = np.zeros(30)
+    r = relaxed(genome, short)
+    r0 = np.repeat(r[..., None], 2, -1)
+    r0[5, 0, 1] = np.nan  # a run whose state is not finite, beside a sound one
+    k = physics.stiffness(np.zeros((30, 2)), short)
+    out = physics.drive_fn(short)(r0, k, np.array([7.0, 7.0]), np.full((2, 2), short.amplitude),
+                                  np.array([22, 22]))
+    assert out.finite.tolist() == [True, False]
