@@ -76,15 +76,12 @@ def as_genomes(genomes, scene: Scene) -> np.ndarray:
     return bits.astype(np.int8)
 
 
-def _mesh() -> Mesh:
-    return Mesh(np.array(jax.devices()), ("batch",))
-
-
-def _sharded(fn, n_args: int):
-    """`fn` split over all devices along the leading axis of each of its `n_args` inputs."""
+def _sharded(fn, n_args: int, n_devices: int):
+    """`fn` split over the first `n_devices` devices along the leading axis of its `n_args` inputs."""
     spec = PartitionSpec("batch")
+    mesh = Mesh(np.array(jax.devices()[:n_devices]), ("batch",))
     # check_vma=False: with it on, jax 0.10.1 gives wrong while_loop results under vmap (seen in FIRE)
-    return jax.shard_map(fn, mesh=_mesh(), in_specs=(spec,) * n_args, out_specs=spec, check_vma=False)
+    return jax.shard_map(fn, mesh=mesh, in_specs=(spec,) * n_args, out_specs=spec, check_vma=False)
 
 
 def _pad(arrays, multiple: int):
@@ -126,47 +123,59 @@ def _runs(scene: Scene, s, r, w, amplitudes, bin0):
 
 # Relaxation and driving are two jitted calls: fused into one program split over two CPU devices,
 # jax 0.10.1 hangs (both device threads idle) once the FIRE while_loop feeds the driven scans.
-@functools.partial(jax.jit, static_argnums=1)
-def _relax_batch(s: Array, scene: Scene):
+@functools.partial(jax.jit, static_argnums=(1, 2))
+def _relax_batch(s: Array, scene: Scene, n_devices: int):
     """FIRE and dynamical matrices of a population `s [G, N]`, split over devices."""
-    return _sharded(lambda si: _materials(si, scene), 1)(s)
+    return _sharded(lambda si: _materials(si, scene), 1, n_devices)(s)
 
 
-@functools.partial(jax.jit, static_argnums=5)
-def _drive_batch(s, r, w, amplitudes, bin0, scene: Scene):
+@functools.partial(jax.jit, static_argnums=(5, 6))
+def _drive_batch(s, r, w, amplitudes, bin0, scene: Scene, n_devices: int):
     """Driven runs of `M` materials, `R` runs each: `s [M, N]`, `r [M, N, 2]`, `w, bin0 [M, R]`,
     `amplitudes [M, R, 2]`; split over devices. Returns what `_runs` returns, with a leading `M`."""
-    return _sharded(lambda *a: _runs(scene, *a), 5)(s, r, w, amplitudes, bin0)
+    return _sharded(lambda *a: _runs(scene, *a), 5, n_devices)(s, r, w, amplitudes, bin0)
 
 
-def relax(genomes, scene: Scene | None = None) -> tuple[physics.Relaxation, np.ndarray]:
+def _device_count(n_devices: int | None) -> int:
+    available = len(jax.devices())
+    if n_devices is None:
+        return available
+    if not 1 <= n_devices <= available:
+        raise ValueError(f"n_devices must be in [1, {available}] (the devices JAX sees), got {n_devices}")
+    return n_devices
+
+
+def relax(genomes, scene: Scene | None = None, n_devices: int | None = None):
     """FIRE for every genome, and the eigenfrequencies `[G, 2N]` at the relaxed states.
 
-    Returns the `Relaxation` as numpy arrays (positions `[G, N, 2]`, converged, steps, residual `[G]`).
+    Returns `(Relaxation, eigenfrequencies)` as numpy arrays (positions `[G, N, 2]`; converged, steps,
+    residual `[G]`). `n_devices`: how many devices to split over (default all).
     """
     scene = Scene() if scene is None else scene
     bits = as_genomes(genomes, scene)
-    (padded,), g = _pad([bits.astype(scene.dtype)], len(jax.devices()))
-    relaxed, matrices = _relax_batch(padded, scene)
+    n_dev = _device_count(n_devices)
+    (padded,), g = _pad([bits.astype(scene.dtype)], n_dev)
+    relaxed, matrices = _relax_batch(padded, scene, n_dev)
     freqs = spectra.eigenfrequencies(matrices)
     return jax.tree.map(lambda x: np.array(x[:g]), (relaxed, freqs))
 
 
-def evaluate(genomes, scene: Scene | None = None) -> Evaluation:
+def evaluate(genomes, scene: Scene | None = None, n_devices: int | None = None) -> Evaluation:
     """Relax, drive and measure every genome; see `Evaluation` for what comes back.
 
     Args:
       genomes: bits `[G, N]` or `[N]` (1 = stiff), or strings of '0'/'1'.
       scene: the `Scene` (default `Scene()`, the physical preset).
+      n_devices: how many devices to split the population over (default all).
     """
     scene = Scene() if scene is None else scene
     bits = as_genomes(genomes, scene)
-    n_dev = len(jax.devices())
-    relaxed, freqs = relax(bits, scene)
+    n_dev = _device_count(n_devices)
+    relaxed, freqs = relax(bits, scene, n_dev)
     w, amplitudes, bin0, fraction = _drive_plan(scene)
     (padded, positions), g = _pad([bits.astype(scene.dtype), relaxed.position], n_dev)
     tile = lambda a: np.broadcast_to(a, (len(padded),) + a.shape)
-    runs = _drive_batch(padded, positions, tile(w), tile(amplitudes), tile(bin0), scene)
+    runs = _drive_batch(padded, positions, tile(w), tile(amplitudes), tile(bin0), scene, n_dev)
     bins, unproven, finite, rebuilds = (np.array(x[:g]) for x in runs)
 
     if unproven.any():  # the guarded search could not prove these runs: run them with all pairs
@@ -175,7 +184,7 @@ def evaluate(genomes, scene: Scene | None = None) -> Evaluation:
         bucket = max(n_dev, 1 << (m - 1).bit_length())  # few distinct shapes, few compilations
         args, _ = _pad([bits[gi].astype(scene.dtype), relaxed.position[gi], w[ri, None],
                         amplitudes[ri, None], bin0[ri, None]], bucket)
-        exact = _drive_batch(*args, scene.replace(candidate_shells=None))
+        exact = _drive_batch(*args, scene.replace(candidate_shells=None), n_dev)
         bins[gi, ri] = np.asarray(exact[0])[:m, 0]
         finite[gi, ri] = np.asarray(exact[2])[:m, 0]
 
