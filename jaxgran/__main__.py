@@ -6,12 +6,11 @@ Bad input exits with status 2 and one line on stderr, nothing on stdout.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 
 from jaxgran import gates
-from jaxgran.scene import DTYPES, PRESETS, Scene, preset
+from jaxgran.scene import DTYPES, PRESETS, Scene, parse_assignments, preset
 
 
 class _Parser(argparse.ArgumentParser):
@@ -19,33 +18,9 @@ class _Parser(argparse.ArgumentParser):
         raise ValueError(message)
 
 
-def _field_value(scene: Scene, assignment: str):
-    """`(name, value)` from `FIELD=VALUE`, VALUE parsed to the type of the field's current value."""
-    if "=" not in assignment:
-        raise ValueError(f"--set expects FIELD=VALUE, got {assignment!r}")
-    name, text = assignment.split("=", 1)
-    fields = {f.name: f for f in dataclasses.fields(Scene)}
-    if name not in fields:
-        raise ValueError(f"--set: unknown Scene field {name!r}; known fields: {sorted(fields)}")
-    current = getattr(scene, name)
-    if text.lower() == "none":
-        return name, None
-    try:
-        if isinstance(current, tuple):
-            return name, tuple(type(current[0])(v) for v in text.split(","))
-        if isinstance(current, bool) or isinstance(current, str):
-            return name, text
-        if isinstance(current, int):
-            return name, int(text)
-        return name, float(text)
-    except ValueError:
-        raise ValueError(f"--set {name}: cannot read {text!r} as {type(current).__name__}") from None
-
-
 def _scene(args) -> Scene:
     scene = preset(args.preset, dtype=args.dtype)
-    changes = dict(_field_value(scene, a) for a in args.set)
-    return scene.replace(**changes)
+    return scene.replace(**parse_assignments(scene, args.set))
 
 
 def _records(result, scene: Scene) -> list[dict]:

@@ -1,0 +1,85 @@
+"""Figures in the paper's layout (PNG files): search progress, fronts, and materials drawn as disks."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from jaxgran import physics  # noqa: E402
+from jaxgran.scene import Scene  # noqa: E402
+
+
+def progress(objectives: np.ndarray, path) -> None:
+    """Fig. 3a: best AND-ness and XOR-ness per generation, mean and std over runs.
+
+    objectives: `[generations + 1, runs, population, 2]` (`-inf` for invalid individuals).
+    """
+    best = np.max(np.where(np.isfinite(objectives), objectives, -np.inf), axis=2)  # [G, runs, 2]
+    gens = np.arange(len(best))
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.5), constrained_layout=True)
+    for ax, i, name in zip(axes, (0, 1), ("AND-ness (w1)", "XOR-ness (w2)")):
+        mean, std = best[..., i].mean(1), best[..., i].std(1)
+        ax.plot(gens, mean, color="C%d" % i)
+        ax.fill_between(gens, mean - std, mean + std, color="C%d" % i, alpha=0.3)
+        ax.set_xlabel("generation")
+        ax.set_ylabel(f"best {name}")
+        ax.set_title(f"best {name.split()[0]}, mean ± std over {best.shape[1]} runs")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def fronts(objectives: np.ndarray, path) -> None:
+    """Fig. 3b: one run's population at the first, middle and last generation. `objectives [G+1, mu, 2]`."""
+    fig, ax = plt.subplots(figsize=(5, 4.2), constrained_layout=True)
+    last = len(objectives) - 1
+    for g, marker in ((0, "o"), (last // 2, "s"), (last, "^")):
+        f = objectives[g][np.isfinite(objectives[g]).all(-1)]
+        ax.scatter(f[:, 0], f[:, 1], marker=marker, alpha=0.7, label=f"generation {g}")
+    ax.set_xlabel("AND-ness (w1)")
+    ax.set_ylabel("XOR-ness (w2)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.legend()
+    ax.set_title("population of run 0")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def draw_material(ax, genome: str, scene: Scene, title: str = "") -> None:
+    """A material as disks: stiff dark, soft light; inputs and output outlined and labelled."""
+    r = physics.lattice(scene)
+    for i, (x, y) in enumerate(r):
+        stiff = genome[i] == "1"
+        edge = "red" if i in scene.input_disks else "blue" if i == scene.output_disk else "black"
+        ax.add_patch(plt.Circle((x, y), scene.diameter / 2 * 0.95, facecolor="0.25" if stiff else "0.85",
+                                edgecolor=edge, linewidth=2.0 if edge != "black" else 0.5))
+        if i in scene.input_disks or i == scene.output_disk:
+            ax.text(x, y, "in" if i in scene.input_disks else "out", ha="center", va="center",
+                    color="white" if stiff else "black", fontsize=7)
+    ax.set_xlim(-scene.diameter / 2, scene.box[0])
+    ax.set_ylim(0, scene.box[1])
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.set_title(title, fontsize=8)
+
+
+def pareto_configs(front: list, scene: Scene, path, limit: int = 12) -> None:
+    """Fig. 4: the final front's materials (records with `genome`, `andness`, `xorness`)."""
+    front = sorted(front, key=lambda d: d["andness"])[:limit] if len(front) > limit else sorted(
+        front, key=lambda d: d["andness"])
+    cols = min(4, max(1, len(front)))
+    rows = max(1, -(-len(front) // cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 2.3 * rows), squeeze=False, constrained_layout=True)
+    for ax in axes.ravel():
+        ax.axis("off")
+    for ax, item in zip(axes.ravel(), front):
+        ax.axis("on")
+        draw_material(ax, item["genome"], scene,
+                      f"run {item['run']}: AND {item['andness']:.2f}, XOR {item['xorness']:.2f}")
+    fig.suptitle("final Pareto front (dark = stiff, red = inputs, blue = output)", fontsize=9)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

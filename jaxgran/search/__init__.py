@@ -1,0 +1,1 @@
+"""Searches over materials: NSGA-II (`nsga2`)."""

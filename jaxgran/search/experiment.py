@@ -1,0 +1,155 @@
+"""The paper's NSGA-II experiment: several independent runs advanced together, checkpointed every
+generation into a run folder of plain files, resumable bit for bit.
+
+Generation `g` of every run draws its randomness from `fold_in(PRNGKey(seed), g)`, and each generation
+evaluates the same batch (runs x population offspring), so a resumed or extended run repeats exactly
+what an uninterrupted one computes.
+
+Folder: `config.json`, `checkpoint.npz` (rewritten atomically each generation), and at the end
+`history.npz`, `front.json`, `summary.json` and the figures of `jaxgran.plot`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from tqdm import tqdm
+
+import jaxgran
+from jaxgran.search import nsga2
+
+REFERENCE_POINT = (0.0, 0.0)  # hypervolume reference: AND-ness = XOR-ness = 0
+
+
+def default_config(**changes) -> dict:
+    config = dict(population=50, generations=250, runs=5, seed=0, preset="physical", dtype="float64",
+                  crossover=0.2, bit_flip=0.05, scene={})
+    unknown = set(changes) - set(config)
+    if unknown:
+        raise ValueError(f"unknown experiment settings {sorted(unknown)}")
+    config.update(changes)
+    for name in ("population", "generations", "runs"):
+        if not isinstance(config[name], int) or config[name] < 1:
+            raise ValueError(f"{name} must be an integer >= 1, got {config[name]!r}")
+    for name in ("crossover", "bit_flip"):
+        if not 0.0 <= config[name] <= 1.0:
+            raise ValueError(f"{name} must be a probability in [0, 1], got {config[name]!r}")
+    scene(config)  # validates the scene settings
+    return config
+
+
+def scene(config: dict):
+    """The Scene of an experiment: its preset and dtype, with the `scene` field changes applied."""
+    return jaxgran.preset(config["preset"], dtype=config["dtype"], **config["scene"])
+
+
+def _objectives(genomes: np.ndarray, scene) -> tuple[np.ndarray, np.ndarray]:
+    """`[n, 2]` (AND-ness, XOR-ness), `-inf` where invalid; and the valid flags `[n]`."""
+    out = jaxgran.evaluate(genomes, scene)
+    f = np.stack([out.andness, out.xorness], axis=-1)
+    return np.where(out.valid[:, None], f, -np.inf), out.valid
+
+
+def _save(path: pathlib.Path, **arrays):
+    tmp = path.with_name(path.stem + ".tmp.npz")
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+def run(out: pathlib.Path, config: dict) -> dict:
+    """Run (or resume, or extend) the experiment of `config` in folder `out`; returns the summary."""
+    out.mkdir(parents=True, exist_ok=True)
+    config_path = out / "config.json"
+    if config_path.exists():
+        previous = json.loads(config_path.read_text())
+        differ = {k: (previous.get(k), v) for k, v in config.items() if k != "generations" and previous.get(k) != v}
+        if differ:
+            raise ValueError(f"{out} holds a run with other settings (old, new): {differ}; "
+                             "use another --out")
+    config_path.write_text(json.dumps(config, indent=1))
+    sim = scene(config)
+    params = nsga2.Params(config["crossover"], config["bit_flip"])
+    runs, mu, length = config["runs"], config["population"], sim.n_disks
+    base = jax.random.PRNGKey(config["seed"])
+    ask = jax.jit(jax.vmap(nsga2.ask, (0, 0, None)))
+    tell = jax.jit(jax.vmap(nsga2.tell, (0, 0, 0, 0, None)))
+
+    checkpoint = out / "checkpoint.npz"
+    if checkpoint.exists():
+        saved = dict(np.load(checkpoint))
+        genomes, objectives = list(saved["genomes"]), list(saved["objectives"])
+        valid, wall = list(saved["valid"]), float(saved["wall_seconds"])
+    else:
+        keys = jax.random.split(jax.random.fold_in(base, 0), runs)
+        first = np.asarray(jax.vmap(lambda k: nsga2.init(k, mu, length))(keys))
+        start = time.perf_counter()
+        f, ok = _objectives(first.reshape(-1, length), sim)
+        genomes, objectives, valid = [first], [f.reshape(runs, mu, 2)], [ok.reshape(runs, mu)]
+        wall = time.perf_counter() - start
+        _save(checkpoint, genomes=np.stack(genomes), objectives=np.stack(objectives), valid=np.stack(valid),
+              wall_seconds=wall)
+    state = nsga2.State(jnp.asarray(genomes[-1]), jnp.asarray(objectives[-1]),
+                        jnp.full(runs, len(genomes) - 1, jnp.int32))
+
+    done = len(genomes) - 1
+    bar = tqdm(range(done + 1, config["generations"] + 1), initial=done, total=config["generations"],
+               desc="generation")
+    for g in bar:
+        start = time.perf_counter()
+        keys = jax.random.split(jax.random.fold_in(base, g), runs)
+        offspring = np.asarray(ask(keys, state, params))
+        f, ok = _objectives(offspring.reshape(-1, length), sim)
+        state = tell(keys, state, offspring, f.reshape(runs, mu, 2), params)
+        wall += time.perf_counter() - start
+        genomes.append(np.asarray(state.population))
+        objectives.append(np.asarray(state.objectives))
+        valid.append(np.isfinite(objectives[-1]).all(-1))
+        _save(checkpoint, genomes=np.stack(genomes), objectives=np.stack(objectives), valid=np.stack(valid),
+              wall_seconds=wall)
+        best = np.where(np.isfinite(objectives[-1]), objectives[-1], np.nan)
+        bar.set_postfix(AND=f"{np.nanmax(best[..., 0]):.3g}", XOR=f"{np.nanmax(best[..., 1]):.3g}",
+                        HV=f"{np.mean([nsga2.hypervolume(o) for o in objectives[-1]]):.3g}",
+                        evals_per_s=f"{runs * mu / (time.perf_counter() - start):.0f}",
+                        invalid=int((~ok).sum()))
+    return _finish(out, config, np.stack(genomes), np.stack(objectives), np.stack(valid), wall)
+
+
+def _finish(out, config, genomes, objectives, valid, wall) -> dict:
+    from jaxgran import plot
+
+    hv = np.array([[nsga2.hypervolume(o, REFERENCE_POINT) for o in gen] for gen in objectives])
+    np.savez(out / "history.npz", genomes=genomes, objectives=objectives, valid=valid, hypervolume=hv)
+    front = []
+    for r in range(config["runs"]):
+        f = objectives[-1, r]
+        rank = np.asarray(nsga2.non_dominated_rank(f))
+        seen = set()
+        for i in np.flatnonzero((rank == 0) & np.isfinite(f).all(-1)):
+            genome = "".join(map(str, genomes[-1, r, i]))
+            if genome not in seen:
+                seen.add(genome)
+                front.append({"run": r, "genome": genome, "andness": float(f[i, 0]), "xorness": float(f[i, 1])})
+    (out / "front.json").write_text(json.dumps(front, indent=1))
+    n_generations = len(genomes) - 1
+    summary = {
+        "hypervolume_reference_point": {"andness": REFERENCE_POINT[0], "xorness": REFERENCE_POINT[1]},
+        "final_hypervolume": {"per_run": hv[-1].tolist(), "mean": float(hv[-1].mean()), "std": float(hv[-1].std())},
+        "best_andness": float(np.max(np.where(valid[-1], objectives[-1, ..., 0], -np.inf))),
+        "best_xorness": float(np.max(np.where(valid[-1], objectives[-1, ..., 1], -np.inf))),
+        "generations": n_generations,
+        "evaluations": int(config["runs"] * config["population"] * (n_generations + 1)),
+        "distinct_final_materials_per_run": [len({g.tobytes() for g in genomes[-1, r]}) for r in range(config["runs"])],
+        "wall_seconds": wall,
+        "devices": [str(d) for d in jax.devices()],
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    plot.progress(objectives, out / "progress.png")
+    plot.fronts(objectives[:, 0], out / "fronts.png")
+    plot.pareto_configs(front, scene(config), out / "pareto_configs.png")
+    return summary

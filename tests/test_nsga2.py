@@ -1,0 +1,90 @@
+"""NSGA-II pieces against pymoo (non-dominated sorting) and DEAP (crowding distance)."""
+
+import jax
+import numpy as np
+import pytest
+from deap import base, creator, tools
+from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+
+from jaxgran.search import nsga2
+
+
+def objective_sets():
+    rng = np.random.default_rng(3)
+    for m in (2, 3):
+        for n in (1, 2, 17, 60):
+            yield rng.integers(0, 6, (n, m)).astype(float)  # many ties and duplicates
+            yield rng.normal(size=(n, m))
+
+
+def pymoo_rank(f):
+    rank = np.empty(len(f), int)
+    for r, front in enumerate(NonDominatedSorting().do(-f)):
+        rank[front] = r
+    return rank
+
+
+def deap_crowding(f, rank):
+    m = f.shape[1]
+    if not hasattr(creator, f"Max{m}"):
+        creator.create(f"Max{m}", base.Fitness, weights=(1.0,) * m)
+        creator.create(f"Individual{m}", list, fitness=getattr(creator, f"Max{m}"))
+    distance = np.empty(len(f))
+    for r in np.unique(rank):
+        members = np.flatnonzero(rank == r)
+        front = []
+        for i in members:
+            individual = getattr(creator, f"Individual{m}")([])
+            individual.fitness.values = tuple(f[i])
+            front.append(individual)
+        tools.emo.assignCrowdingDist(front)
+        distance[members] = [ind.fitness.crowding_dist for ind in front]
+    return distance
+
+
+@pytest.mark.parametrize("f", list(objective_sets()))
+def test_rank_and_crowding_match_references(f):
+    rank = np.asarray(jax.jit(nsga2.non_dominated_rank)(f))
+    np.testing.assert_array_equal(rank, pymoo_rank(f))
+    crowd = np.asarray(jax.jit(nsga2.crowding_distance)(f, rank))
+    np.testing.assert_allclose(crowd, deap_crowding(f, rank), rtol=1e-12)
+
+
+@pytest.mark.parametrize("f", [f for f in objective_sets() if len(f) > 2])
+def test_survivors_are_a_valid_selection(f):
+    k = len(f) // 2
+    keep = np.asarray(nsga2.survive(f, k))
+    assert len(set(keep.tolist())) == k
+    rank = pymoo_rank(f)
+    crowd = deap_crowding(f, rank)
+    cut = rank[keep].max()
+    assert (np.isin(np.flatnonzero(rank < cut), keep)).all()  # every better front whole
+    dropped = np.setdiff1d(np.flatnonzero(rank == cut), keep)
+    if len(dropped):
+        assert crowd[keep[rank[keep] == cut]].min() >= crowd[dropped].max()
+
+
+def test_invalid_individuals_rank_last():
+    f = np.array([[1.0, 2.0], [-np.inf, -np.inf], [0.1, 0.1], [3.0, 0.5]])
+    rank = np.asarray(nsga2.non_dominated_rank(f))
+    assert rank[1] == rank.max() and (rank[[0, 2, 3]] < rank[1]).all()
+    assert 1 not in np.asarray(nsga2.survive(f, 3)).tolist()
+
+
+def test_variation_statistics():
+    key = jax.random.PRNGKey(0)
+    zeros = np.zeros((50, 30), np.int8)
+    state = nsga2.start(zeros, np.zeros((50, 2)))
+    ask = jax.jit(lambda k, s, p: jax.vmap(lambda kk: nsga2.ask(kk, s, p))(jax.random.split(k, 400)))
+    mutants = np.asarray(ask(key, state, nsga2.Params(crossover=0.0, bit_flip=0.05)))
+    assert abs(mutants.mean() - 0.05) < 0.003
+    half = np.concatenate([zeros[:25], 1 - zeros[25:]])
+    children = np.asarray(ask(key, nsga2.start(half, np.zeros((50, 2))), nsga2.Params(0.2, 0.0)))
+    mixed = (children.min(-1) != children.max(-1)).mean()  # only a crossover of unlike parents mixes
+    assert abs(mixed - 0.2 * 0.5) < 0.01
+
+
+def test_hypervolume():
+    assert nsga2.hypervolume(np.array([[1.0, 1.0]])) == 1.0
+    np.testing.assert_allclose(nsga2.hypervolume(np.array([[2.0, 1.0], [1.0, 2.0], [0.5, 0.5]])), 3.0)
+    assert nsga2.hypervolume(np.array([[np.inf, 1.0], [-1.0, 2.0]])) == 0.0
