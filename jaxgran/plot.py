@@ -83,3 +83,22 @@ def pareto_configs(front: list, scene: Scene, path, limit: int = 12) -> None:
     fig.suptitle("final Pareto front (dark = stiff, red = inputs, blue = output)", fontsize=9)
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def histograms(result: dict, path) -> None:
+    """Fig. 3c: histograms of random materials' AND-ness and XOR-ness, best and worst marked."""
+    keys = [("andness", "AND-ness (w1)"), ("xorness", "XOR-ness (w2)"), ("xorness_w1", "XOR-ness (w1, authors')")]
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.5), constrained_layout=True)
+    valid = result["valid"]
+    for ax, (key, label) in zip(axes, keys):
+        v = result[key][valid]
+        ax.hist(v, bins=np.geomspace(v.min(), v.max(), 40), color="0.6")
+        ax.set_xscale("log")
+        for value, name, color in ((v.min(), "worst", "C3"), (v.max(), "best", "C2")):
+            ax.axvline(value, color=color, label=f"{name} {value:.3g}")
+        ax.set_xlabel(label)
+        ax.set_ylabel("materials")
+        ax.legend(fontsize=8)
+    fig.suptitle(f"{valid.sum()} random materials", fontsize=10)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
