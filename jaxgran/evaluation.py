@@ -1,12 +1,13 @@
-"""`evaluate(genomes, scene)`: a whole population, relaxed, driven and measured in one jitted call.
+"""`evaluate(genomes, scene)`: a whole population, relaxed, driven and measured at once.
 
 For each genome: FIRE from the ideal lattice, the spectrum and band gap at the relaxed state, and one
-driven run per (frequency, driven case); gains and objectives follow. The population is split over all
-devices with `jax.shard_map` (every CPU core is a device, see `jaxgran/__init__.py`); each device runs
-its genomes independently, so results do not depend on the number of devices.
+driven run per (frequency, driven case); gains and objectives follow. Two jitted calls do the work, each
+over the whole population (FIRE and dynamical matrices; then every driven run), split over all devices
+with `jax.shard_map` (every CPU core is a device, see `jaxgran/__init__.py`); each device runs its
+genomes independently, so results do not depend on the number of devices beyond rounding.
 
-In the physical model with `Scene.candidate_shells` set, each driven run computes its nearest
-candidates only and proves as it goes that no other pair came into contact (`physics.close_segment`);
+In the physical model with `Scene.candidate_shells` set, each driven run computes the lattice-shell
+pairs only and proves as it goes that no other pair came into contact (`physics.close_segment`);
 the runs it cannot prove are run again with all pairs (a second jitted call over those runs only), and
 `Evaluation.exact_fallback` says which genomes needed it.
 """
@@ -121,8 +122,6 @@ def _runs(scene: Scene, s, r, w, amplitudes, bin0):
     return first(out.bins), first(out.contacts.unproven), first(out.finite), first(out.contacts.rebuilds)
 
 
-# Relaxation and driving are two jitted calls: fused into one program split over two CPU devices,
-# jax 0.10.1 hangs (both device threads idle) once the FIRE while_loop feeds the driven scans.
 @functools.partial(jax.jit, static_argnums=(1, 2))
 def _relax_batch(s: Array, scene: Scene, n_devices: int):
     """FIRE and dynamical matrices of a population `s [G, N]`, split over devices."""
