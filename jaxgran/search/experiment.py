@@ -46,7 +46,8 @@ def default_config(**changes) -> dict:
 
 def scene(config: dict):
     """The Scene of an experiment: its preset and dtype, with the `scene` field changes applied."""
-    return jaxgran.preset(config["preset"], dtype=config["dtype"], **config["scene"])
+    changes = {k: tuple(v) if isinstance(v, list) else v for k, v in config["scene"].items()}
+    return jaxgran.preset(config["preset"], dtype=config["dtype"], **changes)
 
 
 def _objectives(genomes: np.ndarray, scene) -> tuple[np.ndarray, np.ndarray]:
@@ -65,6 +66,7 @@ def _save(path: pathlib.Path, **arrays):
 def run(out: pathlib.Path, config: dict) -> dict:
     """Run (or resume, or extend) the experiment of `config` in folder `out`; returns the summary."""
     out.mkdir(parents=True, exist_ok=True)
+    config = json.loads(json.dumps(config))  # as it reads back from config.json (tuples become lists)
     config_path = out / "config.json"
     if config_path.exists():
         previous = json.loads(config_path.read_text())
