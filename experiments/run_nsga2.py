@@ -2,10 +2,11 @@
 
     python experiments/run_nsga2.py [--population 50] [--generations 250] [--runs 5] [--seed 0]
                                     [--preset physical|gecco2022] [--dtype float64|float32]
-                                    [--crossover 0.2] [--bit-flip 0.05] [--set FIELD=VALUE ...]
+                                    [--crossover 0.2] [--bit-flip 0.05] [--distinct] [--set FIELD=VALUE ...]
                                     [--out runs/nsga2-...]
 
 Re-running the same command on the same --out resumes; a larger --generations extends a finished run.
+A material already simulated in the run is never simulated again (its objectives are cached).
 """
 
 import argparse
@@ -30,6 +31,8 @@ def main() -> int:
     parser.add_argument("--dtype", default=defaults["dtype"], choices=["float64", "float32"])
     parser.add_argument("--crossover", type=float, default=defaults["crossover"])
     parser.add_argument("--bit-flip", type=float, default=defaults["bit_flip"])
+    parser.add_argument("--distinct", action="store_true",
+                        help="eliminate duplicate offspring, as pymoo does (off: the paper's loop)")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="change a Scene field, as in `python -m jaxgran evaluate`")
     parser.add_argument("--out", type=pathlib.Path, default=None)
@@ -38,7 +41,7 @@ def main() -> int:
         config = experiment.default_config(population=args.population, generations=args.generations,
                                            runs=args.runs, seed=args.seed, preset=args.preset,
                                            dtype=args.dtype, crossover=args.crossover, bit_flip=args.bit_flip,
-                                           scene=parse_assignments(jaxgran.preset(args.preset), args.set))
+                                           distinct=args.distinct, scene=parse_assignments(jaxgran.preset(args.preset), args.set))
         out = args.out or pathlib.Path("runs") / f"nsga2-{args.preset}-{time.strftime('%Y%m%d-%H%M%S')}"
         summary = experiment.run(out, config)
     except ValueError as error:

@@ -54,10 +54,16 @@ def test_kill_resume_and_extend_are_bit_identical(tmp_path):
 
     summary = json.loads((tmp_path / "whole" / "summary.json").read_text())
     assert summary["generations"] == 6 and summary["evaluations"] == 2 * 6 * 7
+    assert 0 < summary["distinct_materials_simulated"] <= 2 * 6 * 7
     front = json.loads((tmp_path / "whole" / "front.json").read_text())
     assert front and set(front[0]) == {"run", "genome", "andness", "xorness"}
     for png in ("progress.png", "fronts.png", "pareto_configs.png"):
         assert (tmp_path / "whole" / png).stat().st_size > 10_000
+
+    distinct = nsga2(tmp_path / "distinct", 2, "--distinct")
+    assert distinct.returncode == 0, distinct.stderr
+    final = np.load(tmp_path / "distinct" / "history.npz")["genomes"][-1]
+    assert all(len({g.tobytes() for g in run}) == len(run) for run in final)
 
     refused = nsga2(killed, 6, "--seed", "1")
     assert refused.returncode == 2 and "other settings" in refused.stderr

@@ -88,3 +88,15 @@ def test_hypervolume():
     assert nsga2.hypervolume(np.array([[1.0, 1.0]])) == 1.0
     np.testing.assert_allclose(nsga2.hypervolume(np.array([[2.0, 1.0], [1.0, 2.0], [0.5, 0.5]])), 3.0)
     assert nsga2.hypervolume(np.array([[np.inf, 1.0], [-1.0, 2.0]])) == 0.0
+
+
+def test_distinct_offspring():
+    population = np.array(nsga2.init(jax.random.PRNGKey(1), 50, 30))
+    population[25:] = population[:25]  # a population full of duplicates, as the paper's loop makes
+    state = nsga2.start(population, np.zeros((50, 2)))
+    plain = np.asarray(nsga2.ask(jax.random.PRNGKey(2), state, nsga2.Params()))
+    distinct = np.asarray(jax.jit(nsga2.ask_distinct)(jax.random.PRNGKey(2), state, nsga2.Params()))
+    known = {g.tobytes() for g in population}
+    assert len({g.tobytes() for g in distinct}) == 50
+    assert not known & {g.tobytes() for g in distinct}
+    assert len({g.tobytes() for g in plain} - known) < 50  # plain variation repeats parents

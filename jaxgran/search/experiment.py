@@ -29,7 +29,7 @@ REFERENCE_POINT = (0.0, 0.0)  # hypervolume reference: AND-ness = XOR-ness = 0
 
 def default_config(**changes) -> dict:
     config = dict(population=50, generations=250, runs=5, seed=0, preset="physical", dtype="float64",
-                  crossover=0.2, bit_flip=0.05, scene={})
+                  crossover=0.2, bit_flip=0.05, distinct=False, scene={})
     unknown = set(changes) - set(config)
     if unknown:
         raise ValueError(f"unknown experiment settings {sorted(unknown)}")
@@ -50,11 +50,29 @@ def scene(config: dict):
     return jaxgran.preset(config["preset"], dtype=config["dtype"], **changes)
 
 
-def _objectives(genomes: np.ndarray, scene) -> tuple[np.ndarray, np.ndarray]:
-    """`[n, 2]` (AND-ness, XOR-ness), `-inf` where invalid; and the valid flags `[n]`."""
-    out = jaxgran.evaluate(genomes, scene)
-    f = np.stack([out.andness, out.xorness], axis=-1)
-    return np.where(out.valid[:, None], f, -np.inf), out.valid
+class _Cache:
+    """Objectives of every genome simulated so far: no material is simulated twice."""
+
+    def __init__(self, scene):
+        self.scene, self.known = scene, {}
+
+    def objectives(self, genomes: np.ndarray) -> np.ndarray:
+        """`[n, 2]` (AND-ness, XOR-ness) of `genomes [n, L]`, `-inf` where invalid."""
+        keys = [g.tobytes() for g in genomes]
+        new = list(dict.fromkeys(k for k in keys if k not in self.known))
+        if new:
+            batch = np.stack([np.frombuffer(k, np.int8) for k in new])
+            bucket = 1 << (len(batch) - 1).bit_length()  # few batch shapes, few compilations
+            padded = np.concatenate([batch, np.repeat(batch[:1], bucket - len(batch), axis=0)])
+            out = jaxgran.evaluate(padded, self.scene)
+            f = np.where(out.valid[:, None], np.stack([out.andness, out.xorness], axis=-1), -np.inf)
+            self.known.update(zip(new, f[: len(new)]))
+        return np.stack([self.known[k] for k in keys])
+
+
+def _objectives(cache: _Cache, genomes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    f = cache.objectives(genomes)
+    return f, np.isfinite(f).all(-1)
 
 
 def _save(path: pathlib.Path, **arrays):
@@ -79,23 +97,24 @@ def run(out: pathlib.Path, config: dict) -> dict:
     params = nsga2.Params(config["crossover"], config["bit_flip"])
     runs, mu, length = config["runs"], config["population"], sim.n_disks
     base = jax.random.PRNGKey(config["seed"])
-    ask = jax.jit(jax.vmap(nsga2.ask, (0, 0, None)))
+    ask = jax.jit(jax.vmap(nsga2.ask_distinct if config["distinct"] else nsga2.ask, (0, 0, None)))
+    cache = _Cache(sim)
     tell = jax.jit(jax.vmap(nsga2.tell, (0, 0, 0, 0, None)))
 
     checkpoint = out / "checkpoint.npz"
     if checkpoint.exists():
         saved = dict(np.load(checkpoint))
         genomes, objectives = list(saved["genomes"]), list(saved["objectives"])
-        valid, wall = list(saved["valid"]), float(saved["wall_seconds"])
+        valid, wall, simulated = list(saved["valid"]), float(saved["wall_seconds"]), list(saved["simulated"])
+        cache.known.update((g.tobytes(), f) for g, f in zip(saved["cache_genomes"], saved["cache_objectives"]))
     else:
         keys = jax.random.split(jax.random.fold_in(base, 0), runs)
         first = np.asarray(jax.vmap(lambda k: nsga2.init(k, mu, length))(keys))
         start = time.perf_counter()
-        f, ok = _objectives(first.reshape(-1, length), sim)
+        f, ok = _objectives(cache, first.reshape(-1, length))
         genomes, objectives, valid = [first], [f.reshape(runs, mu, 2)], [ok.reshape(runs, mu)]
-        wall = time.perf_counter() - start
-        _save(checkpoint, genomes=np.stack(genomes), objectives=np.stack(objectives), valid=np.stack(valid),
-              wall_seconds=wall)
+        wall, simulated = time.perf_counter() - start, [len(cache.known)]
+        _save_checkpoint(checkpoint, cache, genomes, objectives, valid, simulated, wall)
     state = nsga2.State(jnp.asarray(genomes[-1]), jnp.asarray(objectives[-1]),
                         jnp.full(runs, len(genomes) - 1, jnp.int32))
 
@@ -106,27 +125,36 @@ def run(out: pathlib.Path, config: dict) -> dict:
         start = time.perf_counter()
         keys = jax.random.split(jax.random.fold_in(base, g), runs)
         offspring = np.asarray(ask(keys, state, params))
-        f, ok = _objectives(offspring.reshape(-1, length), sim)
+        f, ok = _objectives(cache, offspring.reshape(-1, length))
         state = tell(keys, state, offspring, f.reshape(runs, mu, 2), params)
         wall += time.perf_counter() - start
         genomes.append(np.asarray(state.population))
         objectives.append(np.asarray(state.objectives))
         valid.append(np.isfinite(objectives[-1]).all(-1))
-        _save(checkpoint, genomes=np.stack(genomes), objectives=np.stack(objectives), valid=np.stack(valid),
-              wall_seconds=wall)
+        simulated.append(len(cache.known))
+        _save_checkpoint(checkpoint, cache, genomes, objectives, valid, simulated, wall)
         best = np.where(np.isfinite(objectives[-1]), objectives[-1], np.nan)
         bar.set_postfix(AND=f"{np.nanmax(best[..., 0]):.3g}", XOR=f"{np.nanmax(best[..., 1]):.3g}",
                         HV=f"{np.mean([nsga2.hypervolume(o) for o in objectives[-1]]):.3g}",
                         evals_per_s=f"{runs * mu / (time.perf_counter() - start):.0f}",
                         invalid=int((~ok).sum()))
-    return _finish(out, config, np.stack(genomes), np.stack(objectives), np.stack(valid), wall)
+    return _finish(out, config, np.stack(genomes), np.stack(objectives), np.stack(valid), np.array(simulated), wall)
 
 
-def _finish(out, config, genomes, objectives, valid, wall) -> dict:
+def _save_checkpoint(path, cache, genomes, objectives, valid, simulated, wall):
+    known = list(cache.known.items())
+    _save(path, genomes=np.stack(genomes), objectives=np.stack(objectives), valid=np.stack(valid),
+          simulated=np.array(simulated), wall_seconds=wall,
+          cache_genomes=np.stack([np.frombuffer(k, np.int8) for k, _ in known]),
+          cache_objectives=np.stack([f for _, f in known]))
+
+
+def _finish(out, config, genomes, objectives, valid, simulated, wall) -> dict:
     from jaxgran import plot
 
     hv = np.array([[nsga2.hypervolume(o, REFERENCE_POINT) for o in gen] for gen in objectives])
-    np.savez(out / "history.npz", genomes=genomes, objectives=objectives, valid=valid, hypervolume=hv)
+    np.savez(out / "history.npz", genomes=genomes, objectives=objectives, valid=valid, hypervolume=hv,
+             simulated=simulated)
     front = []
     for r in range(config["runs"]):
         f = objectives[-1, r]
@@ -146,6 +174,7 @@ def _finish(out, config, genomes, objectives, valid, wall) -> dict:
         "best_xorness": float(np.max(np.where(valid[-1], objectives[-1, ..., 1], -np.inf))),
         "generations": n_generations,
         "evaluations": int(config["runs"] * config["population"] * (n_generations + 1)),
+        "distinct_materials_simulated": int(simulated[-1]),
         "distinct_final_materials_per_run": [len({g.tobytes() for g in genomes[-1, r]}) for r in range(config["runs"])],
         "wall_seconds": wall,
         "devices": [str(d) for d in jax.devices()],

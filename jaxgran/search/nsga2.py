@@ -106,6 +106,19 @@ def ask(key: Array, state: State, params: Params) -> Array:
     return jnp.where(crossover, child, mutant)
 
 
+def ask_distinct(key: Array, state: State, params: Params, attempts: int = 4) -> Array:
+    """Offspring as `ask`, with duplicates eliminated as pymoo does: `attempts` batches are drawn and
+    the first `mu` that repeat neither a parent nor an earlier offspring are kept (topped up with
+    repeats only when fewer are distinct)."""
+    mu = state.population.shape[0]
+    draws = jax.vmap(lambda k: ask(k, state, params))(jax.random.split(key, attempts)).reshape(attempts * mu, -1)
+    same = jnp.all(draws[:, None, :] == draws[None, :, :], axis=-1)
+    earlier = jnp.any(jnp.tril(same, k=-1), axis=1)
+    known = jnp.any(jnp.all(draws[:, None, :] == state.population[None, :, :], axis=-1), axis=1)
+    order = jnp.argsort(earlier | known, stable=True)
+    return draws[order[:mu]]
+
+
 def tell(key: Array, state: State, offspring: Array, objectives: Array, params: Params) -> State:
     """(mu + lambda) survival over the parents and their evaluated offspring."""
     del key, params  # survival is deterministic
