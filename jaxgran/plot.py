@@ -68,9 +68,10 @@ def draw_material(ax, genome: str, scene: Scene, title: str = "") -> None:
 
 
 def pareto_configs(front: list, scene: Scene, path, limit: int = 12) -> None:
-    """Fig. 4: the final front's materials (records with `genome`, `andness`, `xorness`)."""
-    front = sorted(front, key=lambda d: d["andness"])[:limit] if len(front) > limit else sorted(
-        front, key=lambda d: d["andness"])
+    """Fig. 4: the final front's materials (records with `genome`, `andness`, `xorness`), at most
+    `limit` of them, evenly spread from the most XOR-like to the most AND-like."""
+    front = sorted(front, key=lambda d: d["andness"])
+    front = [front[i] for i in np.unique(np.linspace(0, len(front) - 1, min(limit, len(front))).round().astype(int))]
     cols = min(4, max(1, len(front)))
     rows = max(1, -(-len(front) // cols))
     fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 2.3 * rows), squeeze=False, constrained_layout=True)
