@@ -1,9 +1,9 @@
 """The paper's NSGA-II experiment: several independent runs advanced together, checkpointed every
 generation into a run folder of plain files, resumable bit for bit.
 
-Generation `g` of every run draws its randomness from `fold_in(PRNGKey(seed), g)`, and each generation
-evaluates the same batch (runs x population offspring), so a resumed or extended run repeats exactly
-what an uninterrupted one computes.
+Generation `g` of every run draws its randomness from `fold_in(PRNGKey(seed), g)`, and the cache of
+simulated materials is checkpointed with the populations, so a resumed or extended run simulates the
+same new materials in the same batches, and repeats exactly what an uninterrupted one computes.
 
 Folder: `config.json`, `checkpoint.npz` (rewritten atomically each generation), and at the end
 `history.npz`, `front.json`, `summary.json` and the figures of `jaxgran.plot`.
@@ -70,11 +70,6 @@ class _Cache:
         return np.stack([self.known[k] for k in keys])
 
 
-def _objectives(cache: _Cache, genomes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    f = cache.objectives(genomes)
-    return f, np.isfinite(f).all(-1)
-
-
 def _save(path: pathlib.Path, **arrays):
     tmp = path.with_name(path.stem + ".tmp.npz")
     np.savez(tmp, **arrays)
@@ -105,16 +100,15 @@ def run(out: pathlib.Path, config: dict) -> dict:
     if checkpoint.exists():
         saved = dict(np.load(checkpoint))
         genomes, objectives = list(saved["genomes"]), list(saved["objectives"])
-        valid, wall, simulated = list(saved["valid"]), float(saved["wall_seconds"]), list(saved["simulated"])
+        wall, simulated = float(saved["wall_seconds"]), list(saved["simulated"])
         cache.known.update((g.tobytes(), f) for g, f in zip(saved["cache_genomes"], saved["cache_objectives"]))
     else:
         keys = jax.random.split(jax.random.fold_in(base, 0), runs)
         first = np.asarray(jax.vmap(lambda k: nsga2.init(k, mu, length))(keys))
         start = time.perf_counter()
-        f, ok = _objectives(cache, first.reshape(-1, length))
-        genomes, objectives, valid = [first], [f.reshape(runs, mu, 2)], [ok.reshape(runs, mu)]
+        genomes, objectives = [first], [cache.objectives(first.reshape(-1, length)).reshape(runs, mu, 2)]
         wall, simulated = time.perf_counter() - start, [len(cache.known)]
-        _save_checkpoint(checkpoint, cache, genomes, objectives, valid, simulated, wall)
+        _save_checkpoint(checkpoint, cache, genomes, objectives, simulated, wall)
     state = nsga2.State(jnp.asarray(genomes[-1]), jnp.asarray(objectives[-1]),
                         jnp.full(runs, len(genomes) - 1, jnp.int32))
 
@@ -125,33 +119,33 @@ def run(out: pathlib.Path, config: dict) -> dict:
         start = time.perf_counter()
         keys = jax.random.split(jax.random.fold_in(base, g), runs)
         offspring = np.asarray(ask(keys, state, params))
-        f, ok = _objectives(cache, offspring.reshape(-1, length))
+        f = cache.objectives(offspring.reshape(-1, length))
         state = tell(keys, state, offspring, f.reshape(runs, mu, 2), params)
         wall += time.perf_counter() - start
         genomes.append(np.asarray(state.population))
         objectives.append(np.asarray(state.objectives))
-        valid.append(np.isfinite(objectives[-1]).all(-1))
         simulated.append(len(cache.known))
-        _save_checkpoint(checkpoint, cache, genomes, objectives, valid, simulated, wall)
+        _save_checkpoint(checkpoint, cache, genomes, objectives, simulated, wall)
         best = np.where(np.isfinite(objectives[-1]), objectives[-1], np.nan)
         bar.set_postfix(AND=f"{np.nanmax(best[..., 0]):.3g}", XOR=f"{np.nanmax(best[..., 1]):.3g}",
                         HV=f"{np.mean([nsga2.hypervolume(o) for o in objectives[-1]]):.3g}",
                         evals_per_s=f"{runs * mu / (time.perf_counter() - start):.0f}",
-                        invalid=int((~ok).sum()))
-    return _finish(out, config, np.stack(genomes), np.stack(objectives), np.stack(valid), np.array(simulated), wall)
+                        invalid=int((~np.isfinite(f).all(-1)).sum()))
+    return _finish(out, config, np.stack(genomes), np.stack(objectives), np.array(simulated), wall)
 
 
-def _save_checkpoint(path, cache, genomes, objectives, valid, simulated, wall):
+def _save_checkpoint(path, cache, genomes, objectives, simulated, wall):
     known = list(cache.known.items())
-    _save(path, genomes=np.stack(genomes), objectives=np.stack(objectives), valid=np.stack(valid),
+    _save(path, genomes=np.stack(genomes), objectives=np.stack(objectives),
           simulated=np.array(simulated), wall_seconds=wall,
           cache_genomes=np.stack([np.frombuffer(k, np.int8) for k, _ in known]),
           cache_objectives=np.stack([f for _, f in known]))
 
 
-def _finish(out, config, genomes, objectives, valid, simulated, wall) -> dict:
+def _finish(out, config, genomes, objectives, simulated, wall) -> dict:
     from jaxgran import plot
 
+    valid = np.isfinite(objectives).all(-1)  # invalid individuals carry -inf objectives
     hv = np.array([[nsga2.hypervolume(o, REFERENCE_POINT) for o in gen] for gen in objectives])
     np.savez(out / "history.npz", genomes=genomes, objectives=objectives, valid=valid, hypervolume=hv,
              simulated=simulated)
