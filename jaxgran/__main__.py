@@ -1,4 +1,8 @@
-"""Command line: `python -m jaxgran evaluate GENOME... [--preset P] [--dtype D] [--set F=V ...] [--json]`.
+"""Command line.
+
+    python -m jaxgran evaluate GENOME... [--preset P] [--dtype D] [--set F=V ...] [--json]
+    python -m jaxgran half-adder GENOME... [--preset P] [--dtype D] [--set F=V ...]
+                                 [--drive superposed|sequential] [--json]
 
 Bad input exits with status 2 and one line on stderr, nothing on stdout.
 """
@@ -57,25 +61,49 @@ def _table(records: list[dict], scene: Scene) -> str:
     return "\n".join(lines)
 
 
+def _half_adder_table(records: list[dict]) -> str:
+    head = (f"{'genome':<30}  {'carry 00/01/10/11 (x1e-3)':>27} {'C':>6}  {'sum 00/01/10/11 (x1e-3)':>27} "
+            f"{'S':>6}")
+    lines = [head, "-" * len(head)]
+    cases = ("00", "01", "10", "11")
+    for r in records:
+        out = lambda d: " ".join(f"{1e3 * d[c]:6.3f}" for c in cases)
+        lines.append(f"{r['genome']:<30}  {out(r['carry']):>27} {r['carry_contrast']:6.2f}  {out(r['sum']):>27} "
+                     f"{r['sum_contrast']:6.2f}" + ("" if r["valid"] else "  INVALID"))
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
-    parser = _Parser(prog="python -m jaxgran", description=__doc__)
+    parser = _Parser(prog="python -m jaxgran", description=__doc__,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
-    ev = sub.add_parser("evaluate", help="relax, drive and measure genomes")
-    ev.add_argument("genomes", nargs="+", metavar="GENOME", help="bit strings, 1 = stiff disk")
-    ev.add_argument("--preset", default="physical", choices=sorted(PRESETS))
-    ev.add_argument("--dtype", default="float64", choices=DTYPES)
-    ev.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                    help="change a Scene field (tuples comma-separated, 'none' for None)")
-    ev.add_argument("--json", action="store_true", help="print one JSON list, one object per genome")
+    ev = sub.add_parser("evaluate", help="relax, drive and measure genomes (AND-ness, XOR-ness, gains)")
+    ha = sub.add_parser("half-adder", help="carry (AND at w1) and sum (XOR at w2) outputs of all four cases")
+    ha.add_argument("--drive", default="superposed", choices=("superposed", "sequential"))
+    for p in (ev, ha):
+        p.add_argument("genomes", nargs="+", metavar="GENOME", help="bit strings, 1 = stiff disk")
+        p.add_argument("--preset", default="physical", choices=sorted(PRESETS))
+        p.add_argument("--dtype", default="float64", choices=DTYPES)
+        p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                       help="change a Scene field (tuples comma-separated, 'none' for None)")
+        p.add_argument("--json", action="store_true", help="print one JSON list, one object per genome")
     try:
         args = parser.parse_args(argv)
         scene = _scene(args)
         from jaxgran.evaluation import as_genomes, evaluate
 
         as_genomes(args.genomes, scene)
+        if args.command == "half-adder" and len(scene.frequencies) != 2:
+            raise ValueError(f"a half adder reads two frequencies (carry, sum), got {scene.frequencies}")
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    if args.command == "half-adder":
+        from jaxgran import multifunction
+
+        records = multifunction.half_adder(multifunction.respond(args.genomes, scene, drive=args.drive))
+        print(json.dumps(records, indent=1) if args.json else _half_adder_table(records))
+        return 0
     records = _records(evaluate(args.genomes, scene), scene)
     print(json.dumps(records, indent=1) if args.json else _table(records, scene))
     return 0

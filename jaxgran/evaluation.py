@@ -93,11 +93,11 @@ def _pad(arrays, multiple: int):
 
 
 def _drive_plan(scene: Scene):
-    """Per run `(w [R], amplitudes [R, 2], bin0 [R], fraction [R])`, runs ordered (frequency, case)."""
+    """Per run `(w [R, 1], amplitudes [R, 2], bin0 [R, 1], fraction [R, 1])`, ordered (frequency, case)."""
     amps = gates.case_amplitudes(scene.amplitude)
     plan = [(w, a, *spectra.frequency_bins(scene, w)) for w in scene.frequencies for a in amps]
     w, a, b, f = zip(*plan)
-    return np.array(w), np.stack(a), np.array(b, np.int32), np.array(f)
+    return np.array(w)[:, None], np.stack(a), np.array(b, np.int32)[:, None], np.array(f)[:, None]
 
 
 def _materials(s, scene: Scene):
@@ -111,13 +111,14 @@ def _materials(s, scene: Scene):
 
 
 def _runs(scene: Scene, s, r, w, amplitudes, bin0):
-    """Driven runs of `G` materials, `R` each: `s [G, N]`, `r [G, N, 2]`, `w, bin0 [G, R]`,
-    `amplitudes [G, R, 2]`. Returns complex bins `[G, R, 2]`, unproven contacts, finite and list
-    rebuilds `[G, R]`."""
-    g, n_runs = w.shape
+    """Driven runs of `G` materials, `R` each, `F` superposed tones: `s [G, N]`, `r [G, N, 2]`,
+    `w, bin0 [G, R, F]`, `amplitudes [G, R, 2]`. Returns complex bins `[G, R, F, 2]`, unproven
+    contacts, finite and list rebuilds `[G, R]`."""
+    g, n_runs = w.shape[:2]
     last = lambda a: jnp.moveaxis(jnp.repeat(a, n_runs, axis=0), 0, -1)  # [G, ...] -> [..., G*R]
-    out = physics.drive_fn(scene)(last(r), physics.stiffness(last(s), scene), w.reshape(-1),
-                                  amplitudes.reshape(-1, 2).T, bin0.reshape(-1))
+    flat = lambda a: jnp.moveaxis(a.reshape((g * n_runs,) + a.shape[2:]), 0, -1)  # [G, R, X] -> [X, G*R]
+    out = physics.drive_fn(scene)(last(r), physics.stiffness(last(s), scene), flat(w), flat(amplitudes),
+                                  flat(bin0))
     first = lambda a: jnp.moveaxis(a, -1, 0).reshape((g, n_runs) + a.shape[:-1])
     return first(out.bins), first(out.contacts.unproven), first(out.finite), first(out.contacts.rebuilds)
 
@@ -130,7 +131,7 @@ def _relax_batch(s: Array, scene: Scene, n_devices: int):
 
 @functools.partial(jax.jit, static_argnums=(5, 6))
 def _drive_batch(s, r, w, amplitudes, bin0, scene: Scene, n_devices: int):
-    """Driven runs of `M` materials, `R` runs each: `s [M, N]`, `r [M, N, 2]`, `w, bin0 [M, R]`,
+    """Driven runs of `M` materials, `R` runs each: `s [M, N]`, `r [M, N, 2]`, `w, bin0 [M, R, F]`,
     `amplitudes [M, R, 2]`; split over devices. Returns what `_runs` returns, with a leading `M`."""
     return _sharded(lambda *a: _runs(scene, *a), 5, n_devices)(s, r, w, amplitudes, bin0)
 
@@ -159,6 +160,40 @@ def relax(genomes, scene: Scene | None = None, n_devices: int | None = None):
     return jax.tree.map(lambda x: np.array(x[:g]), (relaxed, freqs))
 
 
+class Runs(NamedTuple):
+    """Driven runs of `G` materials, `R` each: complex DFT bins `[G, R, F, 2]` (two per tone), finite,
+    exact_fallback (re-run with all pairs) `[G, R]`, Verlet-list rebuilds `[G, R]` (numpy)."""
+
+    bins: np.ndarray
+    finite: np.ndarray
+    exact_fallback: np.ndarray
+    rebuilds: np.ndarray
+
+
+def drive(bits: np.ndarray, positions: np.ndarray, w: np.ndarray, amplitudes: np.ndarray, bin0: np.ndarray,
+          scene: Scene, n_devices: int | None = None) -> Runs:
+    """The same `R` driven runs for each of `G` relaxed materials, with the exact fallback.
+
+    `bits [G, N]`, relaxed `positions [G, N, 2]`; per run the tones `w [R, F]` and their DFT bins
+    `bin0 [R, F]`, and the input amplitudes `amplitudes [R, 2]`. Runs the guarded search could not
+    prove complete are run again with all pairs, in a second call over those runs only.
+    """
+    n_dev = _device_count(n_devices)
+    (padded, r), g = _pad([np.asarray(bits).astype(scene.dtype), np.asarray(positions)], n_dev)
+    tile = lambda a: np.broadcast_to(a, (len(padded),) + a.shape)
+    out = _drive_batch(padded, r, tile(w), tile(amplitudes), tile(bin0), scene, n_dev)
+    bins, unproven, finite, rebuilds = (np.array(x[:g]) for x in out)
+    if unproven.any():
+        gi, ri = np.nonzero(unproven)
+        m = len(gi)
+        bucket = max(n_dev, 1 << (m - 1).bit_length())  # few distinct shapes, few compilations
+        args, _ = _pad([padded[gi], r[gi], w[ri, None], amplitudes[ri, None], bin0[ri, None]], bucket)
+        exact = _drive_batch(*args, scene.replace(candidate_shells=None), n_dev)
+        bins[gi, ri] = np.asarray(exact[0])[:m, 0]
+        finite[gi, ri] = np.asarray(exact[2])[:m, 0]
+    return Runs(bins, finite, unproven, rebuilds)
+
+
 def evaluate(genomes, scene: Scene | None = None, n_devices: int | None = None) -> Evaluation:
     """Relax, drive and measure every genome; see `Evaluation` for what comes back.
 
@@ -172,23 +207,10 @@ def evaluate(genomes, scene: Scene | None = None, n_devices: int | None = None) 
     n_dev = _device_count(n_devices)
     relaxed, freqs = relax(bits, scene, n_dev)
     w, amplitudes, bin0, fraction = _drive_plan(scene)
-    (padded, positions), g = _pad([bits.astype(scene.dtype), relaxed.position], n_dev)
-    tile = lambda a: np.broadcast_to(a, (len(padded),) + a.shape)
-    runs = _drive_batch(padded, positions, tile(w), tile(amplitudes), tile(bin0), scene, n_dev)
-    bins, unproven, finite, rebuilds = (np.array(x[:g]) for x in runs)
-
-    if unproven.any():  # the guarded search could not prove these runs: run them with all pairs
-        gi, ri = np.nonzero(unproven)
-        m = len(gi)
-        bucket = max(n_dev, 1 << (m - 1).bit_length())  # few distinct shapes, few compilations
-        args, _ = _pad([bits[gi].astype(scene.dtype), relaxed.position[gi], w[ri, None],
-                        amplitudes[ri, None], bin0[ri, None]], bucket)
-        exact = _drive_batch(*args, scene.replace(candidate_shells=None), n_dev)
-        bins[gi, ri] = np.asarray(exact[0])[:m, 0]
-        finite[gi, ri] = np.asarray(exact[2])[:m, 0]
-
+    runs = drive(bits, relaxed.position, w, amplitudes, bin0, scene, n_dev)
     n_freq = len(scene.frequencies)
-    out_mag = np.asarray(spectra.interpolate(bins, fraction, scene.window)).reshape(g, n_freq, 3)
+    g = len(bits)
+    out_mag = np.asarray(spectra.interpolate(runs.bins, fraction, scene.window)).reshape(g, n_freq, 3)
     in_mag = np.array([spectra.input_magnitude(scene, wf) for wf in scene.frequencies])
     driven = (amplitudes != 0).sum(-1).reshape(n_freq, 3)
     gains = out_mag / (in_mag[:, None] * driven)
@@ -196,8 +218,8 @@ def evaluate(genomes, scene: Scene | None = None, n_devices: int | None = None) 
         freqs, scene.spectrum_cutoff)])
     and_ = np.asarray(gates.andness(gains[:, 0]))
     xor_ = np.asarray(gates.xorness(gains[:, -1]))
-    finite = finite.all(-1)
+    finite = runs.finite.all(-1)
     objectives_ok = np.isfinite(and_) & np.isfinite(xor_) & (and_ > 0) & (xor_ > 0)
     valid = np.asarray(relaxed.converged) & finite & objectives_ok
     return Evaluation(bits, and_, xor_, gains, band, np.asarray(freqs), relaxed, finite,
-                      unproven.any(-1), rebuilds.reshape(g, n_freq, 3), valid)
+                      runs.exact_fallback.any(-1), runs.rebuilds.reshape(g, n_freq, 3), valid)

@@ -361,7 +361,7 @@ def relax_fn(scene: Scene) -> Callable[[Stiffness], Relaxation]:
 
 # ---- driven run ----------------------------------------------------------------------------------
 class DriveResult(NamedTuple):
-    """Driven runs: the two DFT bins around each drive frequency (complex `[2, *B]`), the contact
+    """Driven runs: the two DFT bins around each drive frequency (complex `[F, 2, *B]`), the contact
     record, positions and velocities (`[N, 2, *B]`) at the end, whether each run stayed finite
     (`[*B]`), and the output disk's x over the recorded window (`[window, *B]`, when asked for)."""
 
@@ -374,13 +374,14 @@ class DriveResult(NamedTuple):
 
 
 def drive_fn(scene: Scene, record: bool = False) -> Callable:
-    """Driven velocity-Verlet runs exactly as SPEC.md section 4.
+    """Driven velocity-Verlet runs exactly as SPEC.md section 4, with `F` superposed tones.
 
-    Returns `run(r0 [N,2,*B], k: Stiffness, w [*B], amplitudes [2,*B], bin0 [*B]) -> DriveResult`.
-    The input disks follow `r0 + amplitudes*sin(w*n*dt)` in x (clamped in y); the DFT of the output
-    disk's x is accumulated over the recorded window at integer bins `bin0` and `bin0 + 1`. Forces
-    come from `candidate_pairs(scene)` (and the authors' Verlet list in gecco2022); with a partial
-    table, `contacts.unproven` says where `close_segment` could not prove it complete.
+    Returns `run(r0 [N,2,*B], k: Stiffness, w [F,*B], amplitudes [2,*B], bin0 [F,*B]) -> DriveResult`.
+    The input disks follow `r0 + amplitudes * sum_f sin(w_f*n*dt)` in x (clamped in y): `F = 1` is the
+    paper's single-frequency drive, `F > 1` the superposed drive of the half adder. The DFT of the
+    output disk's x is accumulated over the recorded window at integer bins `bin0` and `bin0 + 1` of
+    each tone. Forces come from `candidate_pairs(scene)` (and the authors' Verlet list in gecco2022);
+    with a partial table, `contacts.unproven` says where `close_segment` could not prove it complete.
     """
     dtype = jnp.dtype(scene.dtype)
     table = candidate_pairs(scene)
@@ -394,13 +395,14 @@ def drive_fn(scene: Scene, record: bool = False) -> Callable:
         r0 = jnp.asarray(r0, dtype)
         k_pairs, k_wall = pair_stiffness(k, table).astype(dtype), k.wall.astype(dtype)
         w, amplitudes = jnp.asarray(w, dtype), jnp.asarray(amplitudes, dtype)
-        bins = jnp.stack([bin0, bin0 + 1])
+        bin0 = jnp.asarray(bin0)
+        bins = jnp.stack([bin0, bin0 + 1], axis=1)  # [F, 2, *B]
         x_out0 = r0[out, 0]
 
         def step(carry, n, recording):
             x, v, a_old, c, acc = carry
             x = x + v * dt + a_old * (dt * dt / 2)
-            drive = jnp.sin(w * n.astype(dtype) * dt)
+            drive = jnp.sum(jnp.sin(w * n.astype(dtype) * dt), axis=0)
             for j, i in enumerate(scene.input_disks):
                 x = x.at[i].set(r0[i].at[0].add(amplitudes[j] * drive))
             c = track(scene, c, x)
@@ -411,18 +413,18 @@ def drive_fn(scene: Scene, record: bool = False) -> Callable:
             v = v + (a_old + a) * (dt / 2)
             if recording:  # the mean only enters bin 0, so the rest position is taken out
                 phase = (2 * math.pi / window) * ((bins * (n - start)) % window).astype(dtype)
-                acc = acc + (x[out, 0] - x_out0) * jnp.stack([jnp.cos(phase), -jnp.sin(phase)], axis=1)
+                acc = acc + (x[out, 0] - x_out0) * jnp.stack([jnp.cos(phase), -jnp.sin(phase)], axis=2)
             return (x, v, a, c, acc), (x[out, 0] if record and recording else None)
 
         zero = jnp.zeros_like(r0)
-        carry = (r0, zero, zero, contacts_at(scene, r0), jnp.zeros((2, 2) + w.shape, dtype))
+        carry = (r0, zero, zero, contacts_at(scene, r0), jnp.zeros(bins.shape[:2] + (2,) + w.shape[1:], dtype))
         carry, _ = jax.lax.scan(lambda cr, n: step(cr, n, False), carry, jnp.arange(start))
         carry, trace = jax.lax.scan(lambda cr, n: step(cr, n, True), carry, jnp.arange(start, scene.steps))
         x, v, _, c, acc = carry
         if guarded:
             c = close_segment(scene, others, c, x)
         finite = (jnp.all(jnp.isfinite(x), axis=(0, 1)) & jnp.all(jnp.isfinite(v), axis=(0, 1))
-                  & jnp.all(jnp.isfinite(acc), axis=(0, 1)))
-        return DriveResult(acc[:, 0] + 1j * acc[:, 1], c, x, v, finite, trace if record else None)
+                  & jnp.all(jnp.isfinite(acc), axis=(0, 1, 2)))
+        return DriveResult(acc[:, :, 0] + 1j * acc[:, :, 1], c, x, v, finite, trace if record else None)
 
     return run

@@ -12,34 +12,36 @@ from jaxgran import physics  # noqa: E402
 from jaxgran.scene import Scene  # noqa: E402
 
 
-def progress(objectives: np.ndarray, path) -> None:
-    """Fig. 3a: best AND-ness and XOR-ness per generation, mean and std over runs.
+def progress(objectives: np.ndarray, labels, path) -> None:
+    """Fig. 3a: the best value of each objective per generation, mean and std over runs.
 
-    objectives: `[generations + 1, runs, population, 2]` (`-inf` for invalid individuals).
+    objectives: `[generations + 1, runs, population, M]` (`-inf` for invalid individuals); `labels [M]`.
     """
-    best = np.max(np.where(np.isfinite(objectives), objectives, -np.inf), axis=2)  # [G, runs, 2]
+    best = np.max(objectives, axis=2)  # [G, runs, M]
     gens = np.arange(len(best))
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.5), constrained_layout=True)
-    for ax, i, name in zip(axes, (0, 1), ("AND-ness (w1)", "XOR-ness (w2)")):
+    m = best.shape[-1]
+    fig, axes = plt.subplots(1, m, figsize=(4.5 * m, 3.5), constrained_layout=True, squeeze=False)
+    for i, (ax, label) in enumerate(zip(axes[0], labels)):
         mean, std = best[..., i].mean(1), best[..., i].std(1)
         ax.plot(gens, mean, color="C%d" % i)
         ax.fill_between(gens, mean - std, mean + std, color="C%d" % i, alpha=0.3)
         ax.set_xlabel("generation")
-        ax.set_ylabel(f"best {name}")
-        ax.set_title(f"best {name.split()[0]}, mean ± std over {best.shape[1]} runs")
+        ax.set_ylabel(f"best {label}")
+        ax.set_title(f"mean ± std over {best.shape[1]} runs", fontsize=9)
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
 
-def fronts(objectives: np.ndarray, path) -> None:
-    """Fig. 3b: one run's population at the first, middle and last generation. `objectives [G+1, mu, 2]`."""
+def fronts(objectives: np.ndarray, labels, path) -> None:
+    """Fig. 3b: one run's population at the first, middle and last generation, in its first two
+    objectives. `objectives [G+1, mu, M]`, `labels [M]`."""
     fig, ax = plt.subplots(figsize=(5, 4.2), constrained_layout=True)
     last = len(objectives) - 1
     for g, marker in ((0, "o"), (last // 2, "s"), (last, "^")):
         f = objectives[g][np.isfinite(objectives[g]).all(-1)]
         ax.scatter(f[:, 0], f[:, 1], marker=marker, alpha=0.7, label=f"generation {g}")
-    ax.set_xlabel("AND-ness (w1)")
-    ax.set_ylabel("XOR-ness (w2)")
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.legend()
@@ -67,10 +69,10 @@ def draw_material(ax, genome: str, scene: Scene, title: str = "") -> None:
     ax.set_title(title, fontsize=8)
 
 
-def pareto_configs(front: list, scene: Scene, path, limit: int = 12) -> None:
-    """Fig. 4: the final front's materials (records with `genome`, `andness`, `xorness`), at most
-    `limit` of them, evenly spread from the most XOR-like to the most AND-like."""
-    front = sorted(front, key=lambda d: d["andness"])
+def pareto_configs(front: list, names, scene: Scene, path, limit: int = 12) -> None:
+    """Fig. 4: the final front's materials (records with `run`, `genome` and the objectives `names`),
+    at most `limit` of them, evenly spread along the first objective."""
+    front = sorted(front, key=lambda d: d[names[0]])
     front = [front[i] for i in np.unique(np.linspace(0, len(front) - 1, min(limit, len(front))).round().astype(int))]
     cols = min(4, max(1, len(front)))
     rows = max(1, -(-len(front) // cols))
@@ -79,8 +81,9 @@ def pareto_configs(front: list, scene: Scene, path, limit: int = 12) -> None:
         ax.axis("off")
     for ax, item in zip(axes.ravel(), front):
         ax.axis("on")
-        draw_material(ax, item["genome"], scene,
-                      f"run {item['run']}: AND {item['andness']:.2f}, XOR {item['xorness']:.2f}")
+        values = ", ".join(f"{n.split('@')[0].replace('ness', '').replace('_contrast', '').upper()} "
+                           f"{item[n]:.2f}" for n in names)
+        draw_material(ax, item["genome"], scene, f"run {item['run']}: {values}")
     fig.suptitle("final Pareto front (dark = stiff, red = inputs, blue = output)", fontsize=9)
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -90,6 +90,16 @@ def test_hypervolume():
     assert nsga2.hypervolume(np.array([[np.inf, 1.0], [-1.0, 2.0]])) == 0.0
 
 
+@pytest.mark.parametrize("m", [2, 3, 4])
+def test_hypervolume_equals_pymoo(m):
+    from pymoo.indicators.hv import HV
+
+    f = np.random.default_rng(m).random((40, m))
+    f[:6] = f[6:12]  # duplicates
+    f[12:15, 0] = f[15, 0]  # ties in one objective
+    np.testing.assert_allclose(nsga2.hypervolume(f, 0.1), HV(ref_point=np.full(m, -0.1))(-f), rtol=1e-12)
+
+
 def test_distinct_offspring():
     population = np.array(nsga2.init(jax.random.PRNGKey(1), 50, 30))
     population[25:] = population[:25]  # a population full of duplicates, as the paper's loop makes

@@ -55,11 +55,11 @@ def test_mirror_symmetry(short):
     k = physics.stiffness(np.repeat(genome[:, None], 2, 1).astype(float), short)
     a = short.amplitude
     run = physics.drive_fn(short, record=True)
-    out = run(np.repeat(r[..., None], 2, -1), k, np.array([7.0, 7.0]), np.array([[a, 0.0], [0.0, -a]]),
-              np.array([spectra.frequency_bins(short, 7.0)[0]] * 2))
+    out = run(np.repeat(r[..., None], 2, -1), k, np.array([[7.0, 7.0]]), np.array([[a, 0.0], [0.0, -a]]),
+              np.array([[spectra.frequency_bins(short, 7.0)[0]] * 2]))
     x0 = r[27, 0]
     np.testing.assert_allclose(out.record[:, 0] - x0, -(out.record[:, 1] - x0), atol=1e-12)
-    np.testing.assert_allclose(np.abs(out.bins[:, 0]), np.abs(out.bins[:, 1]), rtol=1e-9)
+    np.testing.assert_allclose(np.abs(out.bins[..., 0]), np.abs(out.bins[..., 1]), rtol=1e-9)
 
 
 def test_energy_balance_without_drive_or_drag(short):
@@ -79,7 +79,7 @@ def test_energy_balance_without_drive_or_drag(short):
 
     def energy_after(steps, **changes):
         scene = short.replace(steps=steps, record_start=steps // 2, **changes)
-        out = physics.drive_fn(scene)(r0, k, 100.0, np.zeros(2), 1)
+        out = physics.drive_fn(scene)(r0, k, np.array([100.0]), np.zeros(2), np.array([1]))
         return float(energy(out.position, k) + 0.5 * scene.mass * np.sum(np.asarray(out.velocity)[free] ** 2))
 
     def drift(refine):
@@ -100,7 +100,8 @@ def test_numpy_reference_run(preset):
     r0 = relaxed(genome, scene)
     amps = np.array([scene.amplitude, scene.amplitude])
     k = physics.stiffness(genome.astype(float), scene)
-    out = physics.drive_fn(scene, record=True)(r0, k, 10.0, amps, spectra.frequency_bins(scene, 10.0)[0])
+    out = physics.drive_fn(scene, record=True)(r0, k, np.array([10.0]), amps,
+                                               np.array([spectra.frequency_bins(scene, 10.0)[0]]))
     np.testing.assert_allclose(out.record, numpy_driven_run(r0, genome, scene, 10.0, amps, 400), atol=1e-13)
 
 
@@ -117,6 +118,6 @@ def test_non_finite_run_is_reported_per_run(short):
     r0 = np.repeat(r[..., None], 2, -1)
     r0[5, 0, 1] = np.nan  # a run whose state is not finite, beside a sound one
     k = physics.stiffness(np.zeros((30, 2)), short)
-    out = physics.drive_fn(short)(r0, k, np.array([7.0, 7.0]), np.full((2, 2), short.amplitude),
-                                  np.array([22, 22]))
+    out = physics.drive_fn(short)(r0, k, np.array([[7.0, 7.0]]), np.full((2, 2), short.amplitude),
+                                  np.array([[22, 22]]))
     assert out.finite.tolist() == [True, False]

@@ -23,13 +23,17 @@ from tqdm import tqdm
 
 import jaxgran
 from jaxgran.search import nsga2
+from jaxgran.search.objectives import Objective
 
-REFERENCE_POINT = (0.0, 0.0)  # hypervolume reference: AND-ness = XOR-ness = 0
+REFERENCE = 0.0  # hypervolume reference point: every objective 0
 
 
 def default_config(**changes) -> dict:
+    """The paper's experiment; `functions` (one gate per `Scene.frequencies` entry) and `measure`
+    ("gain" or "contrast") say what is maximised (`jaxgran.search.objectives`)."""
     config = dict(population=50, generations=250, runs=5, seed=0, preset="physical", dtype="float64",
-                  crossover=0.2, bit_flip=0.05, distinct=False, scene={})
+                  crossover=0.2, bit_flip=0.05, distinct=False, functions=["AND", "XOR"], measure="gain",
+                  scene={})
     unknown = set(changes) - set(config)
     if unknown:
         raise ValueError(f"unknown experiment settings {sorted(unknown)}")
@@ -40,7 +44,7 @@ def default_config(**changes) -> dict:
     for name in ("crossover", "bit_flip"):
         if not 0.0 <= config[name] <= 1.0:
             raise ValueError(f"{name} must be a probability in [0, 1], got {config[name]!r}")
-    scene(config)  # validates the scene settings
+    objective(config).check(scene(config))  # validates the scene and objective settings
     return config
 
 
@@ -50,23 +54,25 @@ def scene(config: dict):
     return jaxgran.preset(config["preset"], dtype=config["dtype"], **changes)
 
 
+def objective(config: dict) -> Objective:
+    return Objective(tuple(config["functions"]), config["measure"])
+
+
 class _Cache:
     """Objectives of every genome simulated so far: no material is simulated twice."""
 
-    def __init__(self, scene):
-        self.scene, self.known = scene, {}
+    def __init__(self, scene, objective: Objective):
+        self.scene, self.objective, self.known = scene, objective, {}
 
     def objectives(self, genomes: np.ndarray) -> np.ndarray:
-        """`[n, 2]` (AND-ness, XOR-ness) of `genomes [n, L]`, `-inf` where invalid."""
+        """`[n, M]` objectives of `genomes [n, L]`, `-inf` where invalid."""
         keys = [g.tobytes() for g in genomes]
         new = list(dict.fromkeys(k for k in keys if k not in self.known))
         if new:
             batch = np.stack([np.frombuffer(k, np.int8) for k in new])
             bucket = 1 << (len(batch) - 1).bit_length()  # few batch shapes, few compilations
             padded = np.concatenate([batch, np.repeat(batch[:1], bucket - len(batch), axis=0)])
-            out = jaxgran.evaluate(padded, self.scene)
-            f = np.where(out.valid[:, None], np.stack([out.andness, out.xorness], axis=-1), -np.inf)
-            self.known.update(zip(new, f[: len(new)]))
+            self.known.update(zip(new, self.objective(padded, self.scene)[: len(new)]))
         return np.stack([self.known[k] for k in keys])
 
 
@@ -93,7 +99,9 @@ def run(out: pathlib.Path, config: dict) -> dict:
     runs, mu, length = config["runs"], config["population"], sim.n_disks
     base = jax.random.PRNGKey(config["seed"])
     ask = jax.jit(jax.vmap(nsga2.ask_distinct if config["distinct"] else nsga2.ask, (0, 0, None)))
-    cache = _Cache(sim)
+    goal = objective(config)
+    n_obj = len(goal.functions)
+    cache = _Cache(sim, goal)
     tell = jax.jit(jax.vmap(nsga2.tell, (0, 0, 0, 0, None)))
 
     checkpoint = out / "checkpoint.npz"
@@ -106,7 +114,7 @@ def run(out: pathlib.Path, config: dict) -> dict:
         keys = jax.random.split(jax.random.fold_in(base, 0), runs)
         first = np.asarray(jax.vmap(lambda k: nsga2.init(k, mu, length))(keys))
         start = time.perf_counter()
-        genomes, objectives = [first], [cache.objectives(first.reshape(-1, length)).reshape(runs, mu, 2)]
+        genomes, objectives = [first], [cache.objectives(first.reshape(-1, length)).reshape(runs, mu, n_obj)]
         wall, simulated = time.perf_counter() - start, [len(cache.known)]
         _save_checkpoint(checkpoint, cache, genomes, objectives, simulated, wall)
     state = nsga2.State(jnp.asarray(genomes[-1]), jnp.asarray(objectives[-1]),
@@ -120,15 +128,15 @@ def run(out: pathlib.Path, config: dict) -> dict:
         keys = jax.random.split(jax.random.fold_in(base, g), runs)
         offspring = np.asarray(ask(keys, state, params))
         f = cache.objectives(offspring.reshape(-1, length))
-        state = tell(keys, state, offspring, f.reshape(runs, mu, 2), params)
+        state = tell(keys, state, offspring, f.reshape(runs, mu, n_obj), params)
         wall += time.perf_counter() - start
         genomes.append(np.asarray(state.population))
         objectives.append(np.asarray(state.objectives))
         simulated.append(len(cache.known))
         _save_checkpoint(checkpoint, cache, genomes, objectives, simulated, wall)
-        best = np.where(np.isfinite(objectives[-1]), objectives[-1], np.nan)
-        bar.set_postfix(AND=f"{np.nanmax(best[..., 0]):.3g}", XOR=f"{np.nanmax(best[..., 1]):.3g}",
-                        HV=f"{np.mean([nsga2.hypervolume(o) for o in objectives[-1]]):.3g}",
+        best = np.max(objectives[-1], axis=(0, 1))
+        bar.set_postfix(**{f"best {n}": f"{b:.3g}" for n, b in zip(goal.names(sim), best)},
+                        HV=f"{np.mean([nsga2.hypervolume(o, REFERENCE) for o in objectives[-1]]):.3g}",
                         evals_per_s=f"{runs * mu / (time.perf_counter() - start):.0f}",
                         invalid=int((~np.isfinite(f).all(-1)).sum()))
     return _finish(out, config, np.stack(genomes), np.stack(objectives), np.array(simulated), wall)
@@ -145,8 +153,10 @@ def _save_checkpoint(path, cache, genomes, objectives, simulated, wall):
 def _finish(out, config, genomes, objectives, simulated, wall) -> dict:
     from jaxgran import plot
 
+    sim, goal = scene(config), objective(config)
+    names, labels = goal.names(sim), goal.labels(sim)
     valid = np.isfinite(objectives).all(-1)  # invalid individuals carry -inf objectives
-    hv = np.array([[nsga2.hypervolume(o, REFERENCE_POINT) for o in gen] for gen in objectives])
+    hv = np.array([[nsga2.hypervolume(o, REFERENCE) for o in gen] for gen in objectives])
     np.savez(out / "history.npz", genomes=genomes, objectives=objectives, valid=valid, hypervolume=hv,
              simulated=simulated)
     front = []
@@ -158,14 +168,13 @@ def _finish(out, config, genomes, objectives, simulated, wall) -> dict:
             genome = "".join(map(str, genomes[-1, r, i]))
             if genome not in seen:
                 seen.add(genome)
-                front.append({"run": r, "genome": genome, "andness": float(f[i, 0]), "xorness": float(f[i, 1])})
+                front.append({"run": r, "genome": genome, **{n: float(v) for n, v in zip(names, f[i])}})
     (out / "front.json").write_text(json.dumps(front, indent=1))
     n_generations = len(genomes) - 1
     summary = {
-        "hypervolume_reference_point": {"andness": REFERENCE_POINT[0], "xorness": REFERENCE_POINT[1]},
+        "hypervolume_reference_point": {n: REFERENCE for n in names},
         "final_hypervolume": {"per_run": hv[-1].tolist(), "mean": float(hv[-1].mean()), "std": float(hv[-1].std())},
-        "best_andness": float(np.max(np.where(valid[-1], objectives[-1, ..., 0], -np.inf))),
-        "best_xorness": float(np.max(np.where(valid[-1], objectives[-1, ..., 1], -np.inf))),
+        **{f"best_{n}": float(np.max(objectives[-1, ..., i])) for i, n in enumerate(names)},
         "generations": n_generations,
         "evaluations": int(config["runs"] * config["population"] * (n_generations + 1)),
         "distinct_materials_simulated": int(simulated[-1]),
@@ -174,7 +183,8 @@ def _finish(out, config, genomes, objectives, simulated, wall) -> dict:
         "devices": [str(d) for d in jax.devices()],
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    plot.progress(objectives, out / "progress.png")
-    plot.fronts(objectives[:, 0], out / "fronts.png")
-    plot.pareto_configs(front, scene(config), out / "pareto_configs.png")
+    plot.progress(objectives, labels, out / "progress.png")
+    if len(names) >= 2:
+        plot.fronts(objectives[:, 0], labels, out / "fronts.png")
+    plot.pareto_configs(front, names, sim, out / "pareto_configs.png")
     return summary

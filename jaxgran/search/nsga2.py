@@ -128,16 +128,21 @@ def tell(key: Array, state: State, offspring: Array, objectives: Array, params: 
     return State(pool[keep], f[keep], state.generation + 1)
 
 
-def hypervolume(f: np.ndarray, reference=(0.0, 0.0)) -> float:
-    """Exact 2-D hypervolume (maximised) of the points `f [n, 2]` above `reference`."""
+def hypervolume(f: np.ndarray, reference=0.0) -> float:
+    """Exact hypervolume (maximised) of the points `f [n, M]` above `reference` (scalar or `[M]`).
+
+    Slices along the last objective (HSO): the volume between consecutive values of that objective is
+    the `(M-1)`-dimensional hypervolume of the points at or above it. Exact for any `M`; the cost grows
+    as `n^(M-1)`, fine for populations of a few hundred and `M <= 4`.
+    """
     f = np.asarray(f, float)
-    f = f[np.all(np.isfinite(f), axis=1) & np.all(f > reference, axis=1)]
+    ref = np.broadcast_to(np.asarray(reference, float), f.shape[-1:])
+    f = f[np.all(np.isfinite(f), axis=1) & np.all(f > ref, axis=1)]
     if len(f) == 0:
         return 0.0
-    f = f[np.lexsort((-f[:, 1], -f[:, 0]))]  # by first objective, descending
-    volume, best_second = 0.0, reference[1]
-    for x, y in f:
-        if y > best_second:
-            volume += (x - reference[0]) * (y - best_second)
-            best_second = y
-    return float(volume)
+    if f.shape[1] == 1:
+        return float(f.max() - ref[0])
+    f = f[np.argsort(-f[:, -1], kind="stable")]  # by last objective, descending
+    levels = np.append(f[1:, -1], ref[-1])
+    return float(sum(hypervolume(f[: i + 1, :-1], ref[:-1]) * (f[i, -1] - levels[i])
+                     for i in range(len(f)) if f[i, -1] > levels[i]))

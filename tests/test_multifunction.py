@@ -1,0 +1,105 @@
+"""Multi-frequency drive, the half-adder report, and contrast objectives."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import jaxgran
+from jaxgran import multifunction, spectra
+from jaxgran.search.objectives import Objective
+
+
+def test_sequential_outputs_are_the_gains_runs(short, random_genomes):
+    """One tone at a time is the paper's protocol: its outputs are the gains times the input spectrum."""
+    genomes = random_genomes[:4]
+    response = multifunction.respond(genomes, short, drive="sequential")
+    gains = jaxgran.evaluate(genomes, short).gains  # cases 11, 10, 01
+    inputs = np.array([spectra.input_magnitude(short, w) for w in short.frequencies])
+    expected = gains * inputs[None, :, None] * np.array([2, 1, 1])
+    np.testing.assert_allclose(response.outputs[..., [3, 2, 1]], expected, rtol=1e-12)
+    assert (response.outputs[..., 0] == 0).all() and response.valid.all()
+
+
+def test_superposed_drive(short, random_genomes):
+    """One tone superposed equals the sequential drive. Several tones: at a small amplitude the sheet is
+    linear and the superposed trajectory is the sum of the single-tone ones (error ~ amplitude); at the
+    paper's amplitude contacts open and close and the tones interact."""
+    genome = random_genomes[0]
+    one = multifunction.respond(genome, short, frequencies=(7.0,))
+    alone = multifunction.respond(genome, short, frequencies=(7.0,), drive="sequential")
+    np.testing.assert_array_equal(one.outputs, alone.outputs)
+    error = {}
+    for amplitude in (1e-5, short.amplitude):
+        scene = short.replace(amplitude=amplitude)
+        both, apart = multifunction.traces(genome, scene)[0], multifunction.traces(genome, scene, drive="sequential")
+        error[amplitude] = np.abs(both - apart.sum(0))[1:].max() / np.abs(both[1:]).max()
+    assert error[1e-5] < 1e-3 and error[short.amplitude] > 0.1, error
+
+
+def test_case_00_is_not_simulated_because_it_is_zero(short, random_genomes):
+    """The shortcut: simulating 00 (no drive) gives an output at rounding level, far below any other."""
+    tr = multifunction.traces(random_genomes[1], short)
+    assert tr.shape == (1, 4, short.window)
+    assert np.abs(tr[0, 0]).max() < 1e-9 * np.abs(tr[0, 1:]).max()
+
+
+def test_traces_match_the_outputs(short, random_genomes):
+    """The spectra of the recorded traces read at the tones are the outputs of `respond`."""
+    genome = random_genomes[2]
+    tr = multifunction.traces(genome, short)[0]
+    spectrum = np.abs(np.fft.rfft(tr, axis=-1)) / short.window
+    response = multifunction.respond(genome, short.replace(candidate_shells=None))
+    for f, w in enumerate(short.frequencies):
+        b, frac = spectra.frequency_bins(short, w)
+        read = spectrum[:, b] + (spectrum[:, b + 1] - spectrum[:, b]) * frac
+        np.testing.assert_allclose(read[1:], response.outputs[0, f, 1:], rtol=1e-9)
+
+
+def test_contrast():
+    out = np.array([0.0, 1.0, 2.0, 6.0])  # 00, 01, 10, 11
+    assert multifunction.contrast(out, "AND") == 3.0
+    assert multifunction.contrast(out, "XOR") == 1.0 / 6.0
+    with pytest.raises(ValueError, match="same bit"):
+        multifunction.contrast(out, {"00": 1, "01": 1, "10": 1, "11": 1})
+
+
+def test_bad_input(short):
+    with pytest.raises(ValueError, match="drive"):
+        multifunction.respond("0" * 30, short, drive="both")
+    with pytest.raises(ValueError, match="frequencies"):
+        multifunction.respond("0" * 30, short, frequencies=(7.0, 1e4))
+    with pytest.raises(ValueError, match="two tones"):
+        multifunction.half_adder(multifunction.respond("0" * 30, short, frequencies=(7.0,)))
+    with pytest.raises(ValueError, match="case 00"):
+        Objective(("AND", "OR"), "contrast")
+    with pytest.raises(ValueError, match="frequencies"):
+        Objective(("AND", "XOR", "AND")).check(short)
+
+
+def test_objectives(short, random_genomes):
+    """The default objective is the paper's AND-ness and XOR-ness; contrasts are the half adder's."""
+    genomes = random_genomes[:3]
+    out = jaxgran.evaluate(genomes, short)
+    np.testing.assert_array_equal(Objective()(genomes, short), np.stack([out.andness, out.xorness], -1))
+    report = multifunction.half_adder(multifunction.respond(genomes, short))
+    f = Objective(("AND", "XOR"), "contrast")(genomes, short)
+    np.testing.assert_allclose(f, [[r["carry_contrast"], r["sum_contrast"]] for r in report])
+    three = short.replace(frequencies=(7.0, 10.0, 13.0))
+    assert Objective(("AND", "XOR", "XOR"), "gain").names(three) == ["andness", "xorness@10", "xorness@13"]
+
+
+def test_half_adder_cli():
+    genome = "011010011101000110101100101101"
+    cmd = [sys.executable, "-m", "jaxgran", "half-adder", genome, "--json", "--set", "steps=2000",
+           "--set", "record_start=1000"]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    (record,) = json.loads(done.stdout)
+    assert record["genome"] == genome and set(record["carry"]) == {"00", "01", "10", "11"}
+    assert record["carry_contrast"] == pytest.approx(record["carry"]["11"] / max(record["carry"]["01"],
+                                                                                  record["carry"]["10"]))
+    bad = subprocess.run(cmd[:5] + ["--set", "frequencies=7"], capture_output=True, text=True, timeout=600)
+    assert bad.returncode == 2 and "two frequencies" in bad.stderr and not bad.stdout
