@@ -8,7 +8,8 @@ and carries no gain: a gate is judged on the three driven cases, in the order `C
 `gateness(gains, table)` generalises the paper's objectives: the mean gain of the driven cases whose
 output must be 1 over the mean gain of those whose output must be 0 (AND-ness and XOR-ness of SPEC.md
 section 6). Tables whose driven cases all read the same bit (OR, NOR) cannot be told apart by gain
-ratios and are refused; NAND reads like XOR and XNOR like AND on the driven cases.
+ratios and are refused; NAND reads like XOR and XNOR like AND on the driven cases. A_NOT_B and B_NOT_A
+(inhibition) need a material that tells its two inputs apart.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ TRUTH_TABLES = {
     "NAND": {"00": 1, "01": 1, "10": 1, "11": 0},
     "NOR": {"00": 1, "01": 0, "10": 0, "11": 0},
     "XNOR": {"00": 1, "01": 0, "10": 0, "11": 1},
+    "A_NOT_B": {"00": 0, "01": 0, "10": 1, "11": 0},  # a AND NOT b (inhibition): only input a driven
+    "B_NOT_A": {"00": 0, "01": 1, "10": 0, "11": 0},
 }
 
 
