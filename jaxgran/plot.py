@@ -106,3 +106,87 @@ def histograms(result: dict, path) -> None:
     fig.suptitle(f"{valid.sum()} random materials", fontsize=10)
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def _response_axes(ax_time, ax_freq, trace: np.ndarray, scene: Scene, tones, color: str, label: str) -> None:
+    """The output's x displacement over the recorded window and its spectrum, tones marked."""
+    n = np.arange(scene.record_start, scene.steps)
+    ax_time.plot(n * scene.time_step, trace, color=color, lw=0.6)
+    ax_time.set_xlabel("time (simulation units)")
+    ax_time.set_ylabel(f"{label}\noutput x - rest")
+    spectrum = np.abs(np.fft.rfft(trace)) / scene.window
+    w = 2 * np.pi * np.arange(len(spectrum)) / (scene.window * scene.time_step)
+    keep = w <= 2.5 * max(tones)
+    ax_freq.plot(w[keep], spectrum[keep], color=color, lw=0.8)
+    for t in tones:
+        ax_freq.axvline(t, color="0.5", ls=":", lw=0.8)
+    ax_freq.set_xlabel("angular frequency ω (rad / time unit)")
+    ax_freq.set_ylabel("|DFT| / window")
+
+
+def design(genome: str, scene: Scene, path) -> dict:
+    """Fig. 5: a material as an AND gate at w1 and an XOR gate at w2, each tone driven alone.
+
+    Top: the material, and its eigenfrequency spectrum with the drive frequencies marked. Below, for
+    each of the four input cases: the output's time series and spectrum at w1 (left) and w2 (right).
+    Returns the gains-based objectives and outputs it drew.
+    """
+    from jaxgran import evaluation, multifunction
+
+    w1, w2 = scene.frequencies[0], scene.frequencies[-1]
+    tones = (w1, w2)
+    tr = multifunction.traces(genome, scene, frequencies=tones, drive="sequential")  # [2, 4, window]
+    _, freqs = evaluation.relax(genome, scene)
+    result = evaluation.evaluate(genome, scene)
+    fig = plt.figure(figsize=(13, 12), constrained_layout=True)
+    grid = fig.add_gridspec(5, 4)
+    draw_material(fig.add_subplot(grid[0, :2]), genome, scene,
+                  f"{genome}\nAND-ness (w={w1:g}) {result.andness[0]:.2f}, XOR-ness (w={w2:g}) {result.xorness[0]:.2f}")
+    ax = fig.add_subplot(grid[0, 2:])
+    ax.plot(freqs[0], ".", ms=3, color="k")
+    for t, c in zip(tones, ("C0", "C1")):
+        ax.axhline(t, color=c, lw=1, label=f"drive w={t:g}")
+    ax.set_xlabel("mode index")
+    ax.set_ylabel("eigenfrequency ω")
+    ax.legend(fontsize=8)
+    ax.set_title("vibrational spectrum at the relaxed state", fontsize=9)
+    for c, case in enumerate(multifunction.CASES):
+        for f, (gate, color) in enumerate((("AND", "C0"), ("XOR", "C1"))):
+            _response_axes(fig.add_subplot(grid[c + 1, 2 * f]), fig.add_subplot(grid[c + 1, 2 * f + 1]),
+                           tr[f, c], scene, (tones[f],), color, f"{gate} at w={tones[f]:g}, case {case}")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return {"genome": genome, "andness": float(result.andness[0]), "xorness": float(result.xorness[0])}
+
+
+def half_adder(genome: str, scene: Scene, path) -> dict:
+    """Fig. 6: the half adder under the superposed drive (each active input carries w1 + w2).
+
+    Top: the material and the input signal. Below, for each of the four input cases: the output's time
+    series and its spectrum, with the carry (w1) and sum (w2) readings marked. Returns the report.
+    """
+    from jaxgran import multifunction
+
+    w1, w2 = scene.frequencies
+    report = multifunction.half_adder(multifunction.respond(genome, scene))[0]
+    tr = multifunction.traces(genome, scene)[0]  # [4, window]
+    fig = plt.figure(figsize=(11, 11), constrained_layout=True)
+    grid = fig.add_gridspec(5, 2)
+    draw_material(fig.add_subplot(grid[0, 0]), genome, scene,
+                  f"{genome}\ncarry contrast {report['carry_contrast']:.2f} (AND at w={w1:g}), "
+                  f"sum contrast {report['sum_contrast']:.2f} (XOR at w={w2:g})")
+    ax = fig.add_subplot(grid[0, 1])
+    t = np.arange(0, 400) * scene.time_step
+    ax.plot(t, scene.amplitude * (np.sin(w1 * t) + np.sin(w2 * t)), color="k", lw=0.8)
+    ax.set_xlabel("time (simulation units)")
+    ax.set_ylabel("active input x - rest")
+    ax.set_title(f"input: A (sin {w1:g}t + sin {w2:g}t), A = {scene.amplitude:g}", fontsize=9)
+    for c, case in enumerate(multifunction.CASES):
+        ax_t, ax_f = fig.add_subplot(grid[c + 1, 0]), fig.add_subplot(grid[c + 1, 1])
+        _response_axes(ax_t, ax_f, tr[c], scene, (w1, w2), "C2", f"case {case}")
+        truth = f"C={int(case == '11')} S={int(case in ('01', '10'))}"
+        ax_f.set_title(f"case {case} (should read {truth}): carry {1e3 * report['carry'][case]:.3f}e-3, "
+                       f"sum {1e3 * report['sum'][case]:.3f}e-3", fontsize=9)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return report
