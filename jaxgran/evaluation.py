@@ -6,10 +6,11 @@ over the whole population (FIRE and dynamical matrices; then every driven run), 
 with `jax.shard_map` (every CPU core is a device, see `jaxgran/__init__.py`); each device runs its
 genomes independently, so results do not depend on the number of devices beyond rounding.
 
-In the physical model with `Scene.candidate_shells` set, each driven run computes the lattice-shell
-pairs only and proves as it goes that no other pair came into contact (`physics.close_segment`);
-the runs it cannot prove are run again with all pairs (a second jitted call over those runs only), and
-`Evaluation.exact_fallback` says which genomes needed it.
+With `Scene.candidate_shells` set, each driven run computes the lattice-shell pairs only and proves as
+it goes that no other pair mattered: in the physical model that none came into contact
+(`physics.close_segment`), in gecco2022 that none entered the authors' Verlet list at any of its
+builds. The runs it cannot prove are run again with all pairs (a second jitted call over those runs
+only), and `Evaluation.exact_fallback` says which genomes needed it.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ class Evaluation(NamedTuple):
     band_gap: `BandGap` of `[G]` arrays; eigenfrequencies: `[G, 2N]`.
     relaxation: `physics.Relaxation` of the FIRE runs (positions `[G, N, 2]`, converged, steps, residual).
     finite: bool `[G]`, every driven run stayed finite.
-    exact_fallback: bool `[G]`, some run was re-run with all pairs (physical model, guarded search).
+    exact_fallback: bool `[G]`, some run was re-run with all pairs (the lattice-shell shortcut unproven).
     rebuilds: int `[G, F, 3]`, Verlet-list rebuilds per run (gecco2022 model; 0 otherwise).
     valid: bool `[G]`: relaxation converged, runs finite, objectives finite and positive.
     """
@@ -191,6 +192,7 @@ def drive(bits: np.ndarray, positions: np.ndarray, w: np.ndarray, amplitudes: np
         exact = _drive_batch(*args, scene.replace(candidate_shells=None), n_dev)
         bins[gi, ri] = np.asarray(exact[0])[:m, 0]
         finite[gi, ri] = np.asarray(exact[2])[:m, 0]
+        rebuilds[gi, ri] = np.asarray(exact[3])[:m, 0]
     return Runs(bins, finite, unproven, rebuilds)
 
 

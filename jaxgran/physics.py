@@ -128,11 +128,11 @@ def lattice_shells(scene: Scene, shells: int) -> np.ndarray:
 def candidate_pairs(scene: Scene) -> PairTable:
     """The pairs whose forces the driven runs compute.
 
-    gecco2022, or `candidate_shells=None`: every pair. Physical model otherwise: the lattice pairs
-    within `candidate_shells` neighbour shells, a shortcut that `close_segment` proves complete
-    during every run.
+    `candidate_shells=None`: every pair. Otherwise the lattice pairs within `candidate_shells`
+    neighbour shells, a shortcut proven complete during every run: in the physical model by
+    `close_segment`, in gecco2022 at every build of the authors' list (no other pair was listed).
     """
-    if scene.contact_model == "gecco2022" or scene.candidate_shells is None:
+    if scene.candidate_shells is None:
         return all_pairs(scene.n_disks)
     return pair_table(lattice_shells(scene, scene.candidate_shells), scene.n_disks)
 
@@ -208,12 +208,13 @@ def force_fn(scene: Scene, table: PairTable) -> Callable:
 class Contacts(NamedTuple):
     """Which candidate pairs feel forces, and what proves the others stayed apart.
 
-    mask: bool `[P, *B]`, the gecco2022 Verlet list over all pairs (None: every candidate pair).
+    mask: bool `[P, *B]`, the gecco2022 Verlet list over the candidate pairs (None: every candidate).
     reference: `[N, 2, *B]`, positions when the record was built.
     max_move: `[N, *B]`, the largest displacement of each disk since that build (physical model:
       relative to the mean displacement of all disks, which no distance depends on).
     rebuilds: int `[*B]`, Verlet-list rebuilds (gecco2022).
-    unproven: bool `[*B]`, a pair outside the candidate table may have touched (physical model).
+    unproven: bool `[*B]`, a pair outside the candidate table may have touched (physical model) or
+      entered the Verlet list (gecco2022).
     """
 
     mask: Optional[Array]
@@ -223,29 +224,36 @@ class Contacts(NamedTuple):
     unproven: Array
 
 
-def contacts_at(scene: Scene, r: Array) -> Contacts:
-    """A fresh record at `r [N, 2, *B]`: the authors' list in gecco2022 (pairs closer than
-    `verlet_cutoff*D`), every candidate otherwise."""
-    mask = None
-    if scene.contact_model == "gecco2022":
-        mask = pair_distances(scene, r, all_pairs(scene.n_disks)) < scene.verlet_cutoff * scene.diameter
+def contacts_at(scene: Scene, r: Array, table: PairTable, others: Optional[PairTable] = None) -> Contacts:
+    """A fresh record at `r [N, 2, *B]` for the pairs of `table`: in gecco2022 the authors' list (pairs
+    closer than `verlet_cutoff*D`), and `unproven` where a pair of `others` (outside `table`) is that
+    close too; every pair of `table` in the physical model."""
     batch = r.shape[2:]
-    return Contacts(mask, r, jnp.zeros(r.shape[:1] + batch, r.dtype), jnp.zeros(batch, jnp.int32),
-                    jnp.zeros(batch, bool))
+    mask, unproven = None, jnp.zeros(batch, bool)
+    if scene.contact_model == "gecco2022":
+        cutoff = scene.verlet_cutoff * scene.diameter
+        mask = pair_distances(scene, r, table) < cutoff
+        if others is not None and len(others.i):
+            unproven = jnp.any(pair_distances(scene, r, others) < cutoff, axis=0)
+    return Contacts(mask, r, jnp.zeros(r.shape[:1] + batch, r.dtype), jnp.zeros(batch, jnp.int32), unproven)
 
 
-def track(scene: Scene, c: Contacts, r: Array) -> Contacts:
-    """Update the record after a move to `r`; the gecco2022 list rebuilds after a whole skin's move."""
+def track(scene: Scene, c: Contacts, r: Array, table: PairTable, others: PairTable) -> Contacts:
+    """Update the record after a move to `r`; the gecco2022 list rebuilds after a whole skin's move
+    (computed only in the steps where some run of the batch rebuilds)."""
     u = r - c.reference
     if scene.contact_model != "gecco2022":
         move = jnp.linalg.norm(u - jnp.mean(u, axis=0), axis=1)
         return c._replace(max_move=jnp.maximum(c.max_move, move))
     move = jnp.linalg.norm(u, axis=1)
     rebuild = jnp.max(move, axis=0) >= scene.verlet_skin * scene.diameter
-    fresh = contacts_at(scene, r)
-    return Contacts(jnp.where(rebuild, fresh.mask, c.mask), jnp.where(rebuild, r, c.reference),
-                    jnp.where(rebuild, 0.0, jnp.maximum(c.max_move, move)), c.rebuilds + rebuild,
-                    c.unproven)
+
+    def rebuilt(c: Contacts) -> Contacts:
+        fresh = contacts_at(scene, r, table, others)
+        return Contacts(jnp.where(rebuild, fresh.mask, c.mask), jnp.where(rebuild, r, c.reference),
+                        c.max_move, c.rebuilds + rebuild, c.unproven | (rebuild & fresh.unproven))
+
+    return jax.lax.cond(jnp.any(rebuild), rebuilt, lambda c: c, c)
 
 
 def unlisted_pairs(scene: Scene, table: PairTable) -> PairTable:
@@ -312,7 +320,7 @@ def relax_fn(scene: Scene) -> Callable[[Stiffness], Relaxation]:
         batch = k.wall.shape[1:]
         r0 = jnp.broadcast_to(jnp.asarray(lattice(scene), dtype).reshape((-1, 2) + (1,) * len(batch)),
                               k.wall.shape[:1] + (2,) + batch)
-        mask = contacts_at(scene, r0).mask
+        mask = contacts_at(scene, r0, table).mask
         k_pairs, k_wall = pair_stiffness(k, table).astype(dtype), k.wall.astype(dtype)
         f_of = lambda r: forces(r, k_pairs, k_wall, mask)
         l1 = lambda f: jnp.sum(jnp.abs(f), axis=(0, 1))
@@ -389,7 +397,7 @@ def drive_fn(scene: Scene, record: bool = False) -> Callable:
     others = unlisted_pairs(scene, table)
     dt, drag, mass = scene.time_step, scene.drag, scene.mass
     out, window, start = scene.output_disk, scene.window, scene.record_start
-    guarded = len(others.i) > 0
+    guarded = len(others.i) > 0 and scene.contact_model != "gecco2022"
 
     def run(r0, k: Stiffness, w, amplitudes, bin0) -> DriveResult:
         r0 = jnp.asarray(r0, dtype)
@@ -405,7 +413,7 @@ def drive_fn(scene: Scene, record: bool = False) -> Callable:
             drive = jnp.sum(jnp.sin(w * n.astype(dtype) * dt), axis=0)
             for j, i in enumerate(scene.input_disks):
                 x = x.at[i].set(r0[i].at[0].add(amplitudes[j] * drive))
-            c = track(scene, c, x)
+            c = track(scene, c, x, table, others)
             if guarded:
                 c = jax.lax.cond((n + 1) % scene.guard_interval == 0,
                                  lambda c: close_segment(scene, others, c, x), lambda c: c, c)
@@ -417,7 +425,7 @@ def drive_fn(scene: Scene, record: bool = False) -> Callable:
             return (x, v, a, c, acc), (x[out, 0] if record and recording else None)
 
         zero = jnp.zeros_like(r0)
-        carry = (r0, zero, zero, contacts_at(scene, r0), jnp.zeros(bins.shape[:2] + (2,) + w.shape[1:], dtype))
+        carry = (r0, zero, zero, contacts_at(scene, r0, table, others), jnp.zeros(bins.shape[:2] + (2,) + w.shape[1:], dtype))
         carry, _ = jax.lax.scan(lambda cr, n: step(cr, n, False), carry, jnp.arange(start))
         carry, trace = jax.lax.scan(lambda cr, n: step(cr, n, True), carry, jnp.arange(start, scene.steps))
         x, v, _, c, acc = carry

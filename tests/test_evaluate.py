@@ -25,6 +25,17 @@ def test_guarded_contacts_equal_all_pairs(short, random_genomes):
     np.testing.assert_allclose(coarse.gains, exact.gains, rtol=1e-10)
 
 
+def test_gecco2022_lattice_bonds_with_list_check_equal_all_pairs(random_genomes):
+    """gecco2022: forces over the lattice bonds, runs whose Verlet list took in another pair re-run with
+    all pairs; the numbers are the all-pairs emulation's, bit for bit."""
+    scene = jaxgran.gecco2022(steps=3000, record_start=1500)
+    fast = jaxgran.evaluate(random_genomes, scene)
+    exact = jaxgran.evaluate(random_genomes, scene.replace(candidate_shells=None))
+    np.testing.assert_array_equal(fast.gains, exact.gains)
+    np.testing.assert_array_equal(fast.rebuilds, exact.rebuilds)
+    assert fast.exact_fallback.any() and not fast.exact_fallback.all()
+
+
 def test_batched_equals_one_at_a_time(short, random_genomes):
     batch = jaxgran.evaluate(random_genomes[:3], short)
     for i in range(3):
