@@ -52,7 +52,7 @@ def truth_table(gate) -> dict:
 def gateness(gains: Array, gate) -> Array:
     """How well gains `[..., 3]` (cases `CASES`) realise `gate`: mean(1-cases) / mean(0-cases)."""
     table = truth_table(gate)
-    high = jnp.array([table[c] == 1 for c in CASES])
+    high = np.array([table[c] == 1 for c in CASES])
     if high.all() or not high.any():
         raise ValueError(f"gate {gate!r} reads the same bit in every driven case {CASES}; gain ratios "
                          "cannot distinguish it (case '00' is never driven)")

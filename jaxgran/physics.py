@@ -381,7 +381,7 @@ class DriveResult(NamedTuple):
     record: Optional[Array]
 
 
-def drive_fn(scene: Scene, record: bool = False) -> Callable:
+def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None) -> Callable:
     """Driven velocity-Verlet runs exactly as SPEC.md section 4, with `F` superposed tones.
 
     Returns `run(r0 [N,2,*B], k: Stiffness, w [F,*B], amplitudes [2,*B], bin0 [F,*B]) -> DriveResult`.
@@ -390,7 +390,14 @@ def drive_fn(scene: Scene, record: bool = False) -> Callable:
     output disk's x is accumulated over the recorded window at integer bins `bin0` and `bin0 + 1` of
     each tone. Forces come from `candidate_pairs(scene)` (and the authors' Verlet list in gecco2022);
     with a partial table, `contacts.unproven` says where `close_segment` could not prove it complete.
+
+    `remat`: for reverse-mode gradients, scan over segments of `remat` steps, each a `jax.checkpoint`:
+    the backward pass keeps one state per segment and recomputes one segment at a time (memory per
+    run ~ `steps/remat + remat` states instead of `steps`; one extra forward pass of compute).
     """
+    if remat is not None and (remat < 1 or scene.record_start % remat or scene.window % remat):
+        raise ValueError(f"remat must be a positive divisor of record_start ({scene.record_start}) and of "
+                         f"the window ({scene.window}), got {remat!r}")
     dtype = jnp.dtype(scene.dtype)
     table = candidate_pairs(scene)
     forces = force_fn(scene, table)
@@ -424,10 +431,19 @@ def drive_fn(scene: Scene, record: bool = False) -> Callable:
                 acc = acc + (x[out, 0] - x_out0) * jnp.stack([jnp.cos(phase), -jnp.sin(phase)], axis=2)
             return (x, v, a, c, acc), (x[out, 0] if record and recording else None)
 
+        def steps(carry, first: int, last: int, recording: bool):
+            body = lambda cr, n: step(cr, n, recording)
+            if remat is None:
+                return jax.lax.scan(body, carry, jnp.arange(first, last))
+            segment = jax.checkpoint(lambda cr, ns: jax.lax.scan(body, cr, ns))
+            carry, trace = jax.lax.scan(segment, carry, jnp.arange(first, last).reshape(-1, remat))
+            return carry, None if trace is None else trace.reshape((-1,) + trace.shape[2:])
+
         zero = jnp.zeros_like(r0)
-        carry = (r0, zero, zero, contacts_at(scene, r0, table, others), jnp.zeros(bins.shape[:2] + (2,) + w.shape[1:], dtype))
-        carry, _ = jax.lax.scan(lambda cr, n: step(cr, n, False), carry, jnp.arange(start))
-        carry, trace = jax.lax.scan(lambda cr, n: step(cr, n, True), carry, jnp.arange(start, scene.steps))
+        acc = jnp.zeros(bins.shape[:2] + (2,) + w.shape[1:], dtype)
+        carry = (r0, zero, zero, contacts_at(scene, r0, table, others), acc)
+        carry, _ = steps(carry, 0, start, False)
+        carry, trace = steps(carry, start, scene.steps, True)
         x, v, _, c, acc = carry
         if guarded:
             c = close_segment(scene, others, c, x)

@@ -177,7 +177,16 @@ def gecco2022(**changes) -> Scene:
     return Scene(contact_model="gecco2022").replace(**changes)
 
 
-PRESETS = {"physical": physical, "gecco2022": gecco2022}
+def fast(**changes) -> Scene:
+    """The physical scene for searches that need rankings, not digits: float32, `dt` four times the
+    default (D/10, still 1.7x below the stability limit) over the same simulated time (2500 steps,
+    record from 1250). Its speed and its error against `physical()` are measured by
+    `benchmarks/speed_accuracy.py` (README, "Performance and accuracy")."""
+    base = Scene()
+    return base.replace(dtype="float32", dt=4 * base.time_step, steps=2500, record_start=1250).replace(**changes)
+
+
+PRESETS = {"physical": physical, "gecco2022": gecco2022, "fast": fast}
 
 
 def preset(name: str, **changes) -> Scene:
@@ -257,9 +266,10 @@ def _validate(s: Scene):
         raise ValueError(f"Scene.dtype must be one of {DTYPES}, got {s.dtype!r}")
     if s.time_step >= s.max_stable_dt:
         raise ValueError(
-            f"Scene.dt = {s.time_step:.4g} is past the stability limit of the stiffest contact: it must be "
-            f"in (0, {s.max_stable_dt:.4g}) for k = {max(s.k_soft, s.k_stiff, s.k_mix):g}, "
-            f"mass = {s.mass:g}, D = {s.diameter:.4g}")
+            f"Scene.dt = {s.time_step:.4g}{' (the default, D/40)' if s.dt is None else ''} is past the "
+            f"stability limit of the stiffest contact: it must be in (0, {s.max_stable_dt:.4g}) for "
+            f"k = {max(s.k_soft, s.k_stiff, s.k_mix):g}, mass = {s.mass:g}, D = {s.diameter:.4g}; set dt below "
+            f"that (e.g. dt={0.5 * s.max_stable_dt:.3g}), or lower the stiffnesses or raise the mass")
     if not s.frequencies:
         raise ValueError("Scene.frequencies must hold at least one angular frequency")
     for w in s.frequencies:

@@ -76,7 +76,8 @@ class _Cache:
         return np.stack([self.known[k] for k in keys])
 
 
-def _save(path: pathlib.Path, **arrays):
+def save_atomic(path: pathlib.Path, **arrays):
+    """Write an NPZ so that a kill leaves either the old file or the new one, never half of one."""
     tmp = path.with_name(path.stem + ".tmp.npz")
     np.savez(tmp, **arrays)
     os.replace(tmp, path)
@@ -144,7 +145,7 @@ def run(out: pathlib.Path, config: dict) -> dict:
 
 def _save_checkpoint(path, cache, genomes, objectives, simulated, wall):
     known = list(cache.known.items())
-    _save(path, genomes=np.stack(genomes), objectives=np.stack(objectives),
+    save_atomic(path, genomes=np.stack(genomes), objectives=np.stack(objectives),
           simulated=np.array(simulated), wall_seconds=wall,
           cache_genomes=np.stack([np.frombuffer(k, np.int8) for k, _ in known]),
           cache_objectives=np.stack([f for _, f in known]))

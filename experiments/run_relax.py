@@ -1,0 +1,55 @@
+"""Gradient-relaxed design (continuous stiffness, optax), checkpointed and resumable.
+
+    python experiments/run_relax.py [--designs 8] [--steps 60] [--learning-rate 0.1] [--clip 1.0]
+                                    [--penalty 1.0] [--polish 2] [--seed 0] [--dtype float64]
+                                    [--no-log] [--remat 100] [--set FIELD=VALUE ...] [--out runs/relax-...]
+
+Each design maximises `a*log(AND-ness) + (1-a)*log(XOR-ness)` for its own weight `a` (evenly in [0, 1])
+over continuous stiffness fractions, with an annealed penalty pushing them to 0/1; it is then rounded
+and polished by exact bit flips. Re-running the same command on the same --out resumes.
+"""
+
+import argparse
+import json
+import pathlib
+import sys
+import time
+
+import jaxgran
+from jaxgran.scene import parse_assignments
+from jaxgran.search import relax_run
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    d = relax_run.default_config()
+    parser.add_argument("--designs", type=int, default=d["designs"])
+    parser.add_argument("--steps", type=int, default=d["steps"])
+    parser.add_argument("--learning-rate", type=float, default=d["learning_rate"])
+    parser.add_argument("--clip", type=float, default=d["clip"])
+    parser.add_argument("--penalty", type=float, default=d["penalty"])
+    parser.add_argument("--polish", type=int, default=d["polish"])
+    parser.add_argument("--seed", type=int, default=d["seed"])
+    parser.add_argument("--dtype", default=d["dtype"], choices=["float64", "float32"])
+    parser.add_argument("--no-log", action="store_true", help="scalarise the objectives, not their logarithms")
+    parser.add_argument("--remat", type=int, default=d["remat"])
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE")
+    parser.add_argument("--out", type=pathlib.Path, default=None)
+    args = parser.parse_args()
+    try:
+        config = relax_run.default_config(
+            designs=args.designs, steps=args.steps, learning_rate=args.learning_rate, clip=args.clip,
+            penalty=args.penalty, polish=args.polish, seed=args.seed, dtype=args.dtype, log=not args.no_log,
+            remat=args.remat, scene=parse_assignments(jaxgran.physical(), args.set))
+        out = args.out or pathlib.Path("runs") / f"relax-{time.strftime('%Y%m%d-%H%M%S')}"
+        summary = relax_run.run(out, config)
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    print(json.dumps(summary, indent=1))
+    print(f"results in {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

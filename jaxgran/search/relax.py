@@ -1,0 +1,202 @@
+"""Gradient-relaxed design: objectives as a differentiable function of a continuous stiffness fraction
+per disk, `s [N]` in [0, 1] (0 soft, 1 stiff), and an optax optimiser that drives `s` to a buildable
+binary material.
+
+Differentiable objectives (`objective_fn`), for the physical contact model:
+
+- Stiffness: `physics.stiffness`, the bilinear extension of the pair table, exact at binary `s`, so at
+  0/1 the objectives equal `evaluate`'s (tested).
+- Relaxation: FIRE runs forward without a tape; its gradient is the implicit one at the minimum,
+  `dR*/ds = H^+ dF/ds` (`H` the Hessian of the energy, pseudo-inverse over its nonzero modes, the x
+  translation of the periodic sheet being a zero mode). It is applied as a zero-valued Newton
+  correction `R* + (H^+ F(R*, s) - stop_gradient(...))`: exact for a converged minimum, no FIRE tape.
+- Driven runs: reverse mode through the 1e4-step scans, rematerialised in segments
+  (`physics.drive_fn(remat=...)`), so the memory per run is ~`steps/remat + remat` states.
+  The guarded lattice-shell contact search is kept; where its proof fails (`unproven`), the value and
+  gradient miss a contact and the optimiser is told (the final designs are re-evaluated exactly).
+- Objectives: the gain ratios of `gates.gateness` at each tone, as logarithms by default
+  (`log=True`): scalarising log-objectives weighs relative changes, and one objective near 0 or very
+  large does not swamp the other.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxgran import evaluation, gates, physics, spectra
+from jaxgran.scene import Scene
+
+Array = jax.Array
+
+
+def _relaxed_positions(s: Array, scene: Scene):
+    """FIRE minima `[N, 2, B]` of materials `s [N, B]` with the implicit gradient; converged `[B]`."""
+    k = physics.stiffness(s, scene)
+    fire = physics.relax_fn(scene)(jax.lax.stop_gradient(k))
+    r_star = jax.lax.stop_gradient(fire.position)
+    energy = physics.energy_fn(scene)
+    matrix = spectra.dynamical_matrix_fn(scene)
+
+    def newton(r, k_one):  # one material: H^+ F(R*, s), H held fixed
+        h = jax.lax.stop_gradient(matrix(r, k_one) * scene.mass)
+        lam, vec = jnp.linalg.eigh(h)
+        keep = jnp.abs(lam) > 1e-9 * jnp.max(jnp.abs(lam))
+        inv = jnp.where(keep, 1 / jnp.where(keep, lam, 1), 0.0)
+        force = -jax.grad(energy)(r, k_one).reshape(-1)
+        return (vec @ (inv * (vec.T @ force))).reshape(r.shape)
+
+    last = lambda a: jnp.moveaxis(a, -1, 0)
+    step = jax.vmap(newton)(last(r_star), jax.tree.map(last, k))  # [B, N, 2]
+    step = jnp.moveaxis(step - jax.lax.stop_gradient(step), 0, -1)
+    return r_star + step, fire.converged
+
+
+class RelaxedObjectives(NamedTuple):
+    """Objectives `[B, M]` (logarithms when `log`), and per material `ok [B]`: FIRE converged, runs
+    finite, the contact search proven complete."""
+
+    value: Array
+    ok: Array
+
+
+def objective_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True,
+                 remat: int = 100) -> Callable[[Array], RelaxedObjectives]:
+    """`f(s [B, N]) -> RelaxedObjectives`: the gain-ratio objectives of `functions` (one per tone of
+    `Scene.frequencies`) of continuous materials, differentiable in `s` (`jax.grad` of a scalar of it).
+    """
+    if scene.contact_model != "physical":
+        raise ValueError("gradients are defined for the physical contact model (gecco2022's Verlet lists "
+                         f"are discrete events), got contact_model={scene.contact_model!r}")
+    if len(functions) != len(scene.frequencies):
+        raise ValueError(f"functions {list(functions)} need one Scene.frequencies entry each, got "
+                         f"{scene.frequencies}")
+    w, amplitudes, bin0, fraction = evaluation._drive_plan(scene)  # runs ordered (tone, case)
+    inputs = np.array([spectra.input_magnitude(scene, wf) for wf in scene.frequencies])
+    driven = (amplitudes != 0).sum(-1).reshape(len(scene.frequencies), 3)
+    run = physics.drive_fn(scene, remat=remat)
+    n_runs = len(w)
+
+    def f(s: Array) -> RelaxedObjectives:
+        s = jnp.asarray(s, scene.dtype).T  # [N, B]
+        b = s.shape[1]
+        r, converged = _relaxed_positions(s, scene)
+        rep = lambda a: jnp.repeat(a, n_runs, axis=-1)  # [..., B] -> [..., B*R], material-major
+        tile = lambda a: jnp.tile(jnp.asarray(a).T, (1, b))  # [R, X] -> [X, B*R]
+        out = run(rep(r), physics.stiffness(rep(s), scene), tile(w), tile(amplitudes), tile(bin0))
+        magnitude = spectra.interpolate(out.bins[0].T.reshape(b, n_runs, 2), fraction[:, 0], scene.window)
+        gains = magnitude.reshape(b, len(scene.frequencies), 3) / (inputs[:, None] * driven)
+        value = jnp.stack([gates.gateness(gains[:, i], g) for i, g in enumerate(functions)], axis=-1)
+        ok = (converged & out.finite.reshape(b, n_runs).all(-1)
+              & ~out.contacts.unproven.reshape(b, n_runs).any(-1))
+        return RelaxedObjectives(jnp.log(value) if log else value, ok)
+
+    return f
+
+
+def scalarised_grad_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True, remat: int = 100):
+    """Jitted `(s [B, N], weights [B, M]) -> (objectives RelaxedObjectives, d(sum_b w_b . f_b)/ds [B, N])`."""
+    f = objective_fn(scene, functions, log, remat)
+
+    def total(s, weights):
+        out = f(s)
+        return jnp.sum(weights * out.value), out
+
+    @jax.jit
+    def value_and_grad(s, weights):
+        (_, out), grad = jax.value_and_grad(total, has_aux=True)(s, weights)
+        return out, grad
+
+    return value_and_grad
+
+
+@functools.partial(jax.jit, static_argnums=(1, 2, 3))
+def _objectives(s, scene, functions, log):
+    return objective_fn(scene, functions, log, remat=None)(s)
+
+
+def objectives(s, scene: Scene, functions=("AND", "XOR"), log: bool = True) -> RelaxedObjectives:
+    """Forward-only relaxed objectives of `s [B, N]` (no tape), jitted."""
+    return _objectives(jnp.asarray(s), scene, tuple(functions), log)
+
+
+# ---- the optimiser -------------------------------------------------------------------------------
+class DesignState(NamedTuple):
+    """`B` designs at once: logits `theta [B, N]` (`s = sigmoid(theta)`), the optax state, the step."""
+
+    theta: Array
+    opt_state: tuple
+    step: Array
+
+
+class DesignParams(NamedTuple):
+    """Adam's learning rate, elementwise gradient clip, the binarising penalty `penalty * 4 s (1 - s)`
+    (ramped linearly from 0 to `penalty` over `steps`) and the number of steps."""
+
+    learning_rate: float = 0.1
+    clip: float = 1.0
+    penalty: float = 1.0
+    steps: int = 60
+
+
+def optimiser(params: DesignParams):
+    import optax
+
+    return optax.chain(optax.clip(params.clip), optax.adam(params.learning_rate))
+
+
+def design_init(key: Array, n_designs: int, scene: Scene, params: DesignParams) -> DesignState:
+    """Designs started near `s = 0.5` (small random logits), one per weight vector."""
+    theta = 0.1 * jax.random.normal(key, (n_designs, scene.n_disks), jnp.float64)
+    return DesignState(theta, optimiser(params).init(theta), jnp.array(0))
+
+
+def design_step(state: DesignState, grad_fn, weights: Array, params: DesignParams):
+    """One Adam step on `-(weights . f(s)) + penalty_t * sum 4 s (1 - s)` for every design.
+
+    `grad_fn` is `scalarised_grad_fn(...)`. A design whose runs were not sound (FIRE not converged, a
+    run not finite, the contact search unproven) or whose gradient is not finite does not move this
+    step. Returns `(state, RelaxedObjectives, moved [B])`.
+    """
+    s = jax.nn.sigmoid(state.theta)
+    out, grad_s = grad_fn(s, weights)
+    ramp = params.penalty * jnp.minimum(1.0, state.step / max(1, params.steps - 1))
+    grad_s = -grad_s + ramp * 4 * (1 - 2 * s)
+    grad = grad_s * s * (1 - s)  # chain rule through the sigmoid
+    moved = out.ok & jnp.all(jnp.isfinite(grad), axis=-1)
+    grad = jnp.where(moved[:, None], grad, 0.0)
+    updates, opt_state = optimiser(params).update(grad, state.opt_state, state.theta)
+    theta = state.theta + updates
+    theta = jnp.where(moved[:, None], theta, state.theta)
+    return DesignState(theta, opt_state, state.step + 1), out, moved
+
+
+def polish(genomes: np.ndarray, weights: np.ndarray, scene: Scene, functions=("AND", "XOR"),
+           passes: int = 2):
+    """Local bit-flip search on binary genomes `[B, N]`: each pass evaluates every single-bit flip of
+    every design exactly (`Objective` with the gain measure) and keeps the best if it improves
+    `weights . log f`. Returns `(genomes, log objectives [B, M], exact evaluations used)`."""
+    from jaxgran.search.objectives import Objective
+
+    objective = Objective(tuple(functions))
+    score = lambda f, w: np.sum(w * np.log(np.maximum(f, 1e-300)), axis=-1)
+    genomes = np.array(genomes, np.int8)
+    f = objective(genomes, scene)
+    used = len(genomes)
+    for _ in range(passes):
+        b, n = genomes.shape
+        flips = np.repeat(genomes[:, None], n, 1)
+        flips[:, np.arange(n), np.arange(n)] ^= 1
+        fn = objective(flips.reshape(-1, n), scene).reshape(b, n, -1)
+        used += b * n
+        best = np.argmax(score(fn, weights[:, None]), axis=1)
+        better = score(fn[np.arange(b), best], weights) > score(f, weights)
+        if not better.any():
+            break
+        genomes[better] = flips[better, best[better]]
+        f[better] = fn[better, best[better]]
+    return genomes, np.log(np.maximum(f, 1e-300)), used
