@@ -1,0 +1,136 @@
+"""Which search should a user pick? NSGA-II, gradient relaxation, CMA-ES (evosax) and random search on
+the paper's problem (AND-ness at w1, XOR-ness at w2, physical model, float64), at an equal budget.
+
+    python experiments/compare_search.py [--budget 1000] [--seeds 5] [--designs 8] [--out runs/compare]
+
+The budget counts evaluation-equivalents per seed: one exact evaluation or one relaxed forward
+evaluation (FIRE + 6 driven runs) is 1; one gradient costs the measured ratio of its wall time to a
+forward evaluation (`--gradient-cost`, from `benchmarks/gradient_check.py`). NSGA-II runs the paper's
+variation with population 50 (duplicates re-use cached results); the relaxed methods sweep `--designs`
+weights and spend one polish pass of exact bit flips (`designs x 30` evaluations). Every front is
+scored on binary materials, re-evaluated exactly; the hypervolume's reference point is (0, 0), as
+in `run_nsga2.py`. Wall time is measured per method and seed on the same machine, one after the other.
+Writes `results.json`, `table.md` and `fronts.png`.
+"""
+
+import argparse
+import json
+import pathlib
+import tempfile
+import time
+
+import jax
+import numpy as np
+
+import jaxgran
+from jaxgran.search import cmaes, experiment, nsga2, relax, relax_run
+from jaxgran.search.objectives import Objective
+
+
+def front_of(f: np.ndarray) -> np.ndarray:
+    f = f[np.isfinite(f).all(-1)]
+    return f[np.asarray(nsga2.non_dominated_rank(f)) == 0]
+
+
+def run_nsga2(seed, budget, scene):
+    generations = max(1, budget // 50 - 1)
+    with tempfile.TemporaryDirectory() as tmp:
+        config = experiment.default_config(runs=1, generations=generations, seed=seed)
+        experiment.run(pathlib.Path(tmp), config)
+        history = np.load(pathlib.Path(tmp) / "history.npz")
+        return history["objectives"][-1, 0], 50 * (generations + 1)
+
+
+def run_random(seed, budget, scene):
+    genomes = np.random.default_rng(seed).integers(0, 2, (budget, scene.n_disks))
+    return Objective()(genomes, scene), budget
+
+
+def run_relaxed(seed, budget, scene, designs, gradient_cost):
+    polish = designs * scene.n_disks + designs
+    steps = max(2, int((budget - polish) / (designs * gradient_cost)))
+    with tempfile.TemporaryDirectory() as tmp:
+        config = relax_run.default_config(designs=designs, steps=steps, seed=seed, polish=1)
+        relax_run.run(pathlib.Path(tmp), config)
+        designs_found = json.loads((pathlib.Path(tmp) / "designs.json").read_text())
+    f = np.array([[d["andness"], d["xorness"]] for d in designs_found])
+    return f, int(designs * steps * gradient_cost + polish)
+
+
+def run_cmaes(seed, budget, scene, designs, population=12):
+    polish = designs * scene.n_disks + designs
+    generations = max(2, (budget - polish - designs) // (designs * population))
+    weights = relax_run.weights(designs)
+    rounded, _, used = cmaes.search(jax.random.PRNGKey(seed), scene, weights, generations, population)
+    _, log_f, exact = relax.polish(rounded, weights, scene, passes=1)
+    return np.exp(log_f), used + exact
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--budget", type=int, default=1000)
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--designs", type=int, default=8)
+    parser.add_argument("--gradient-cost", type=float, default=3.0)
+    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/compare"))
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    scene = jaxgran.physical()
+    methods = {
+        "NSGA-II": lambda seed: run_nsga2(seed, args.budget, scene),
+        "gradient relaxation (Adam)": lambda seed: run_relaxed(seed, args.budget, scene, args.designs,
+                                                               args.gradient_cost),
+        "CMA-ES (evosax)": lambda seed: run_cmaes(seed, args.budget, scene, args.designs),
+        "random search": lambda seed: run_random(seed, args.budget, scene),
+    }
+    results = {}
+    path = args.out / "results.json"
+    if path.exists():  # resume: methods and seeds already measured are kept
+        results = json.loads(path.read_text())
+    for name, method in methods.items():
+        for seed in range(args.seeds):
+            key = f"{name}/{seed}"
+            if key in results:
+                continue
+            start = time.perf_counter()
+            f, used = method(seed)
+            wall = time.perf_counter() - start
+            front = front_of(np.asarray(f, float))
+            results[key] = {"method": name, "seed": seed, "hypervolume": nsga2.hypervolume(front),
+                            "best_andness": float(front[:, 0].max()), "best_xorness": float(front[:, 1].max()),
+                            "budget_used": int(used), "wall_seconds": wall, "front": front.tolist()}
+            path.write_text(json.dumps(results, indent=1))
+            print(json.dumps({k: v for k, v in results[key].items() if k != "front"}), flush=True)
+
+    lines = ["| method | hypervolume (mean ± std) | best AND-ness | best XOR-ness | budget used | wall s / seed | "
+             "hypervolume per wall minute |", "|---|---|---|---|---|---|---|"]
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4.5), constrained_layout=True)
+    for i, name in enumerate(methods):
+        rows = [r for r in results.values() if r["method"] == name]
+        hv = np.array([r["hypervolume"] for r in rows])
+        wall = np.mean([r["wall_seconds"] for r in rows])
+        lines.append(f"| {name} | {hv.mean():.1f} ± {hv.std():.1f} | {max(r['best_andness'] for r in rows):.2f} | "
+                     f"{max(r['best_xorness'] for r in rows):.2f} | {np.mean([r['budget_used'] for r in rows]):.0f} | "
+                     f"{wall:.0f} | {hv.mean() / (wall / 60):.1f} |")
+        for j, r in enumerate(rows):
+            front = np.array(r["front"])
+            ax.scatter(front[:, 0], front[:, 1], color=f"C{i}", s=14, alpha=0.7, label=name if j == 0 else None)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("AND-ness (w=7)")
+    ax.set_ylabel("XOR-ness (w=10)")
+    ax.set_title(f"binary fronts, {args.seeds} seeds, budget {args.budget} evaluations each", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.savefig(args.out / "fronts.png", dpi=120)
+    table = "\n".join(lines)
+    (args.out / "table.md").write_text(table + "\n")
+    print(table)
+
+
+if __name__ == "__main__":
+    main()
