@@ -95,16 +95,18 @@ class PairTable(NamedTuple):
 
 
 def pair_table(pairs: np.ndarray, n: int) -> PairTable:
-    """The `PairTable` of pairs `[P, 2]` among `n` disks."""
-    pairs = np.sort(np.asarray(pairs).reshape(-1, 2), axis=1)
-    members = [[(p, +1.0) for p, (a, _) in enumerate(pairs) if a == d]
-               + [(p, -1.0) for p, (_, b) in enumerate(pairs) if b == d] for d in range(n)]
-    width = max(1, max(len(m) for m in members))
-    incidence = np.full((n, width), len(pairs))
-    sign = np.zeros((n, width))
-    for d, m in enumerate(members):
-        for slot, (p, sg) in enumerate(m):
-            incidence[d, slot], sign[d, slot] = p, sg
+    """The `PairTable` of pairs `[P, 2]` among `n` disks (each disk lists the pairs where it is `i`,
+    then those where it is `j`, in pair order)."""
+    pairs = np.sort(np.asarray(pairs, dtype=int).reshape(-1, 2), axis=1)
+    p = len(pairs)
+    disk = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    order = np.argsort(disk, kind="stable")
+    counts = np.bincount(disk, minlength=n)
+    slot = np.arange(2 * p) - (np.cumsum(counts) - counts)[disk[order]]
+    incidence = np.full((n, max(1, counts.max(initial=0))), p)
+    sign = np.zeros(incidence.shape)
+    incidence[disk[order], slot] = np.tile(np.arange(p), 2)[order]
+    sign[disk[order], slot] = np.repeat([1.0, -1.0], p)[order]
     return PairTable(pairs[:, 0], pairs[:, 1], incidence, sign)
 
 

@@ -177,6 +177,14 @@ def gecco2022(**changes) -> Scene:
     return Scene(contact_model="gecco2022").replace(**changes)
 
 
+def sheet(rows: int, cols: int, **changes) -> Scene:
+    """A `rows x cols` physical scene with its ports placed by the paper's rule: inputs in the bottom row
+    at columns `cols//3` and `2*cols//3`, output in the top row at column `cols//2` (6x5: disks 2, 4
+    and 27, the paper's)."""
+    ports = dict(input_disks=(cols // 3, 2 * cols // 3), output_disk=(rows - 1) * cols + cols // 2)
+    return Scene(rows=rows, cols=cols, **ports).replace(**changes)
+
+
 def fast(**changes) -> Scene:
     """The physical scene for searches that need rankings, not digits: float32, `dt` four times the
     default (D/10, still 1.7x below the stability limit) over the same simulated time (2500 steps,
