@@ -81,7 +81,7 @@ def as_genomes(genomes, scene: Scene) -> np.ndarray:
 def _sharded(fn, n_args: int, n_devices: int):
     """`fn` split over the first `n_devices` devices along the leading axis of its `n_args` inputs."""
     spec = PartitionSpec("batch")
-    mesh = Mesh(np.array(jax.devices()[:n_devices]), ("batch",))
+    mesh = Mesh(np.array(jax.local_devices()[:n_devices]), ("batch",))
     # check_vma=False: with it on, jax 0.10.1 gives wrong while_loop results under vmap (seen in FIRE)
     return jax.shard_map(fn, mesh=mesh, in_specs=(spec,) * n_args, out_specs=spec, check_vma=False)
 
@@ -138,11 +138,11 @@ def _drive_batch(s, r, w, amplitudes, bin0, scene: Scene, n_devices: int):
 
 
 def _device_count(n_devices: int | None) -> int:
-    available = len(jax.devices())
+    available = jax.local_device_count()
     if n_devices is None:
         return available
     if not 1 <= n_devices <= available:
-        raise ValueError(f"n_devices must be in [1, {available}] (the devices JAX sees), got {n_devices}")
+        raise ValueError(f"n_devices must be in [1, {available}] (this process's devices), got {n_devices}")
     return n_devices
 
 

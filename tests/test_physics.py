@@ -121,3 +121,18 @@ def test_non_finite_run_is_reported_per_run(short):
     out = physics.drive_fn(short)(r0, k, np.array([[7.0, 7.0]]), np.full((2, 2), short.amplitude),
                                   np.array([[22, 22]]))
     assert out.finite.tolist() == [True, False]
+
+
+def test_larger_sheet_with_ports_by_rule():
+    """A 12x10 sheet: ports by the paper's rule (6x5 gives its disks 2, 4, 27); the guarded search
+    equals all pairs there too."""
+    from jaxgran.scene import sheet
+
+    paper = sheet(5, 6)
+    assert (paper.input_disks, paper.output_disk) == ((2, 4), 27)
+    big = sheet(10, 12, steps=1000, record_start=500)
+    genomes = np.random.default_rng(3).integers(0, 2, (2, big.n_disks))
+    fast = jaxgran.evaluate(genomes, big)
+    exact = jaxgran.evaluate(genomes, big.replace(candidate_shells=None))
+    assert fast.valid.all()
+    np.testing.assert_allclose(fast.gains, exact.gains, rtol=1e-10)

@@ -1,0 +1,73 @@
+"""What each "model only what the scene requires" shortcut saves, measured on one batch.
+
+    python benchmarks/shortcuts.py [--genomes 50]
+
+1. Case 00 not simulated (it drives nothing; its output is 0, `tests/test_multifunction.py`): the 6
+   driven runs of an evaluation against 8 with the two 00 runs.
+2. The guarded lattice-bond contact search against all pairs (`candidate_shells=None`), physical and
+   gecco2022 (same numbers: `tests/test_evaluate.py`).
+3. Two DFT bins accumulated in the scan against the stored output trajectory and an FFT afterwards
+   (same numbers: `tests/test_multifunction.py::test_traces_match_the_outputs`): time and memory.
+The input's DFT value is computed once from the prescribed signal (`spectra.input_magnitude`, checked
+against SPEC.md's values in `tests/test_calibration.py`), so no input is ever recorded.
+"""
+
+import argparse
+import time
+
+import jax
+import numpy as np
+
+import jaxgran
+from jaxgran import evaluation, physics
+
+
+def best_of(fn, repeats=2):
+    fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--genomes", type=int, default=50)
+    args = parser.parse_args()
+    scene = jaxgran.physical()
+    genomes = np.random.default_rng(0).integers(0, 2, (args.genomes, scene.n_disks))
+    relaxed, _ = evaluation.relax(genomes, scene)
+    w, amps, bin0, _ = evaluation._drive_plan(scene)
+    drive = lambda w, a, b, sc=scene: evaluation.drive(genomes, relaxed.position, w, a, b, sc)
+    six = best_of(lambda: drive(w, amps, bin0))
+    with_00 = (np.concatenate([w, w[:1], w[3:4]]), np.concatenate([amps, np.zeros((2, 2))]),
+               np.concatenate([bin0, bin0[:1], bin0[3:4]]))
+    eight = best_of(lambda: drive(*with_00))
+    print(f"1. case 00 skipped: 6 runs {1e3 * six / args.genomes:.1f} ms/genome, 8 runs "
+          f"{1e3 * eight / args.genomes:.1f} ms/genome: saves {100 * (1 - six / eight):.0f}%")
+    for name in ("physical", "gecco2022"):
+        sc = jaxgran.preset(name)
+        r, _ = evaluation.relax(genomes, sc)
+        guarded = best_of(lambda: evaluation.drive(genomes, r.position, w, amps, bin0, sc))
+        exact = best_of(lambda: evaluation.drive(genomes, r.position, w, amps, bin0, sc.replace(candidate_shells=None)))
+        print(f"2. {name}: lattice bonds + check {1e3 * guarded / args.genomes:.1f} ms/genome, all pairs "
+              f"{1e3 * exact / args.genomes:.1f} ms/genome: {exact / guarded:.1f}x faster")
+    runs = 6 * args.genomes
+    r0 = np.repeat(relaxed.position.transpose(1, 2, 0), 6, axis=-1)
+    k = physics.stiffness(np.repeat(genomes.T, 6, axis=-1).astype(float), scene.replace(candidate_shells=None))
+    wt, at, bt = (np.tile(x.T, (1, args.genomes)) for x in (w, amps, bin0))
+    online = jax.jit(lambda r, k: physics.drive_fn(scene.replace(candidate_shells=None))(r, k, wt, at, bt).bins)
+    stored = jax.jit(lambda r, k: jax.numpy.fft.rfft(
+        physics.drive_fn(scene.replace(candidate_shells=None), record=True)(r, k, wt, at, bt).record, axis=0))
+    t_online = best_of(lambda: online(r0, k).block_until_ready(), 1)
+    t_stored = best_of(lambda: stored(r0, k).block_until_ready(), 1)
+    memory = scene.window * runs * 8 / 2**20
+    print(f"3. online DFT bins {1e3 * t_online / args.genomes:.1f} ms/genome, stored trajectory + FFT "
+          f"{1e3 * t_stored / args.genomes:.1f} ms/genome (one device, all pairs); the stored record would hold "
+          f"{memory:.1f} MiB for {runs} runs ({scene.window} samples each), the bins {4 * runs * 8 / 2**10:.1f} KiB")
+
+
+if __name__ == "__main__":
+    main()
