@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 from jaxgran import gates
@@ -25,6 +26,19 @@ class _Parser(argparse.ArgumentParser):
 def _scene(args) -> Scene:
     scene = preset(args.preset, dtype=args.dtype)
     return scene.replace(**parse_assignments(scene, args.set))
+
+
+def _json(records) -> str:
+    """Strict JSON: JSON has no NaN or infinity, so a non-finite number (the measurements of an invalid
+    genome, whose record says `"valid": false`) is written as null."""
+    def finite(x):
+        if isinstance(x, dict):
+            return {k: finite(v) for k, v in x.items()}
+        if isinstance(x, list):
+            return [finite(v) for v in x]
+        return None if isinstance(x, float) and not math.isfinite(x) else x
+
+    return json.dumps(finite(records), indent=1, allow_nan=False)
 
 
 def _records(result, scene: Scene) -> list[dict]:
@@ -102,10 +116,10 @@ def main(argv=None) -> int:
         from jaxgran import multifunction
 
         records = multifunction.half_adder(multifunction.respond(args.genomes, scene, drive=args.drive))
-        print(json.dumps(records, indent=1) if args.json else _half_adder_table(records))
+        print(_json(records) if args.json else _half_adder_table(records))
         return 0
     records = _records(evaluate(args.genomes, scene), scene)
-    print(json.dumps(records, indent=1) if args.json else _table(records, scene))
+    print(_json(records) if args.json else _table(records, scene))
     return 0
 
 
