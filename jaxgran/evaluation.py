@@ -150,15 +150,25 @@ def relax(genomes, scene: Scene | None = None, n_devices: int | None = None):
     """FIRE for every genome, and the eigenfrequencies `[G, 2N]` at the relaxed states.
 
     Returns `(Relaxation, eigenfrequencies)` as numpy arrays (positions `[G, N, 2]`; converged, steps,
-    residual `[G]`). `n_devices`: how many devices to split over (default all).
+    residual, unproven `[G]`). FIRE computes the lattice-bond forces only; a material whose moves do not
+    prove that no other pair touched is relaxed again with all pairs (its `unproven` stays True, as a
+    record). `n_devices`: how many devices to split over (default all).
     """
     scene = Scene() if scene is None else scene
     bits = as_genomes(genomes, scene)
     n_dev = _device_count(n_devices)
     (padded,), g = _pad([bits.astype(scene.dtype)], n_dev)
-    relaxed, matrices = _relax_batch(padded, scene, n_dev)
-    freqs = spectra.eigenfrequencies(matrices)
-    return jax.tree.map(lambda x: np.array(x[:g]), (relaxed, freqs))
+    relaxed, matrices = jax.tree.map(lambda x: np.array(x[:g]), _relax_batch(padded, scene, n_dev))
+    if relaxed.unproven.any():  # FIRE over the lattice bonds could not prove these: all pairs
+        (gi,) = np.nonzero(relaxed.unproven)
+        bucket = max(n_dev, 1 << (len(gi) - 1).bit_length())
+        (again,), m = _pad([padded[gi]], bucket)
+        exact = jax.tree.map(lambda x: np.asarray(x[:m]),
+                             _relax_batch(again, scene.replace(candidate_shells=None), n_dev))
+        for field, value in zip(relaxed, exact[0]):
+            field[gi] = value
+        matrices[gi] = exact[1]
+    return relaxed, np.asarray(spectra.eigenfrequencies(matrices))
 
 
 class Runs(NamedTuple):

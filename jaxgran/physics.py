@@ -282,11 +282,13 @@ def close_segment(scene: Scene, others: PairTable, c: Contacts, r: Array) -> Con
 
 # ---- FIRE relaxation -----------------------------------------------------------------------------
 class FireState(NamedTuple):
-    """State of FIRE minimisations: positions, velocities, forces `[N, 2, *B]`, the rest `[*B]`."""
+    """State of FIRE minimisations: positions, velocities, forces `[N, 2, *B]`, each disk's largest
+    move from the lattice `[N, *B]`, the rest `[*B]`."""
 
     position: Array
     velocity: Array
     force: Array
+    max_move: Array
     dt: Array
     alpha: Array
     positive_run: Array
@@ -296,23 +298,29 @@ class FireState(NamedTuple):
 
 
 class Relaxation(NamedTuple):
-    """Result of FIRE: positions `[N, 2, *B]`; converged, steps and L1 force residual `[*B]`."""
+    """Result of FIRE: positions `[N, 2, *B]`; converged, steps, L1 force residual and `unproven` (a pair
+    outside the computed table may have touched: re-run with all pairs) `[*B]`."""
 
     position: Array
     converged: Array
     steps: Array
     residual: Array
+    unproven: Array
 
 
 def relax_fn(scene: Scene) -> Callable[[Stiffness], Relaxation]:
     """The authors' FIRE (SPEC.md section 3) from the ideal lattice: `relax(Stiffness) -> Relaxation`.
 
-    Contacts: every pair in the physical model; in gecco2022 the authors' list, built once at the
-    lattice and never rebuilt. Each material stops on its own (converged, 2000 uphill steps in a row,
-    or `fire_max_steps`); the loop ends when all have stopped.
+    Contacts: in gecco2022 the authors' list, the lattice bonds, built once and never rebuilt. In the
+    physical model every pair touches if it overlaps; the forces are computed over
+    `candidate_pairs(scene)` only, and at the end the largest moves from the lattice prove that no other
+    pair came within reach (`unproven` where they do not; `candidate_shells=None` computes all pairs).
+    Each material stops on its own (converged, 2000 uphill steps in a row, or `fire_max_steps`); the
+    loop ends when all have stopped.
     """
     dtype = jnp.dtype(scene.dtype)
-    table = all_pairs(scene.n_disks)
+    table = candidate_pairs(scene)
+    others = unlisted_pairs(scene, table)
     forces = force_fn(scene, table)
     dt0 = scene.fire_dt_initial
     dt_max, dt_min = dt0 * scene.fire_dt_max_ratio, dt0 * scene.fire_dt_min_ratio
@@ -330,8 +338,8 @@ def relax_fn(scene: Scene) -> Callable[[Stiffness], Relaxation]:
         f0 = f_of(r0)
         zero = jnp.zeros(batch, jnp.int32)
         full = lambda v: jnp.full(batch, v, dtype)
-        state = FireState(r0, jnp.zeros_like(r0), f0, full(dt0), full(scene.fire_alpha_start),
-                          zero, zero, zero, l1(f0))
+        state = FireState(r0, jnp.zeros_like(r0), f0, jnp.zeros_like(r0[:, 0]), full(dt0),
+                          full(scene.fire_alpha_start), zero, zero, zero, l1(f0))
 
         def running(s: FireState) -> Array:
             return ((s.residual >= tol) & (s.uphill_run < scene.fire_max_uphill)
@@ -359,12 +367,17 @@ def relax_fn(scene: Scene) -> Callable[[Stiffness], Relaxation]:
             f = f_of(x)
             residual = l1(f)
             v = jnp.where(residual < tol, v, v + f * dt / 2)
-            new = FireState(x, v, f, dt, alpha, positive_run, uphill_run, s.step + 1, residual)
+            max_move = jnp.maximum(s.max_move, jnp.linalg.norm(x - r0, axis=1))
+            new = FireState(x, v, f, max_move, dt, alpha, positive_run, uphill_run, s.step + 1, residual)
             go = running(s)
             return jax.tree.map(lambda a, b: jnp.where(go, a, b), new, s)
 
         final = jax.lax.while_loop(lambda s: jnp.any(running(s)), fire_step, state)
-        return Relaxation(final.position, final.residual < tol, final.step, final.residual)
+        unproven = jnp.zeros(batch, bool)
+        if scene.contact_model == "physical" and len(others.i):
+            missed = Contacts(None, r0, final.max_move, None, unproven)
+            unproven = close_segment(scene, others, missed, r0).unproven
+        return Relaxation(final.position, final.residual < tol, final.step, final.residual, unproven)
 
     return relax
 
