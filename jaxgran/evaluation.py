@@ -86,6 +86,12 @@ def _sharded(fn, n_args: int, n_devices: int):
     return jax.shard_map(fn, mesh=mesh, in_specs=(spec,) * n_args, out_specs=spec, check_vma=False)
 
 
+def bucket(n: int, minimum: int = 1) -> int:
+    """The batch size a call of `n` items is padded to: the next power of two (at least `minimum`), so
+    that a few shapes, and a few compilations, serve every size."""
+    return max(minimum, 1 << (n - 1).bit_length())
+
+
 def _pad(arrays, multiple: int):
     """Pad the leading axis of each array to a multiple by repeating its first row."""
     n = arrays[0].shape[0]
@@ -161,8 +167,7 @@ def relax(genomes, scene: Scene | None = None, n_devices: int | None = None):
     relaxed, matrices = jax.tree.map(lambda x: np.array(x[:g]), _relax_batch(padded, scene, n_dev))
     if relaxed.unproven.any():  # FIRE over the lattice bonds could not prove these: all pairs
         (gi,) = np.nonzero(relaxed.unproven)
-        bucket = max(n_dev, 1 << (len(gi) - 1).bit_length())
-        (again,), m = _pad([padded[gi]], bucket)
+        (again,), m = _pad([padded[gi]], bucket(len(gi), n_dev))
         exact = jax.tree.map(lambda x: np.asarray(x[:m]),
                              _relax_batch(again, scene.replace(candidate_shells=None), n_dev))
         for field, value in zip(relaxed, exact[0]):
@@ -197,8 +202,7 @@ def drive(bits: np.ndarray, positions: np.ndarray, w: np.ndarray, amplitudes: np
     if unproven.any():
         gi, ri = np.nonzero(unproven)
         m = len(gi)
-        bucket = max(n_dev, 1 << (m - 1).bit_length())  # few distinct shapes, few compilations
-        args, _ = _pad([padded[gi], r[gi], w[ri, None], amplitudes[ri, None], bin0[ri, None]], bucket)
+        args, _ = _pad([padded[gi], r[gi], w[ri, None], amplitudes[ri, None], bin0[ri, None]], bucket(m, n_dev))
         exact = _drive_batch(*args, scene.replace(candidate_shells=None), n_dev)
         bins[gi, ri] = np.asarray(exact[0])[:m, 0]
         finite[gi, ri] = np.asarray(exact[2])[:m, 0]

@@ -22,6 +22,7 @@ import numpy as np
 from tqdm import tqdm
 
 import jaxgran
+from jaxgran import evaluation
 from jaxgran.search import nsga2
 from jaxgran.search.objectives import Objective
 
@@ -70,8 +71,8 @@ class _Cache:
         new = list(dict.fromkeys(k for k in keys if k not in self.known))
         if new:
             batch = np.stack([np.frombuffer(k, np.int8) for k in new])
-            bucket = 1 << (len(batch) - 1).bit_length()  # few batch shapes, few compilations
-            padded = np.concatenate([batch, np.repeat(batch[:1], bucket - len(batch), axis=0)])
+            size = evaluation.bucket(len(batch))
+            padded = np.concatenate([batch, np.repeat(batch[:1], size - len(batch), axis=0)])
             self.known.update(zip(new, self.objective(padded, self.scene)[: len(new)]))
         return np.stack([self.known[k] for k in keys])
 
