@@ -1,11 +1,13 @@
 """Fig. 5 and Fig. 6 of the paper for one material: the design (AND at w1, XOR at w2, each tone alone)
 and the half adder (both tones superposed).
 
-    python experiments/plot_design.py (--genome BITS | --front runs/X/front.json) [--preset physical]
+    python experiments/plot_design.py (--genome BITS | --front runs/X/front.json [--choose product|min])
+                                      [--preset physical]
                                       [--dtype float64] [--set FIELD=VALUE ...] [--out runs/figures]
 
-With --front, the material is taken from a search's final front: the one with the largest product of
-its two objectives (the balanced choice, like the paper's magenta square). Writes `design.png` (Fig. 5),
+With --front, the material is taken from a search's final front: by default the one with the largest
+product of its objectives (the balanced choice, like the paper's magenta square), with `--choose min`
+the one whose smaller objective is largest (the best half adder of a contrast search). Writes `design.png` (Fig. 5),
 `half_adder.png` (Fig. 6) and `design.json` (the objectives and the half-adder report drawn).
 """
 
@@ -21,9 +23,10 @@ from jaxgran import plot
 from jaxgran.scene import parse_assignments
 
 
-def chosen(front: list) -> dict:
+def chosen(front: list, rule: str) -> dict:
+    """The front member with the largest product of its objectives, or the largest smallest one."""
     values = lambda d: [v for k, v in d.items() if k not in ("run", "genome")]
-    return max(front, key=lambda d: float(np.prod(values(d))))
+    return max(front, key=lambda d: float(np.prod(values(d)) if rule == "product" else min(values(d))))
 
 
 def main() -> int:
@@ -31,6 +34,8 @@ def main() -> int:
     which = parser.add_mutually_exclusive_group(required=True)
     which.add_argument("--genome")
     which.add_argument("--front", type=pathlib.Path)
+    parser.add_argument("--choose", default="product", choices=["product", "min"],
+                        help="with --front: the largest product of the objectives, or the largest smallest one")
     parser.add_argument("--preset", default="physical", choices=sorted(jaxgran.PRESETS))
     parser.add_argument("--dtype", default="float64", choices=["float64", "float32"])
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE")
@@ -39,7 +44,7 @@ def main() -> int:
     try:
         scene = jaxgran.preset(args.preset, dtype=args.dtype)
         scene = scene.replace(**parse_assignments(scene, args.set))
-        genome = args.genome or chosen(json.loads(args.front.read_text()))["genome"]
+        genome = args.genome or chosen(json.loads(args.front.read_text()), args.choose)["genome"]
         jaxgran.evaluation.as_genomes(genome, scene)
     except (ValueError, OSError) as error:
         print(f"error: {error}", file=sys.stderr)
