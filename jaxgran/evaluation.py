@@ -210,17 +210,26 @@ def drive(bits: np.ndarray, positions: np.ndarray, w: np.ndarray, amplitudes: np
     return Runs(bins, finite, unproven, rebuilds)
 
 
-def evaluate(genomes, scene: Scene | None = None, n_devices: int | None = None) -> Evaluation:
+CHUNK = 32  # genomes per device and call: larger batches outgrow the CPU caches (benchmarks/scaling.py)
+
+
+def evaluate(genomes, scene: Scene | None = None, n_devices: int | None = None,
+             chunk: int | None = CHUNK) -> Evaluation:
     """Relax, drive and measure every genome; see `Evaluation` for what comes back.
 
     Args:
       genomes: bits `[G, N]` or `[N]` (1 = stiff), or strings of '0'/'1'.
       scene: the `Scene` (default `Scene()`, the physical preset).
       n_devices: how many devices to split the population over (default all).
+      chunk: at most this many genomes per device in one call (the rest in further calls, same
+        numbers); None: the whole population in one call.
     """
     scene = Scene() if scene is None else scene
     bits = as_genomes(genomes, scene)
     n_dev = _device_count(n_devices)
+    if chunk is not None and len(bits) > chunk * n_dev:
+        parts = [evaluate(bits[i:i + chunk * n_dev], scene, n_dev, None) for i in range(0, len(bits), chunk * n_dev)]
+        return jax.tree.map(lambda *x: np.concatenate(x), *parts)
     relaxed, freqs = relax(bits, scene, n_dev)
     w, amplitudes, bin0, fraction = _drive_plan(scene)
     runs = drive(bits, relaxed.position, w, amplitudes, bin0, scene, n_dev)
