@@ -7,10 +7,12 @@ directions `v`, the autodiff directional derivative `grad f . v` of each log-obj
 with central differences `(f(s + h v) - f(s - h v)) / 2h`. Small `h` checks that the gradient is
 right; `h = 1e-2` is the scale of one optimiser step (Adam moves a logit by ~0.1, `s` by ~0.025), and
 there the comparison says whether the gradient predicts what a step does. Also prints the cost of one
-gradient against one forward evaluation, and the gradient's norm (chaotic materials have huge ones).
+gradient against one forward evaluation, the process's peak memory, and the gradient's norm (chaotic
+materials have huge ones).
 """
 
 import argparse
+import resource
 import time
 
 import numpy as np
@@ -61,8 +63,10 @@ def main():
             norm = np.linalg.norm(grad, axis=1)
             print(f"| {steps} | {name} | " + " | ".join(cells) + f" | {informative:.2f} | "
                   f"{np.median(norm):.2g} / {norm.max():.2g} |", flush=True)
+        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         print(f"<!-- steps {steps}: forward {1e3 * forward / args.points:.0f} ms/material, gradient "
-              f"{1e3 * backward / args.points:.0f} ms/material ({backward / forward:.1f}x) -->", flush=True)
+              f"{1e3 * backward / args.points:.0f} ms/material ({backward / forward:.1f}x); peak memory of this "
+              f"process so far {rss:.0f} MiB for {args.points} materials x 6 runs -->", flush=True)
 
 
 if __name__ == "__main__":
