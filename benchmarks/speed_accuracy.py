@@ -7,6 +7,8 @@ Every setting evaluates the same random genomes, one after the other in this pro
 paper's protocol) it reports, for AND-ness and XOR-ness: the median and worst relative error, the
 Spearman rank correlation, and the Jaccard overlap of the non-dominated sets of the whole sample.
 A coarser `dt` keeps the simulated time (steps and record scaled), so the frequency bins stay the same.
+(All pairs instead of the guarded lattice-bond search is measured by `benchmarks/shortcuts.py`: at this
+batch it would take most of the benchmark's time.)
 Writes `table.md`, `results.json` and `time_vs_error.png`.
 """
 
@@ -39,7 +41,6 @@ SETTINGS = {
     "steps 6000 / record 3000": REFERENCE.replace(steps=6000, record_start=3000),
     "steps 4000 / record 2000": REFERENCE.replace(steps=4000, record_start=2000),
     "FIRE tolerance x1e3": REFERENCE.replace(fire_tolerance=REFERENCE.fire_tol * 1e3),
-    "all pairs (no guarded shortcut)": REFERENCE.replace(candidate_shells=None),
     "gecco2022 contact model": jaxgran.gecco2022(),
     "float32, dt x2": retimed(REFERENCE, 2, dtype="float32"),
     "float32, dt x4": retimed(REFERENCE, 4, dtype="float32"),
@@ -67,12 +68,17 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--samples", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--only", nargs="+", default=None, metavar="SETTING",
+                        help="measure only the settings whose names contain one of these (and the reference)")
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/speed-accuracy"))
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     genomes = np.random.default_rng(args.seed).integers(0, 2, (args.samples, REFERENCE.n_disks))
     rows, ref, ref_time = [], None, None
+    reference_name = next(iter(SETTINGS))
     for name, scene in SETTINGS.items():
+        if args.only and name != reference_name and not any(o in name for o in args.only):
+            continue
         out, seconds = measure(scene, genomes)
         f = np.stack([out.andness, out.xorness], -1)
         if ref is None:
