@@ -71,7 +71,7 @@ def main():
     parser.add_argument("--budget", type=int, default=1000)
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--designs", type=int, default=8)
-    parser.add_argument("--gradient-cost", type=float, default=3.0)
+    parser.add_argument("--gradient-cost", type=float, default=12.0)
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/compare"))
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
