@@ -6,7 +6,8 @@
    driven runs of an evaluation against 8 with the two 00 runs.
 2. The guarded lattice-bond contact search against all pairs (`candidate_shells=None`), physical and
    gecco2022 (same numbers: `tests/test_evaluate.py`).
-3. Two DFT bins accumulated in the scan against the stored output trajectory and an FFT afterwards
+3. FIRE over the lattice bonds with a proof from the largest moves, against all pairs.
+4. Two DFT bins accumulated in the scan against the stored output trajectory and an FFT afterwards
    (same numbers: `tests/test_multifunction.py::test_traces_match_the_outputs`): time and memory.
 The input's DFT value is computed once from the prescribed signal (`spectra.input_magnitude`, checked
 against SPEC.md's values in `tests/test_calibration.py`), so no input is ever recorded.
@@ -52,6 +53,10 @@ def main():
         r, _ = evaluation.relax(genomes, sc)
         guarded = best_of(lambda: evaluation.drive(genomes, r.position, w, amps, bin0, sc))
         exact = best_of(lambda: evaluation.drive(genomes, r.position, w, amps, bin0, sc.replace(candidate_shells=None)))
+        fire = best_of(lambda: evaluation.relax(genomes, sc))
+        fire_all = best_of(lambda: evaluation.relax(genomes, sc.replace(candidate_shells=None)))
+        print(f"3. {name} FIRE (+ spectrum): lattice bonds {1e3 * fire / args.genomes:.1f} ms/genome, all pairs "
+              f"{1e3 * fire_all / args.genomes:.1f} ms/genome: {fire_all / fire:.1f}x faster")
         print(f"2. {name}: lattice bonds + check {1e3 * guarded / args.genomes:.1f} ms/genome, all pairs "
               f"{1e3 * exact / args.genomes:.1f} ms/genome: {exact / guarded:.1f}x faster")
     runs = 6 * args.genomes
@@ -64,7 +69,7 @@ def main():
     t_online = best_of(lambda: online(r0, k).block_until_ready(), 1)
     t_stored = best_of(lambda: stored(r0, k).block_until_ready(), 1)
     memory = scene.window * runs * 8 / 2**20
-    print(f"3. online DFT bins {1e3 * t_online / args.genomes:.1f} ms/genome, stored trajectory + FFT "
+    print(f"4. online DFT bins {1e3 * t_online / args.genomes:.1f} ms/genome, stored trajectory + FFT "
           f"{1e3 * t_stored / args.genomes:.1f} ms/genome (one device, all pairs); the stored record would hold "
           f"{memory:.1f} MiB for {runs} runs ({scene.window} samples each), the bins {4 * runs * 8 / 2**10:.1f} KiB")
 
