@@ -40,7 +40,7 @@ def main():
     scene = jaxgran.physical()
     genomes = np.random.default_rng(0).integers(0, 2, (args.genomes, scene.n_disks))
     relaxed, _ = evaluation.relax(genomes, scene)
-    w, amps, bin0, _ = evaluation._drive_plan(scene)
+    w, amps, bin0, _ = evaluation.drive_plan(scene)
     drive = lambda w, a, b, sc=scene: evaluation.drive(genomes, relaxed.position, w, a, b, sc)
     six = best_of(lambda: drive(w, amps, bin0))
     with_00 = (np.concatenate([w, w[:1], w[3:4]]), np.concatenate([amps, np.zeros((2, 2))]),

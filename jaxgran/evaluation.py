@@ -99,7 +99,7 @@ def _pad(arrays, multiple: int):
     return [np.concatenate([a, np.repeat(a[:1], extra, axis=0)]) for a in arrays], n
 
 
-def _drive_plan(scene: Scene):
+def drive_plan(scene: Scene):
     """Per run `(w [R, 1], amplitudes [R, 2], bin0 [R, 1], fraction [R, 1])`, ordered (frequency, case)."""
     amps = gates.case_amplitudes(scene.amplitude)
     plan = [(w, a, *spectra.frequency_bins(scene, w)) for w in scene.frequencies for a in amps]
@@ -231,7 +231,7 @@ def evaluate(genomes, scene: Scene | None = None, n_devices: int | None = None,
         parts = [evaluate(bits[i:i + chunk * n_dev], scene, n_dev, None) for i in range(0, len(bits), chunk * n_dev)]
         return jax.tree.map(lambda *x: np.concatenate(x), *parts)
     relaxed, freqs = relax(bits, scene, n_dev)
-    w, amplitudes, bin0, fraction = _drive_plan(scene)
+    w, amplitudes, bin0, fraction = drive_plan(scene)
     runs = drive(bits, relaxed.position, w, amplitudes, bin0, scene, n_dev)
     n_freq = len(scene.frequencies)
     g = len(bits)

@@ -75,7 +75,7 @@ def objective_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True,
     if len(functions) != len(scene.frequencies):
         raise ValueError(f"functions {list(functions)} need one Scene.frequencies entry each, got "
                          f"{scene.frequencies}")
-    w, amplitudes, bin0, fraction = evaluation._drive_plan(scene)  # runs ordered (tone, case)
+    w, amplitudes, bin0, fraction = evaluation.drive_plan(scene)  # runs ordered (tone, case)
     inputs = np.array([spectra.input_magnitude(scene, wf) for wf in scene.frequencies])
     driven = (amplitudes != 0).sum(-1).reshape(len(scene.frequencies), 3)
     run = physics.drive_fn(scene, remat=remat)
