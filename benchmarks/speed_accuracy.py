@@ -17,11 +17,11 @@ import json
 import pathlib
 import time
 
-import jax
 import numpy as np
 
-import jaxgran
-from jaxgran.search import nsga2
+import jaxgran  # first: every core becomes a JAX device
+import jax  # noqa: E402
+from jaxgran.search import nsga2  # noqa: E402
 
 REFERENCE = jaxgran.physical()
 

@@ -186,14 +186,15 @@ def sheet(rows: int, cols: int, **changes) -> Scene:
 
 
 def fast(**changes) -> Scene:
-    """The physical scene for searches that need rankings, not digits: `dt` four times the default
-    (D/10, still 1.7x below the stability limit) over the same simulated time (2500 steps, record from
-    1250), the contact guard every 3 steps (the same simulated time between proofs as the default's
-    10). float64: float32 mis-reports soft materials and tiny amplitudes (`tests/test_extremes.py`).
-    Its speed and its error against `physical()` are measured by `benchmarks/speed_accuracy.py`
-    (README, "Performance and accuracy")."""
+    """The paper's scene for searches that need rankings, not digits: float32, `dt` twice the default
+    (D/20) over the same simulated time (5000 steps, record from 2500), the contact guard every 5 steps
+    (the same simulated time between proofs as the default's 10). Measured against `physical()` by
+    `benchmarks/speed_accuracy.py` (README, "Performance and accuracy"). float32 cannot resolve the
+    displacements of soft materials or tiny drives (`tests/test_extremes.py`): for those scenes use
+    float64 (`fast(dtype="float64")`)."""
     base = Scene()
-    return base.replace(dt=4 * base.time_step, steps=2500, record_start=1250, guard_interval=3).replace(**changes)
+    return base.replace(dtype="float32", dt=2 * base.time_step, steps=5000, record_start=2500,
+                        guard_interval=5).replace(**changes)
 
 
 PRESETS = {"physical": physical, "gecco2022": gecco2022, "fast": fast}
