@@ -12,11 +12,11 @@ import argparse
 import pathlib
 import time
 
-import jax
 import numpy as np
 
-import jaxgran
-from jaxgran.scene import sheet
+import jaxgran  # first: every core becomes a JAX device
+import jax  # noqa: E402
+from jaxgran.scene import sheet  # noqa: E402
 
 
 def timed(genomes, scene, devices, repeats):

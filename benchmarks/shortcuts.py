@@ -16,11 +16,11 @@ against SPEC.md's values in `tests/test_calibration.py`), so no input is ever re
 import argparse
 import time
 
-import jax
 import numpy as np
 
-import jaxgran
-from jaxgran import evaluation, physics
+import jaxgran  # first: every core becomes a JAX device
+import jax  # noqa: E402
+from jaxgran import evaluation, physics  # noqa: E402
 
 
 def best_of(fn, repeats=2):
