@@ -19,12 +19,12 @@ import pathlib
 import tempfile
 import time
 
-import jax
 import numpy as np
 
-import jaxgran
-from jaxgran.search import cmaes, experiment, nsga2, relax, relax_run
-from jaxgran.search.objectives import Objective
+import jaxgran  # first: every core becomes a JAX device
+import jax  # noqa: E402
+from jaxgran.search import cmaes, experiment, nsga2, relax, relax_run  # noqa: E402
+from jaxgran.search.objectives import Objective  # noqa: E402
 
 
 def front_of(f: np.ndarray) -> np.ndarray:
