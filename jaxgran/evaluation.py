@@ -210,7 +210,7 @@ def drive(bits: np.ndarray, positions: np.ndarray, w: np.ndarray, amplitudes: np
     return Runs(bins, finite, unproven, rebuilds)
 
 
-CHUNK = 32  # genomes per device and call: larger batches outgrow the CPU caches (benchmarks/scaling.py)
+CHUNK = 32  # genomes per device and call: one batch of 500 costs 8% more per genome (benchmarks/scaling.py)
 
 
 def evaluate(genomes, scene: Scene | None = None, n_devices: int | None = None,
