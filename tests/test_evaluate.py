@@ -135,3 +135,12 @@ def test_cli_bad_input(args):
     out = run_cli(*args)
     assert out.returncode == 2 and out.stdout == ""
     assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr
+
+
+def test_chunked_population_equals_one_batch(short, random_genomes):
+    """`evaluate` in chunks (the default for large populations) gives the one-batch numbers."""
+    whole = jaxgran.evaluate(random_genomes[:5], short, chunk=None)
+    parts = jaxgran.evaluate(random_genomes[:5], short, chunk=1)
+    np.testing.assert_allclose(parts.gains, whole.gains, rtol=1e-9)
+    np.testing.assert_array_equal(parts.genomes, whole.genomes)
+    assert parts.relaxation.position.shape == whole.relaxation.position.shape
