@@ -99,12 +99,21 @@ def _pad(arrays, multiple: int):
     return [np.concatenate([a, np.repeat(a[:1], extra, axis=0)]) for a in arrays], n
 
 
-def drive_plan(scene: Scene):
-    """Per run `(w [R, 1], amplitudes [R, 2], bin0 [R, 1], fraction [R, 1])`, ordered (frequency, case)."""
-    amps = gates.case_amplitudes(scene.amplitude)
-    plan = [(w, a, *spectra.frequency_bins(scene, w)) for w in scene.frequencies for a in amps]
-    w, a, b, f = zip(*plan)
-    return np.array(w)[:, None], np.stack(a), np.array(b, np.int32)[:, None], np.array(f)[:, None]
+def drive_plan(scene: Scene, drive: str = "sequential", cases=gates.CASES):
+    """Per run `(w [R, T], amplitudes [R, 2], bin0 [R, T], fraction [R, T])` for the input `cases`.
+
+    `"sequential"` (the paper's protocol, what `evaluate` runs): one run per (frequency, case), in that
+    order, `T = 1`. `"superposed"`: one run per case with all `T = F` frequencies at once.
+    """
+    amps = np.array([[scene.amplitude * int(bit) for bit in case] for case in cases])
+    w = np.array(scene.frequencies)
+    bins = [spectra.frequency_bins(scene, f) for f in w]
+    b, f = np.array([b for b, _ in bins], np.int32), np.array([f for _, f in bins])
+    if drive == "superposed":
+        c = len(cases)
+        return np.tile(w, (c, 1)), amps, np.tile(b, (c, 1)), np.tile(f, (c, 1))
+    rep = lambda a: np.repeat(a, len(cases))[:, None]
+    return rep(w), np.tile(amps, (len(w), 1)), rep(b), rep(f)
 
 
 def _materials(s, scene: Scene):

@@ -34,11 +34,6 @@ TRUTH_TABLES = {
 }
 
 
-def case_amplitudes(amplitude: float) -> np.ndarray:
-    """Drive amplitude of each input in each driven case: `[len(CASES), 2]`."""
-    return np.array([[amplitude * int(bit) for bit in case] for case in CASES])
-
-
 def truth_table(gate) -> dict:
     """A truth table from a gate name (`TRUTH_TABLES`) or a dict `{"00": 0|1, "01": ..., ...}`."""
     table = TRUTH_TABLES.get(gate.upper()) if isinstance(gate, str) else gate

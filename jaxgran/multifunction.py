@@ -50,20 +50,6 @@ def _scene_with(scene: Scene, frequencies, drive: str) -> Scene:
     return scene if frequencies is None else scene.replace(frequencies=tuple(float(w) for w in frequencies))
 
 
-def _plan(scene: Scene, drive: str, cases=gates.CASES):
-    """Runs of the drive: `(w [R, T], amplitudes [R, 2], bin0 [R, T], fraction [R, T])`; superposed:
-    one run per case with all `T = F` tones; sequential: one per (tone, case), `T = 1`."""
-    amps = np.array([[scene.amplitude * int(bit) for bit in case] for case in cases])
-    w = np.array(scene.frequencies)
-    bins = [spectra.frequency_bins(scene, f) for f in w]
-    b, f = np.array([b for b, _ in bins], np.int32), np.array([f for _, f in bins])
-    if drive == "superposed":
-        c = len(cases)
-        return np.tile(w, (c, 1)), amps, np.tile(b, (c, 1)), np.tile(f, (c, 1))
-    rep = lambda a: np.repeat(a, len(cases))[:, None]
-    return rep(w), np.tile(amps, (len(w), 1)), rep(b), rep(f)
-
-
 def respond(genomes, scene: Scene | None = None, frequencies=None, drive: str = "superposed",
             n_devices: int | None = None) -> Response:
     """Relax every genome and read its output at each tone for the four input cases.
@@ -77,7 +63,7 @@ def respond(genomes, scene: Scene | None = None, frequencies=None, drive: str = 
     scene = _scene_with(Scene() if scene is None else scene, frequencies, drive)
     bits = evaluation.as_genomes(genomes, scene)
     relaxed, _ = evaluation.relax(bits, scene, n_devices)
-    w, amplitudes, bin0, fraction = _plan(scene, drive)
+    w, amplitudes, bin0, fraction = evaluation.drive_plan(scene, drive)
     runs = evaluation.drive(bits, relaxed.position, w, amplitudes, bin0, scene, n_devices)
     out = np.asarray(spectra.interpolate(runs.bins, fraction, scene.window))  # [G, R, T]
     g, f = len(bits), len(scene.frequencies)
@@ -128,7 +114,7 @@ def traces(genome, scene: Scene | None = None, frequencies=None, drive: str = "s
     scene = _scene_with(Scene() if scene is None else scene, frequencies, drive)
     bits = evaluation.as_genomes(genome, scene)[0]
     relaxed, _ = evaluation.relax(bits, scene)
-    w, amplitudes, bin0, _ = _plan(scene, drive, CASES)
+    w, amplitudes, bin0, _ = evaluation.drive_plan(scene, drive, CASES)
     n_runs = len(w)
     r0 = np.repeat(relaxed.position[0][..., None], n_runs, -1)
     k = physics.stiffness(np.repeat(bits[:, None], n_runs, -1).astype(scene.dtype), scene)
