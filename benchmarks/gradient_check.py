@@ -18,7 +18,9 @@ import time
 import numpy as np
 
 import jaxgran
-from jaxgran.search import relax
+
+jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
+from jaxgran.search import gradient  # noqa: E402
 
 H = (1e-2, 1e-3, 1e-4, 1e-6)
 
@@ -38,8 +40,8 @@ def main():
     print("|" + "---|" * (len(H) + 4))
     for steps in args.steps:
         scene = jaxgran.physical(steps=steps, record_start=steps // 2)
-        grad_fn = relax.scalarised_grad_fn(scene)
-        f = lambda x: np.asarray(relax.objectives(x, scene).value)
+        grad_fn = gradient.scalarised_grad_fn(scene)
+        f = lambda x: np.asarray(gradient.objectives(x, scene).value)
         f(s)  # compile
         start = time.perf_counter()
         f(s)

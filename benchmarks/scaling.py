@@ -14,7 +14,9 @@ import time
 
 import numpy as np
 
-import jaxgran  # first: every core becomes a JAX device
+import jaxgran
+
+jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
 import jax  # noqa: E402
 from jaxgran.scene import sheet  # noqa: E402
 

@@ -9,8 +9,8 @@
 3. FIRE over the lattice bonds with a proof from the largest moves, against all pairs.
 4. Two DFT bins accumulated in the scan against the stored output trajectory and an FFT afterwards
    (same numbers: `tests/test_multifunction.py::test_traces_match_the_outputs`): time and memory.
-The input's DFT value is computed once from the prescribed signal (`spectra.input_magnitude`, checked
-against SPEC.md's values in `tests/test_calibration.py`), so no input is ever recorded.
+The input's DFT value is computed once from the prescribed signal (`measurement.input_magnitude`, checked
+against the reference values of docs/protocol.md in `tests/test_calibration.py`), so no input is ever recorded.
 """
 
 import argparse
@@ -18,9 +18,11 @@ import time
 
 import numpy as np
 
-import jaxgran  # first: every core becomes a JAX device
+import jaxgran
+
+jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
 import jax  # noqa: E402
-from jaxgran import evaluation, physics  # noqa: E402
+from jaxgran import evaluation, measurement, physics  # noqa: E402
 
 
 def best_of(fn, repeats=2):
@@ -40,19 +42,18 @@ def main():
     scene = jaxgran.physical()
     genomes = np.random.default_rng(0).integers(0, 2, (args.genomes, scene.n_disks))
     relaxed, _ = evaluation.relax(genomes, scene)
-    w, amps, bin0, _ = evaluation.drive_plan(scene)
-    drive = lambda w, a, b, sc=scene: evaluation.drive(genomes, relaxed.position, w, a, b, sc)
-    six = best_of(lambda: drive(w, amps, bin0))
-    with_00 = (np.concatenate([w, w[:1], w[3:4]]), np.concatenate([amps, np.zeros((2, 2))]),
-               np.concatenate([bin0, bin0[:1], bin0[3:4]]))
-    eight = best_of(lambda: drive(*with_00))
+    plan = measurement.drive_plan(scene)
+    w, amps, bin0, _ = plan
+    drive = lambda p, sc=scene: evaluation.drive(genomes, relaxed.position, p, sc)
+    six = best_of(lambda: drive(plan))
+    eight = best_of(lambda: drive(measurement.drive_plan(scene, cases=measurement.CASES)))
     print(f"1. case 00 skipped: 6 runs {1e3 * six / args.genomes:.1f} ms/genome, 8 runs "
           f"{1e3 * eight / args.genomes:.1f} ms/genome: saves {100 * (1 - six / eight):.0f}%")
     for name in ("physical", "gecco2022"):
         sc = jaxgran.preset(name)
         r, _ = evaluation.relax(genomes, sc)
-        guarded = best_of(lambda: evaluation.drive(genomes, r.position, w, amps, bin0, sc))
-        exact = best_of(lambda: evaluation.drive(genomes, r.position, w, amps, bin0, sc.replace(candidate_shells=None)))
+        guarded = best_of(lambda: evaluation.drive(genomes, r.position, plan, sc))
+        exact = best_of(lambda: evaluation.drive(genomes, r.position, plan, sc.replace(candidate_shells=None)))
         fire = best_of(lambda: evaluation.relax(genomes, sc))
         fire_all = best_of(lambda: evaluation.relax(genomes, sc.replace(candidate_shells=None)))
         print(f"3. {name} FIRE (+ spectrum): lattice bonds {1e3 * fire / args.genomes:.1f} ms/genome, all pairs "

@@ -10,8 +10,12 @@ import json
 import pathlib
 
 import jaxgran
-import numpy as np
-from tqdm import tqdm
+
+jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
+import numpy as np  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+MODELS = ("physical", "gecco2022")  # the presets compared (`fast` is the physical model, coarser)
 
 
 def main():
@@ -22,9 +26,9 @@ def main():
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/contact_models"))
     args = parser.parse_args()
     genomes = np.random.default_rng(args.seed).integers(0, 2, (args.samples, 30))
-    results = {m: {"andness": [], "xorness": [], "valid": [], "fallback": []} for m in jaxgran.PRESETS}
+    results = {m: {"andness": [], "xorness": [], "valid": [], "fallback": []} for m in MODELS}
     for start in tqdm(range(0, args.samples, args.chunk), desc="chunks"):
-        for model in jaxgran.PRESETS:
+        for model in MODELS:
             out = jaxgran.evaluate(genomes[start:start + args.chunk], jaxgran.preset(model))
             for key, value in (("andness", out.andness), ("xorness", out.xorness), ("valid", out.valid),
                                ("fallback", out.exact_fallback)):

@@ -21,9 +21,12 @@ import time
 
 import numpy as np
 
-import jaxgran  # first: every core becomes a JAX device
+import jaxgran
+
+jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
 import jax  # noqa: E402
-from jaxgran.search import cmaes, experiment, nsga2, relax, relax_run  # noqa: E402
+from jaxgran.search import cmaes, experiment, gradient, gradient_run, nsga2  # noqa: E402
+from jaxgran.search.hypervolume import hypervolume  # noqa: E402
 from jaxgran.search.objectives import Objective  # noqa: E402
 
 
@@ -50,20 +53,20 @@ def run_relaxed(seed, budget, scene, designs, gradient_cost):
     polish = designs * scene.n_disks + designs
     steps = max(2, int((budget - polish) / (designs * gradient_cost)))
     with tempfile.TemporaryDirectory() as tmp:
-        config = relax_run.default_config(designs=designs, steps=steps, seed=seed, polish=1)
-        relax_run.run(pathlib.Path(tmp), config)
+        config = gradient_run.default_config(designs=designs, steps=steps, seed=seed, polish=1)
+        gradient_run.run(pathlib.Path(tmp), config)
         designs_found = json.loads((pathlib.Path(tmp) / "designs.json").read_text())
-    f = np.array([[d["andness"], d["xorness"]] for d in designs_found])
+    f = np.array([[d["andness"], d["xorness"]] if d["valid"] else [-np.inf, -np.inf] for d in designs_found])
     return f, int(designs * steps * gradient_cost + polish)
 
 
 def run_cmaes(seed, budget, scene, designs, population=12):
     polish = designs * scene.n_disks + designs
     generations = max(2, (budget - polish - designs) // (designs * population))
-    weights = relax_run.weights(designs)
+    weights = gradient_run.weights(designs)
     rounded, _, used = cmaes.search(jax.random.PRNGKey(seed), scene, weights, generations, population)
-    _, log_f, exact = relax.polish(rounded, weights, scene, passes=1)
-    return np.exp(log_f), used + exact
+    _, f, exact = gradient.polish(rounded, weights, scene, passes=1)
+    return f, used + exact
 
 
 def main():
@@ -96,10 +99,11 @@ def main():
             f, used = method(seed)
             wall = time.perf_counter() - start
             front = front_of(np.asarray(f, float))
-            results[key] = {"method": name, "seed": seed, "hypervolume": nsga2.hypervolume(front),
-                            "best_andness": float(front[:, 0].max()), "best_xorness": float(front[:, 1].max()),
+            best = front.max(0).tolist() if len(front) else [None, None]  # None: no valid design
+            results[key] = {"method": name, "seed": seed, "hypervolume": hypervolume(front),
+                            "best_andness": best[0], "best_xorness": best[1],
                             "budget_used": int(used), "wall_seconds": wall, "front": front.tolist()}
-            path.write_text(json.dumps(results, indent=1))
+            path.write_text(json.dumps(results, indent=1, allow_nan=False))
             print(json.dumps({k: v for k, v in results[key].items() if k != "front"}), flush=True)
 
     lines = ["| method | hypervolume (mean ± std) | best AND-ness | best XOR-ness | budget used | wall s / seed | "
@@ -114,11 +118,12 @@ def main():
         rows = [r for r in results.values() if r["method"] == name]
         hv = np.array([r["hypervolume"] for r in rows])
         wall = np.mean([r["wall_seconds"] for r in rows])
-        lines.append(f"| {name} | {hv.mean():.1f} ± {hv.std():.1f} | {max(r['best_andness'] for r in rows):.2f} | "
-                     f"{max(r['best_xorness'] for r in rows):.2f} | {np.mean([r['budget_used'] for r in rows]):.0f} | "
+        best = lambda k: max((r[k] for r in rows if r[k] is not None), default=np.nan)
+        lines.append(f"| {name} | {hv.mean():.1f} ± {hv.std():.1f} | {best('best_andness'):.2f} | "
+                     f"{best('best_xorness'):.2f} | {np.mean([r['budget_used'] for r in rows]):.0f} | "
                      f"{wall:.0f} | {hv.mean() / (wall / 60):.1f} |")
         for j, r in enumerate(rows):
-            front = np.array(r["front"])
+            front = np.array(r["front"]).reshape(-1, 2)
             ax.scatter(front[:, 0], front[:, 1], color=f"C{i}", s=14, alpha=0.7, label=name if j == 0 else None)
     ax.set_xscale("log")
     ax.set_yscale("log")

@@ -13,7 +13,9 @@ import argparse
 import json
 
 import jaxgran
-from jaxgran import multifunction
+
+jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
+from jaxgran import multifunction  # noqa: E402
 
 
 def variants(frequencies):

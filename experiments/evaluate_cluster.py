@@ -15,12 +15,14 @@ import pathlib
 import sys
 import time
 
-import jaxgran  # first: sets the device count before JAX starts
-import jax
-import numpy as np
+import jaxgran
 
-from jaxgran import cluster
-from jaxgran.scene import parse_assignments
+jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+
+from jaxgran import cluster  # noqa: E402
+from jaxgran.scene import parse_assignments  # noqa: E402
 
 
 def main() -> int:

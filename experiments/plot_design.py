@@ -19,8 +19,10 @@ import sys
 import numpy as np
 
 import jaxgran
-from jaxgran import plot
-from jaxgran.scene import parse_assignments
+
+jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
+from jaxgran import plot  # noqa: E402
+from jaxgran.scene import parse_assignments  # noqa: E402
 
 
 def chosen(front: list, rule: str) -> dict:

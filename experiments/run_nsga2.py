@@ -1,27 +1,35 @@
-"""The paper's NSGA-II experiment (SPEC.md section 8), checkpointed and resumable.
+"""The paper's NSGA-II experiment (docs/protocol.md, section 8), checkpointed and resumable.
 
     python experiments/run_nsga2.py [--population 50] [--generations 250] [--runs 5] [--seed 0]
                                     [--preset physical|gecco2022] [--dtype float64|float32]
                                     [--crossover 0.2] [--bit-flip 0.05] [--distinct] [--set FIELD=VALUE ...]
-                                    [--functions AND XOR] [--measure gain|contrast] [--out runs/nsga2-...]
+                                    [--functions AND XOR] [--measure gain|contrast]
+                                    [--replicas 1] [--max-replicas 8] [--objective mean|lcb] [--lcb-k 2]
+                                    [--budget REPLICA_RUNS] [--out runs/nsga2-...]
 
 --functions names one gate per drive frequency (`--set frequencies=7,10,13` for three);
 --measure gain is the paper's gain ratio (one tone at a time), contrast the output contrast under the
 superposed drive (the half adder: `--functions AND XOR --measure contrast`).
 
-Re-running the same command on the same --out resumes; a larger --generations extends a finished run.
-A material already simulated in the run is never simulated again (its objectives are cached).
+Noise-aware (docs/search.md): each new material is measured with --replicas replicas, and each material
+that survives a generation gets --replicas more, up to --max-replicas (default 8; 1 in gecco2022, the
+paper's protocol), re-scored from all of them. --objective lcb selects on mean - k*sem. --budget stops
+at that many replica-runs (one replica-run: one material measured once), so that protocols compare at
+equal simulation cost.
+
+Re-running the same command on the same --out resumes; a larger --generations or --budget extends a
+finished run. A replica already simulated in the run is never simulated again (all are cached).
 """
 
 import argparse
-import json
 import pathlib
 import sys
-import time
 
-import jaxgran  # noqa: F401  (first: every core becomes a JAX device)
-from jaxgran.scene import parse_assignments
-from jaxgran.search import experiment
+import jaxgran
+
+jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
+from jaxgran.scene import parse_assignments  # noqa: E402
+from jaxgran.search import experiment, run_folder  # noqa: E402
 
 
 def main() -> int:
@@ -42,23 +50,21 @@ def main() -> int:
     parser.add_argument("--functions", nargs="+", default=defaults["functions"], metavar="GATE",
                         help="one gate per drive frequency (default: AND XOR, the paper's)")
     parser.add_argument("--measure", default=defaults["measure"], choices=["gain", "contrast"])
+    parser.add_argument("--replicas", type=int, default=1, help="replicas of a new material (default 1)")
+    parser.add_argument("--max-replicas", type=int, default=None,
+                        help="replicas a surviving material accumulates (default 8; 1 in gecco2022)")
+    parser.add_argument("--objective", default=defaults["objective"], choices=["mean", "lcb"])
+    parser.add_argument("--lcb-k", type=float, default=defaults["lcb_k"])
+    parser.add_argument("--budget", type=int, default=None, help="stop after this many replica-runs")
     parser.add_argument("--out", type=pathlib.Path, default=None)
     args = parser.parse_args()
-    try:
-        config = experiment.default_config(population=args.population, generations=args.generations,
-                                           runs=args.runs, seed=args.seed, preset=args.preset,
-                                           dtype=args.dtype, crossover=args.crossover, bit_flip=args.bit_flip,
-                                           distinct=args.distinct, functions=args.functions,
-                                           measure=args.measure,
-                                           scene=parse_assignments(jaxgran.preset(args.preset), args.set))
-        out = args.out or pathlib.Path("runs") / f"nsga2-{args.preset}-{time.strftime('%Y%m%d-%H%M%S')}"
-        summary = experiment.run(out, config)
-    except ValueError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
-    print(json.dumps(summary, indent=1))
-    print(f"results in {out}")
-    return 0
+    configure = lambda: experiment.default_config(
+        population=args.population, generations=args.generations, runs=args.runs, seed=args.seed,
+        preset=args.preset, dtype=args.dtype, crossover=args.crossover, bit_flip=args.bit_flip,
+        distinct=args.distinct, functions=args.functions, measure=args.measure, replicas=args.replicas,
+        max_replicas=args.max_replicas, objective=args.objective, lcb_k=args.lcb_k, budget=args.budget,
+        scene=parse_assignments(jaxgran.preset(args.preset), args.set))
+    return run_folder.command(experiment.run, configure, args.out, f"nsga2-{args.preset}")
 
 
 if __name__ == "__main__":

@@ -1,9 +1,12 @@
-"""Random-search baseline (SPEC.md section 8): uniform random materials, scored in one pass.
+"""Random-search baseline (docs/protocol.md, section 8): uniform random materials, scored in one pass.
 
     python experiments/run_random_search.py [--samples 5000] [--seed 0] [--preset physical|gecco2022]
-                                            [--dtype float64|float32] [--chunk 250] [--out runs/random-...]
+                                            [--dtype float64|float32] [--chunk 250] [--replicas R]
+                                            [--out runs/random-...]
 
-Writes `samples.npz` (genomes and objectives), `summary.json` and `histograms.png` (Fig. 3c).
+Objectives are replica means (`--replicas`, default 4; 1 in gecco2022, the paper's protocol). Writes
+`samples.npz` (genomes, objectives and their standard errors, chaos flags), `summary.json` (statistics of
+the replica means beside the paper's, and the chaotic share of each case) and `histograms.png` (Fig. 3c).
 """
 
 import argparse
@@ -13,9 +16,11 @@ import sys
 import time
 
 import jaxgran
-import numpy as np
-from jaxgran import plot
-from jaxgran.search import random_search
+
+jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
+import numpy as np  # noqa: E402
+from jaxgran import evaluation, plot  # noqa: E402
+from jaxgran.search import random_search  # noqa: E402
 
 
 def main() -> int:
@@ -25,6 +30,8 @@ def main() -> int:
     parser.add_argument("--preset", default="physical", choices=sorted(jaxgran.PRESETS))
     parser.add_argument("--dtype", default="float64", choices=["float64", "float32"])
     parser.add_argument("--chunk", type=int, default=250)
+    parser.add_argument("--replicas", type=int, default=None,
+                        help="runs per driven case (default 4; 1 in gecco2022, the paper's protocol)")
     parser.add_argument("--out", type=pathlib.Path, default=None)
     args = parser.parse_args()
     if args.samples < 1 or args.chunk < 1:
@@ -34,13 +41,19 @@ def main() -> int:
     out.mkdir(parents=True, exist_ok=True)
     scene = jaxgran.preset(args.preset, dtype=args.dtype)
     start = time.perf_counter()
-    result = random_search.sample(args.samples, args.seed, scene, args.chunk)
+    try:
+        replicas, _ = evaluation.replica_settings(scene, args.replicas)
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    result = random_search.sample(args.samples, args.seed, scene, args.chunk, replicas)
     wall = time.perf_counter() - start
     np.savez(out / "samples.npz", **result)
     valid = result["valid"]
     summary = {key: random_search.statistics(result[key], valid) for key in ("andness", "xorness", "xorness_w1")}
     summary.update(samples=args.samples, invalid=int((~valid).sum()), preset=args.preset, dtype=args.dtype,
-                   seed=args.seed, wall_seconds=wall,
+                   seed=args.seed, replicas=replicas, wall_seconds=wall,
+                   chaotic_share=random_search.chaotic_share(result, scene) if replicas > 1 else None,
                    paper={"andness": {"min": 0.026, "max": 7.88, "mean": 0.760},
                           "xorness_w1": {"min": 0.21, "max": 60.24, "mean": 1.622}})
     (out / "summary.json").write_text(json.dumps(summary, indent=1))

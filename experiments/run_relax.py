@@ -10,19 +10,19 @@ and polished by exact bit flips. Re-running the same command on the same --out r
 """
 
 import argparse
-import json
 import pathlib
 import sys
-import time
 
 import jaxgran
-from jaxgran.scene import parse_assignments
-from jaxgran.search import relax_run
+
+jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
+from jaxgran.scene import parse_assignments  # noqa: E402
+from jaxgran.search import gradient_run, run_folder  # noqa: E402
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    d = relax_run.default_config()
+    d = gradient_run.default_config()
     parser.add_argument("--designs", type=int, default=d["designs"])
     parser.add_argument("--steps", type=int, default=d["steps"])
     parser.add_argument("--learning-rate", type=float, default=d["learning_rate"])
@@ -36,19 +36,11 @@ def main() -> int:
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE")
     parser.add_argument("--out", type=pathlib.Path, default=None)
     args = parser.parse_args()
-    try:
-        config = relax_run.default_config(
-            designs=args.designs, steps=args.steps, learning_rate=args.learning_rate, clip=args.clip,
-            penalty=args.penalty, polish=args.polish, seed=args.seed, dtype=args.dtype, log=not args.no_log,
-            remat=args.remat, scene=parse_assignments(jaxgran.physical(), args.set))
-        out = args.out or pathlib.Path("runs") / f"relax-{time.strftime('%Y%m%d-%H%M%S')}"
-        summary = relax_run.run(out, config)
-    except ValueError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
-    print(json.dumps(summary, indent=1))
-    print(f"results in {out}")
-    return 0
+    configure = lambda: gradient_run.default_config(
+        designs=args.designs, steps=args.steps, learning_rate=args.learning_rate, clip=args.clip,
+        penalty=args.penalty, polish=args.polish, seed=args.seed, dtype=args.dtype, log=not args.no_log,
+        remat=args.remat, scene=parse_assignments(jaxgran.physical(), args.set))
+    return run_folder.command(gradient_run.run, configure, args.out, "relax")
 
 
 if __name__ == "__main__":

@@ -1,8 +1,13 @@
 """Command line.
 
-    python -m jaxgran evaluate GENOME... [--preset P] [--dtype D] [--set F=V ...] [--json]
+    python -m jaxgran evaluate GENOME... [--preset P] [--dtype D] [--set F=V ...]
+                               [--replicas R] [--jitter E] [--seed S] [--json]
     python -m jaxgran half-adder GENOME... [--preset P] [--dtype D] [--set F=V ...]
-                                 [--drive superposed|sequential] [--json]
+                                 [--drive superposed|sequential] [--replicas R] [--jitter E] [--seed S] [--json]
+
+Every driven case runs R times (default 4; 1 in gecco2022, the paper's protocol): replica 0 from the
+relaxed state, the others jittered by E disk diameters (docs/chaos.md). Reported values are replica
+means with their standard errors; a case whose replicas disagree beyond the jitter is marked chaotic.
 
 Bad input exits with status 2 and one line on stderr, nothing on stdout.
 """
@@ -14,7 +19,8 @@ import json
 import math
 import sys
 
-from jaxgran import gates
+from jaxgran import config
+from jaxgran.measurement import CASES, DRIVEN
 from jaxgran.scene import DTYPES, PRESETS, Scene, parse_assignments, preset
 
 
@@ -43,14 +49,19 @@ def _json(records) -> str:
 
 def _records(result, scene: Scene) -> list[dict]:
     records = []
+    per_case = lambda values, i, kind: {format(w, "g"): {case: kind(values[i, f, c]) for c, case in enumerate(DRIVEN)}
+                                        for f, w in enumerate(scene.frequencies)}
     for i, bits in enumerate(result.genomes):
-        gains = {format(w, "g"): {case: float(result.gains[i, f, c]) for c, case in enumerate(gates.CASES)}
-                 for f, w in enumerate(scene.frequencies)}
         records.append({
             "genome": "".join(str(int(b)) for b in bits),
             "andness": float(result.andness[i]),
             "xorness": float(result.xorness[i]),
-            "gains": gains,
+            "andness_sem": float(result.andness_sem[i]),
+            "xorness_sem": float(result.xorness_sem[i]),
+            "replicas": int(result.replicas),
+            "gains": per_case(result.gains, i, float),
+            "gains_std": per_case(result.gains_std, i, float),
+            "chaotic": None if result.chaotic is None else per_case(result.chaotic, i, bool),
             "band_gap": {"start": float(result.band_gap.start[i]), "end": float(result.band_gap.end[i]),
                          "width": float(result.band_gap.width[i])},
             "relaxation": {"converged": bool(result.relaxation.converged[i]),
@@ -63,14 +74,23 @@ def _records(result, scene: Scene) -> list[dict]:
     return records
 
 
+def _with_error(value: float, sem: float) -> str:
+    """`value ± sem` (just the value where the sem is unknown: one replica)."""
+    return f"{value:9.5f}" + (f" ± {sem:<8.2g}" if math.isfinite(sem) else " " * 11)
+
+
 def _table(records: list[dict], scene: Scene) -> str:
     w1, w2 = (format(w, "g") for w in (scene.frequencies[0], scene.frequencies[-1]))
-    head = f"{'genome':<{scene.n_disks}}  {'AND@' + w1:>9} {'XOR@' + w2:>9}  {'gap start':>9} {'gap end':>9}  FIRE"
-    lines = [head, "-" * len(head)]
+    head = (f"{'genome':<{scene.n_disks}}  {'AND@' + w1:>20} {'XOR@' + w2:>20}  {'gap start':>9} {'gap end':>9}  "
+            "FIRE, chaotic cases")
+    lines = [f"replicas per driven case: {records[0]['replicas']} (value ± standard error)", head, "-" * len(head)]
     for r in records:
         fire = f"{r['relaxation']['steps']} steps" + ("" if r["relaxation"]["converged"] else " NOT CONVERGED")
-        lines.append(f"{r['genome']}  {r['andness']:9.5f} {r['xorness']:9.5f}  "
+        chaotic = [f"{case}@{w}" for w, cases in (r["chaotic"] or {}).items() for case, c in cases.items() if c]
+        lines.append(f"{r['genome']}  {_with_error(r['andness'], r['andness_sem'])} "
+                     f"{_with_error(r['xorness'], r['xorness_sem'])}  "
                      f"{r['band_gap']['start']:9.4f} {r['band_gap']['end']:9.4f}  {fire}"
+                     + (f", chaotic: {' '.join(chaotic)}" if chaotic else "")
                      + ("" if r["finite"] else "  BLEW UP"))
     return "\n".join(lines)
 
@@ -79,15 +99,17 @@ def _half_adder_table(records: list[dict]) -> str:
     head = (f"{'genome':<30}  {'carry 00/01/10/11 (x1e-3)':>27} {'C':>6}  {'sum 00/01/10/11 (x1e-3)':>27} "
             f"{'S':>6}")
     lines = [head, "-" * len(head)]
-    cases = ("00", "01", "10", "11")
     for r in records:
-        out = lambda d: " ".join(f"{1e3 * d[c]:6.3f}" for c in cases)
+        out = lambda d: " ".join(f"{1e3 * d[c]:6.3f}" for c in CASES)
         lines.append(f"{r['genome']:<30}  {out(r['carry']):>27} {r['carry_contrast']:6.2f}  {out(r['sum']):>27} "
                      f"{r['sum_contrast']:6.2f}" + ("" if r["valid"] else "  INVALID"))
+    lines.append(f"replica means over {records[0]['replicas']} replicas; worst-replica contrasts (C, S): "
+                 + ", ".join(f"{r['carry_contrast_worst']:.2f}/{r['sum_contrast_worst']:.2f}" for r in records))
     return "\n".join(lines)
 
 
 def main(argv=None) -> int:
+    config.configure()  # float64, and JAXGRAN_CPU_DEVICES or one CPU device per core
     parser = _Parser(prog="python -m jaxgran", description=__doc__,
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -100,13 +122,20 @@ def main(argv=None) -> int:
         p.add_argument("--dtype", default="float64", choices=DTYPES)
         p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                        help="change a Scene field (tuples comma-separated, 'none' for None)")
+        p.add_argument("--replicas", type=int, default=None,
+                       help="runs per driven case (default 4; 1 in gecco2022, the paper's protocol)")
+        p.add_argument("--jitter", type=float, default=None,
+                       help="replica jitter in disk diameters (default 1e-10 in float64, 1e-6 in float32)")
+        p.add_argument("--seed", type=int, default=0, help="seeds the replica jitter")
         p.add_argument("--json", action="store_true", help="print one JSON list, one object per genome")
     try:
         args = parser.parse_args(argv)
         scene = _scene(args)
-        from jaxgran.evaluation import as_genomes, evaluate
+        from jaxgran.evaluation import as_genomes, evaluate, replica_settings
 
         as_genomes(args.genomes, scene)
+        replicas, jitter = replica_settings(scene, args.replicas, args.jitter)
+        measured_with = dict(replicas=replicas, jitter=jitter, seed=args.seed)
         if args.command == "half-adder" and len(scene.frequencies) != 2:
             raise ValueError(f"a half adder reads two frequencies (carry, sum), got {scene.frequencies}")
     except ValueError as error:
@@ -115,10 +144,11 @@ def main(argv=None) -> int:
     if args.command == "half-adder":
         from jaxgran import multifunction
 
-        records = multifunction.half_adder(multifunction.respond(args.genomes, scene, drive=args.drive))
+        records = multifunction.half_adder(multifunction.respond(args.genomes, scene, drive=args.drive,
+                                                                 **measured_with))
         print(_json(records) if args.json else _half_adder_table(records))
         return 0
-    records = _records(evaluate(args.genomes, scene), scene)
+    records = _records(evaluate(args.genomes, scene, **measured_with), scene)
     print(_json(records) if args.json else _table(records, scene))
     return 0
 

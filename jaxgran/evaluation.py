@@ -23,30 +23,44 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, PartitionSpec
 
-from jaxgran import gates, physics, spectra
+from jaxgran import config, measurement, physics, spectra
 from jaxgran.scene import Scene
 
 Array = jax.Array
 
 
 class Evaluation(NamedTuple):
-    """Everything measured on a population of `G` genomes (numpy arrays, `F` drive frequencies).
+    """Everything measured on a population of `G` genomes (numpy arrays, `F` drive frequencies, `R`
+    replicas of every driven run; cases `measurement.DRIVEN`: 01, 10, 11).
 
     genomes: int8 `[G, N]`.
-    andness: `[G]`, AND at `Scene.frequencies[0]`; xorness: `[G]`, XOR at `Scene.frequencies[-1]`.
-    gains: `[G, F, 3]`, output gain per frequency and driven case (`gates.CASES`: 11, 10, 01).
+    andness: `[G]`, AND-ness of the replica-mean gains at `Scene.frequencies[0]`; xorness: `[G]`, XOR-ness
+      at `Scene.frequencies[-1]`; andness_sem, xorness_sem: `[G]`, their standard errors over the
+      replicas (delta method, `measurement.gateness_sem`; NaN for one replica).
+    gains: `[G, F, 3]`, replica mean of the output gain per frequency and driven case; gains_std: the
+      sample std over the replicas (NaN for one replica); replica_gains: `[G, R, F, 3]`, every replica.
+    chaotic: bool `[G, F, 3]`, the replicas of the case disagree beyond what the jitter explains for a
+      regular case (`measurement.replica_summary`); None for one replica.
+    replicas: `R`; replica 0 is the unperturbed run, replicas 1.. start `jitter*D` away (`measurement.jitter`).
     band_gap: `BandGap` of `[G]` arrays; eigenfrequencies: `[G, 2N]`.
-    relaxation: `physics.Relaxation` of the FIRE runs (positions `[G, N, 2]`, converged, steps, residual).
+    relaxation: `physics.Relaxation` of the FIRE runs (positions `[G, N, 2]`, converged, steps, residual,
+      unproven: a contact outside the lattice bonds may have formed, so FIRE was re-run with all pairs).
     finite: bool `[G]`, every driven run stayed finite.
-    exact_fallback: bool `[G]`, some run was re-run with all pairs (the lattice-shell shortcut unproven).
-    rebuilds: int `[G, F, 3]`, Verlet-list rebuilds per run (gecco2022 model; 0 otherwise).
+    exact_fallback: bool `[G]`, some driven run was re-run with all pairs (the lattice-shell shortcut unproven).
+    rebuilds: int `[G, R, F, 3]`, Verlet-list rebuilds per run (gecco2022 model; 0 otherwise).
     valid: bool `[G]`: relaxation converged, runs finite, objectives finite and positive.
     """
 
     genomes: np.ndarray
     andness: np.ndarray
     xorness: np.ndarray
+    andness_sem: np.ndarray
+    xorness_sem: np.ndarray
     gains: np.ndarray
+    gains_std: np.ndarray
+    replica_gains: np.ndarray
+    chaotic: np.ndarray | None
+    replicas: int
     band_gap: spectra.BandGap
     eigenfrequencies: np.ndarray
     relaxation: physics.Relaxation
@@ -86,34 +100,22 @@ def _sharded(fn, n_args: int, n_devices: int):
     return jax.shard_map(fn, mesh=mesh, in_specs=(spec,) * n_args, out_specs=spec, check_vma=False)
 
 
-def bucket(n: int, minimum: int = 1) -> int:
-    """The batch size a call of `n` items is padded to: the next power of two (at least `minimum`), so
-    that a few shapes, and a few compilations, serve every size."""
-    return max(minimum, 1 << (n - 1).bit_length())
+# Items per device in every call: each device always runs the same compiled program on the same shape,
+# so a genome's numbers do not depend on the batch it came in, nor on the number of devices
+# (tests/test_replicas.py). docs/performance.md measures the cost of each size.
+RELAX_CHUNK = 8  # materials per device per FIRE call
+RUN_CHUNK = 32  # driven runs per device per call
+EXACT_RUN_CHUNK = 4  # all-pairs re-runs per device per call (few runs need them)
 
 
-def _pad(arrays, multiple: int):
-    """Pad the leading axis of each array to a multiple by repeating its first row."""
-    n = arrays[0].shape[0]
-    extra = -n % multiple
-    return [np.concatenate([a, np.repeat(a[:1], extra, axis=0)]) for a in arrays], n
-
-
-def drive_plan(scene: Scene, drive: str = "sequential", cases=gates.CASES):
-    """Per run `(w [R, T], amplitudes [R, 2], bin0 [R, T], fraction [R, T])` for the input `cases`.
-
-    `"sequential"` (the paper's protocol, what `evaluate` runs): one run per (frequency, case), in that
-    order, `T = 1`. `"superposed"`: one run per case with all `T = F` frequencies at once.
-    """
-    amps = np.array([[scene.amplitude * int(bit) for bit in case] for case in cases])
-    w = np.array(scene.frequencies)
-    bins = [spectra.frequency_bins(scene, f) for f in w]
-    b, f = np.array([b for b, _ in bins], np.int32), np.array([f for _, f in bins])
-    if drive == "superposed":
-        c = len(cases)
-        return np.tile(w, (c, 1)), amps, np.tile(b, (c, 1)), np.tile(f, (c, 1))
-    rep = lambda a: np.repeat(a, len(cases))[:, None]
-    return rep(w), np.tile(amps, (len(w), 1)), rep(b), rep(f)
+def _blocks(fn, arrays, per_device: int, n_devices: int):
+    """`fn` over the leading axis of `arrays`, in calls of exactly `per_device * n_devices` items (the
+    last padded by repeating the first item); outputs (a pytree) concatenated as numpy, padding dropped."""
+    size = per_device * n_devices
+    n = len(arrays[0])
+    padded = [np.concatenate([a, np.repeat(a[:1], -n % size, axis=0)]) for a in arrays]
+    outs = [fn(*[a[i:i + size] for a in padded]) for i in range(0, n + (-n % size), size)]
+    return jax.tree.map(lambda *x: np.concatenate([np.asarray(v) for v in x])[:n], *outs)
 
 
 def _materials(s, scene: Scene):
@@ -127,15 +129,13 @@ def _materials(s, scene: Scene):
 
 
 def _runs(scene: Scene, s, r, w, amplitudes, bin0):
-    """Driven runs of `G` materials, `R` each, `F` superposed tones: `s [G, N]`, `r [G, N, 2]`,
-    `w, bin0 [G, R, F]`, `amplitudes [G, R, 2]`. Returns complex bins `[G, R, F, 2]`, unproven
-    contacts, finite and list rebuilds `[G, R]`."""
-    g, n_runs = w.shape[:2]
-    last = lambda a: jnp.moveaxis(jnp.repeat(a, n_runs, axis=0), 0, -1)  # [G, ...] -> [..., G*R]
-    flat = lambda a: jnp.moveaxis(a.reshape((g * n_runs,) + a.shape[2:]), 0, -1)  # [G, R, X] -> [X, G*R]
-    out = physics.drive_fn(scene)(last(r), physics.stiffness(last(s), scene), flat(w), flat(amplitudes),
-                                  flat(bin0))
-    first = lambda a: jnp.moveaxis(a, -1, 0).reshape((g, n_runs) + a.shape[:-1])
+    """Driven runs, one per item: materials `s [M, N]`, starting positions `r [M, N, 2]`, tones and
+    their DFT bins `w, bin0 [M, F]`, `amplitudes [M, 2]`. Returns complex bins `[M, F, 2]`, unproven
+    contacts, finite and list rebuilds `[M]`."""
+    last = lambda a: jnp.moveaxis(a, 0, -1)
+    out = physics.drive_fn(scene)(last(r), physics.stiffness(last(s), scene), last(w), last(amplitudes),
+                                  last(bin0))
+    first = lambda a: jnp.moveaxis(a, -1, 0)
     return first(out.bins), first(out.contacts.unproven), first(out.finite), first(out.contacts.rebuilds)
 
 
@@ -147,8 +147,7 @@ def _relax_batch(s: Array, scene: Scene, n_devices: int):
 
 @functools.partial(jax.jit, static_argnums=(5, 6))
 def _drive_batch(s, r, w, amplitudes, bin0, scene: Scene, n_devices: int):
-    """Driven runs of `M` materials, `R` runs each: `s [M, N]`, `r [M, N, 2]`, `w, bin0 [M, R, F]`,
-    `amplitudes [M, R, 2]`; split over devices. Returns what `_runs` returns, with a leading `M`."""
+    """`_runs` split over devices."""
     return _sharded(lambda *a: _runs(scene, *a), 5, n_devices)(s, r, w, amplitudes, bin0)
 
 
@@ -170,24 +169,23 @@ def relax(genomes, scene: Scene | None = None, n_devices: int | None = None):
     record). `n_devices`: how many devices to split over (default all).
     """
     scene = Scene() if scene is None else scene
-    bits = as_genomes(genomes, scene)
+    config.require_dtype(scene)
+    bits = as_genomes(genomes, scene).astype(scene.dtype)
     n_dev = _device_count(n_devices)
-    (padded,), g = _pad([bits.astype(scene.dtype)], n_dev)
-    relaxed, matrices = jax.tree.map(lambda x: np.array(x[:g]), _relax_batch(padded, scene, n_dev))
+    call = lambda sc: (lambda s: _relax_batch(s, sc, n_dev))
+    relaxed, matrices = _blocks(call(scene), [bits], RELAX_CHUNK, n_dev)
     if relaxed.unproven.any():  # FIRE over the lattice bonds could not prove these: all pairs
         (gi,) = np.nonzero(relaxed.unproven)
-        (again,), m = _pad([padded[gi]], bucket(len(gi), n_dev))
-        exact = jax.tree.map(lambda x: np.asarray(x[:m]),
-                             _relax_batch(again, scene.replace(candidate_shells=None), n_dev))
-        for field, value in zip(relaxed, exact[0]):
-            field[gi] = value
-        matrices[gi] = exact[1]
+        exact, exact_matrices = _blocks(call(scene.replace(candidate_shells=None)), [bits[gi]], RELAX_CHUNK, n_dev)
+        for name in ("position", "converged", "steps", "residual"):
+            getattr(relaxed, name)[gi] = getattr(exact, name)
+        matrices[gi] = exact_matrices
     return relaxed, np.asarray(spectra.eigenfrequencies(matrices))
 
 
 class Runs(NamedTuple):
-    """Driven runs of `G` materials, `R` each: complex DFT bins `[G, R, F, 2]` (two per tone), finite,
-    exact_fallback (re-run with all pairs) `[G, R]`, Verlet-list rebuilds `[G, R]` (numpy)."""
+    """Driven runs of `G` materials, `T` each: complex DFT bins `[G, T, F, 2]` (two per tone), finite,
+    exact_fallback (re-run with all pairs) `[G, T]`, Verlet-list rebuilds `[G, T]` (numpy)."""
 
     bins: np.ndarray
     finite: np.ndarray
@@ -195,65 +193,97 @@ class Runs(NamedTuple):
     rebuilds: np.ndarray
 
 
-def drive(bits: np.ndarray, positions: np.ndarray, w: np.ndarray, amplitudes: np.ndarray, bin0: np.ndarray,
-          scene: Scene, n_devices: int | None = None) -> Runs:
-    """The same `R` driven runs for each of `G` relaxed materials, with the exact fallback.
+def drive(bits: np.ndarray, positions: np.ndarray, plan: measurement.DrivePlan, scene: Scene,
+          n_devices: int | None = None) -> Runs:
+    """The runs of `plan` (`T` of them) for each of `G` materials, with the exact fallback.
 
-    `bits [G, N]`, relaxed `positions [G, N, 2]`; per run the tones `w [R, F]` and their DFT bins
-    `bin0 [R, F]`, and the input amplitudes `amplitudes [R, 2]`. Runs the guarded search could not
-    prove complete are run again with all pairs, in a second call over those runs only.
+    `bits [G, N]`; starting `positions [G, N, 2]`, or `[G, T, N, 2]` to start each run elsewhere (the
+    replicas). Runs the guarded search could not prove complete are run again with all pairs, in calls
+    over those runs only.
     """
     n_dev = _device_count(n_devices)
-    (padded, r), g = _pad([np.asarray(bits).astype(scene.dtype), np.asarray(positions)], n_dev)
-    tile = lambda a: np.broadcast_to(a, (len(padded),) + a.shape)
-    out = _drive_batch(padded, r, tile(w), tile(amplitudes), tile(bin0), scene, n_dev)
-    bins, unproven, finite, rebuilds = (np.array(x[:g]) for x in out)
+    g, t = len(bits), len(plan.w)
+    positions = np.asarray(positions, np.float64)
+    if positions.ndim == 3:
+        positions = np.repeat(positions[:, None], t, axis=1)
+    per_run = lambda a: np.broadcast_to(a, (g,) + a.shape).reshape((g * t,) + a.shape[1:])
+    items = [np.repeat(np.asarray(bits).astype(scene.dtype), t, axis=0), positions.reshape(g * t, -1, 2),
+             per_run(plan.w), per_run(plan.amplitudes), per_run(plan.bin0)]
+    call = lambda sc: (lambda *a: _drive_batch(*a, sc, n_dev))
+    bins, unproven, finite, rebuilds = _blocks(call(scene), items, RUN_CHUNK, n_dev)
     if unproven.any():
-        gi, ri = np.nonzero(unproven)
-        m = len(gi)
-        args, _ = _pad([padded[gi], r[gi], w[ri, None], amplitudes[ri, None], bin0[ri, None]], bucket(m, n_dev))
-        exact = _drive_batch(*args, scene.replace(candidate_shells=None), n_dev)
-        bins[gi, ri] = np.asarray(exact[0])[:m, 0]
-        finite[gi, ri] = np.asarray(exact[2])[:m, 0]
-        rebuilds[gi, ri] = np.asarray(exact[3])[:m, 0]
-    return Runs(bins, finite, unproven, rebuilds)
+        (ri,) = np.nonzero(unproven)
+        exact = _blocks(call(scene.replace(candidate_shells=None)), [a[ri] for a in items], EXACT_RUN_CHUNK, n_dev)
+        bins[ri], finite[ri], rebuilds[ri] = exact[0], exact[2], exact[3]
+    shaped = lambda a: a.reshape((g, t) + a.shape[1:])
+    return Runs(shaped(bins), shaped(finite), shaped(unproven), shaped(rebuilds))
 
 
-CHUNK = 32  # genomes per device and call: one batch of 500 costs 8% more per genome (benchmarks/scaling.py)
+def replica_settings(scene: Scene, replicas: int | None = None, jitter: float | None = None) -> tuple[int, float]:
+    """Validated `(replicas, jitter)`; defaults where None: 1 replica (the paper's protocol) in gecco2022
+    and 4 otherwise, jitter `measurement.JITTER` of the scene's dtype."""
+    if replicas is None:
+        replicas = 1 if scene.contact_model == "gecco2022" else 4
+    jitter = measurement.JITTER[scene.dtype] if jitter is None else jitter
+    if isinstance(replicas, bool) or not isinstance(replicas, (int, np.integer)) or replicas < 1:
+        raise ValueError(f"replicas must be an integer >= 1, got {replicas!r}")
+    if isinstance(jitter, bool) or not isinstance(jitter, (int, float)) or not 0 < jitter <= 1e-3:
+        raise ValueError(f"jitter must be a number in (0, 1e-3] (disk diameters), got {jitter!r}")
+    return int(replicas), float(jitter)
 
 
-def evaluate(genomes, scene: Scene | None = None, n_devices: int | None = None,
-             chunk: int | None = CHUNK) -> Evaluation:
+def replica_runs(bits: np.ndarray, relaxed_positions: np.ndarray, plan: measurement.DrivePlan, scene: Scene,
+                 replicas: int, jitter: float, seed: int, n_devices: int | None = None, first_replica=0):
+    """The runs of `plan`, `replicas` times per material from the relaxed state plus its jitter
+    (replicas `first_replica, ...`: an int, or one per material `[G]`; `measurement.jitter`).
+
+    Returns `(outputs [G, R, T, F], Runs with [G, R*T, ...] fields)`: outputs are the interpolated
+    spectra at each run's tones, replica-major."""
+    replicas, jitter = replica_settings(scene, replicas, jitter)
+    g, t = len(bits), len(plan.w)
+    start = relaxed_positions[:, None] + measurement.jitter(bits, scene, replicas, jitter, seed, first_replica)
+    start = np.repeat(start, t, axis=1)  # [G, R*T, N, 2], replica-major
+    tiled = measurement.DrivePlan(*[np.tile(a, (replicas,) + (1,) * (a.ndim - 1)) for a in plan])
+    runs = drive(bits, start, tiled, scene, n_devices)
+    outputs = np.asarray(measurement.interpolate(runs.bins, tiled.fraction, scene.window))
+    return outputs.reshape(g, replicas, t, -1), runs
+
+
+def evaluate(genomes, scene: Scene | None = None, n_devices: int | None = None, replicas: int | None = None,
+             jitter: float | None = None, seed: int = 0, first_replica=0) -> Evaluation:
     """Relax, drive and measure every genome; see `Evaluation` for what comes back.
 
     Args:
       genomes: bits `[G, N]` or `[N]` (1 = stiff), or strings of '0'/'1'.
       scene: the `Scene` (default `Scene()`, the physical preset).
       n_devices: how many devices to split the population over (default all).
-      chunk: at most this many genomes per device in one call (the rest in further calls, same
-        numbers); None: the whole population in one call.
+      replicas: runs per driven case (default `replica_settings`: 4, or 1 in gecco2022); replica 0
+        is the unperturbed run, so `replicas=1` is the single trajectory of the paper's protocol.
+      jitter: std of the replicas' initial displacements, in disk diameters (default
+        `measurement.JITTER` of the scene's dtype; docs/chaos.md).
+      seed: seeds the jitter, with each genome's bits and the replica index.
+      first_replica: the index of the first replica run (an int, or one per genome `[G]`): a search
+        adds replicas to a genome it has measured before (then replica 0 may be absent).
     """
     scene = Scene() if scene is None else scene
     bits = as_genomes(genomes, scene)
-    n_dev = _device_count(n_devices)
-    if chunk is not None and len(bits) > chunk * n_dev:
-        parts = [evaluate(bits[i:i + chunk * n_dev], scene, n_dev, None) for i in range(0, len(bits), chunk * n_dev)]
-        return jax.tree.map(lambda *x: np.concatenate(x), *parts)
-    relaxed, freqs = relax(bits, scene, n_dev)
-    w, amplitudes, bin0, fraction = drive_plan(scene)
-    runs = drive(bits, relaxed.position, w, amplitudes, bin0, scene, n_dev)
-    n_freq = len(scene.frequencies)
-    g = len(bits)
-    out_mag = np.asarray(spectra.interpolate(runs.bins, fraction, scene.window)).reshape(g, n_freq, 3)
-    in_mag = np.array([spectra.input_magnitude(scene, wf) for wf in scene.frequencies])
-    driven = (amplitudes != 0).sum(-1).reshape(n_freq, 3)
-    gains = out_mag / (in_mag[:, None] * driven)
+    replicas, jitter = replica_settings(scene, replicas, jitter)
+    relaxed, freqs = relax(bits, scene, n_devices)
+    plan = measurement.drive_plan(scene)
+    outputs, runs = replica_runs(bits, relaxed.position, plan, scene, replicas, jitter, seed, n_devices,
+                                 first_replica)
+    g, f = len(bits), len(scene.frequencies)
+    replica_gains = measurement.gains(outputs.reshape(g, replicas, f, len(measurement.DRIVEN)), scene)
+    stats = measurement.replica_summary(replica_gains, 1, measurement.chaos_floor(scene, jitter))
     band = spectra.BandGap(*[np.asarray(x) for x in jax.vmap(spectra.band_gap, (0, None))(
         freqs, scene.spectrum_cutoff)])
-    and_ = np.asarray(gates.andness(gains[:, 0]))
-    xor_ = np.asarray(gates.xorness(gains[:, -1]))
+    and_ = np.asarray(measurement.andness(stats.mean[:, 0]))
+    xor_ = np.asarray(measurement.xorness(stats.mean[:, -1]))
     finite = runs.finite.all(-1)
     objectives_ok = np.isfinite(and_) & np.isfinite(xor_) & (and_ > 0) & (xor_ > 0)
     valid = np.asarray(relaxed.converged) & finite & objectives_ok
-    return Evaluation(bits, and_, xor_, gains, band, np.asarray(freqs), relaxed, finite,
-                      runs.exact_fallback.any(-1), runs.rebuilds.reshape(g, n_freq, 3), valid)
+    return Evaluation(bits, and_, xor_, measurement.gateness_sem(replica_gains[:, :, 0], "AND"),
+                      measurement.gateness_sem(replica_gains[:, :, -1], "XOR"), stats.mean, stats.std,
+                      replica_gains, stats.chaotic, replicas, band, np.asarray(freqs), relaxed, finite,
+                      runs.exact_fallback.any(-1), runs.rebuilds.reshape(g, replicas, f, len(measurement.DRIVEN)),
+                      valid)

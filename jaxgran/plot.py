@@ -28,7 +28,7 @@ def progress(objectives: np.ndarray, labels, path) -> None:
         ax.set_xlabel("generation")
         ax.set_ylabel(f"best {label}")
         ax.set_title(f"mean ± std over {best.shape[1]} runs", fontsize=9)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1)  # nothing cut at the edges
     plt.close(fig)
 
 
@@ -46,7 +46,7 @@ def fronts(objectives: np.ndarray, labels, path) -> None:
     ax.set_yscale("log")
     ax.legend()
     ax.set_title("population of run 0")
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1)  # nothing cut at the edges
     plt.close(fig)
 
 
@@ -85,7 +85,7 @@ def pareto_configs(front: list, names, scene: Scene, path, limit: int = 12) -> N
                            f"{item[n]:.2f}" for n in names)
         draw_material(ax, item["genome"], scene, f"run {item['run']}: {values}")
     fig.suptitle("final Pareto front (dark = stiff, red = inputs, blue = output)", fontsize=9)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1)  # nothing cut at the edges
     plt.close(fig)
 
 
@@ -104,7 +104,7 @@ def histograms(result: dict, path) -> None:
         ax.set_ylabel("materials")
         ax.legend(fontsize=8)
     fig.suptitle(f"{valid.sum()} random materials", fontsize=10)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1)  # nothing cut at the edges
     plt.close(fig)
 
 
@@ -154,7 +154,7 @@ def design(genome: str, scene: Scene, path) -> dict:
         for f, (gate, color) in enumerate((("AND", "C0"), ("XOR", "C1"))):
             _response_axes(fig.add_subplot(grid[c + 1, 2 * f]), fig.add_subplot(grid[c + 1, 2 * f + 1]),
                            tr[f, c], scene, (tones[f],), color, f"{gate} at w={tones[f]:g}, case {case}")
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.1)  # nothing cut at the edges
     plt.close(fig)
     return {"genome": genome, "andness": float(result.andness[0]), "xorness": float(result.xorness[0])}
 
@@ -187,6 +187,6 @@ def half_adder(genome: str, scene: Scene, path) -> dict:
         truth = f"C={int(case == '11')} S={int(case in ('01', '10'))}"
         ax_f.set_title(f"case {case} (should read {truth}): carry {1e3 * report['carry'][case]:.3f}e-3, "
                        f"sum {1e3 * report['sum'][case]:.3f}e-3", fontsize=9)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.1)  # nothing cut at the edges
     plt.close(fig)
     return report

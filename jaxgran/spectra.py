@@ -1,20 +1,17 @@
-"""Measurements on the simulated sheet: gains from two DFT bins, eigenfrequencies and the band gap.
+"""The vibrational spectrum of a relaxed sheet: dynamical matrix, eigenfrequencies and the band gap.
 
-Gains follow SPEC.md section 5: the spectrum of the recorded window is `|DFT|/window`, and the value at
-an angular frequency `w` is the linear interpolation of the two bins around it, for the output and for
-each input's prescribed signal alike. The driven run accumulates only those two bins.
-The vibrational spectrum is the square root of the eigenvalues of the energy's Hessian (unit masses
-scaled by `Scene.mass`), taken by autodiff at the relaxed state.
+(Gains, the driven runs' measurement, are in `jaxgran.measurement`.) The vibrational spectrum is the
+signed square root `sign(eig) * sqrt(|eig|)` of the eigenvalues of the energy's Hessian (unit masses
+scaled by `Scene.mass`), taken by autodiff at the relaxed state: a negative frequency is a direction
+of negative curvature, so the state is a saddle, not a minimum (`stable`).
 """
 
 from __future__ import annotations
 
-import math
 from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from jaxgran.physics import Stiffness, energy_fn
 from jaxgran.scene import Scene
@@ -22,29 +19,12 @@ from jaxgran.scene import Scene
 Array = jax.Array
 
 
-def frequency_bins(scene: Scene, w: float) -> tuple[int, float]:
-    """`(bin0, fraction)`: `w` lies between DFT bins `bin0` and `bin0 + 1`, `fraction` of the way."""
-    f = scene.frequency_bin(w)
-    bin0 = int(math.floor(f))
-    return bin0, f - bin0
-
-
-def interpolate(bins: Array, fraction: Array, window: int) -> Array:
-    """Spectrum magnitude at the drive frequency from the two complex bins `[..., 2]`."""
-    magnitude = jnp.abs(bins) / window
-    return magnitude[..., 0] + (magnitude[..., 1] - magnitude[..., 0]) * fraction
-
-
-def input_magnitude(scene: Scene, w: float) -> float:
-    """Interpolated spectrum of a driven input's own signal `amplitude*sin(w*n*dt)` (float64)."""
-    n = np.arange(scene.record_start, scene.steps)
-    spectrum = np.abs(np.fft.rfft(scene.amplitude * np.sin(w * n * scene.time_step))) / scene.window
-    bin0, fraction = frequency_bins(scene, w)
-    return float(spectrum[bin0] + (spectrum[bin0 + 1] - spectrum[bin0]) * fraction)
-
-
 class BandGap(NamedTuple):
-    """Largest gap between consecutive nonzero eigenfrequencies (angular, same units as `w`)."""
+    """Largest gap between consecutive eigenfrequencies above the cutoff (angular, same units as `w`).
+
+    No gap, when fewer than two frequencies are above the cutoff: `width` is `-inf`, `start` and `end`
+    are NaN.
+    """
 
     start: Array
     end: Array
@@ -64,18 +44,42 @@ def dynamical_matrix_fn(scene: Scene) -> Callable[[Array, Stiffness], Array]:
 
 @jax.jit
 def eigenfrequencies(matrices: Array) -> Array:
-    """Sorted `sqrt(|eig|)` of symmetric matrices `[..., M, M]` -> `[..., M]`.
+    """Frequencies (`signed_sqrt` of the eigenvalues), ascending, of symmetric matrices `[..., M, M]` -> `[..., M]`.
 
     Run on one device: LAPACK's eigensolver inside a program split over CPU devices deadlocks in
     jax 0.10.1 when there are as many devices as cores.
     """
-    return jnp.sort(jnp.sqrt(jnp.abs(jnp.linalg.eigvalsh(matrices))), axis=-1)
+    return signed_sqrt(jnp.linalg.eigvalsh(matrices))  # ascending eigenvalues, ascending roots
+
+
+def signed_sqrt(eigenvalues: Array) -> Array:
+    """`sign(eig) * sqrt(|eig|)`: the frequencies of eigenvalues `[..., M]`, negative where unstable."""
+    return jnp.sign(eigenvalues) * jnp.sqrt(jnp.abs(eigenvalues))
+
+
+STABLE_EPS = 1000  # rounding allowance of `stable`, in machine epsilons of the largest |eigenvalue|
+
+
+def stable(frequencies: Array) -> Array:
+    """Whether each spectrum `[..., M]` of `eigenfrequencies` is that of a minimum -> bool `[...]`.
+
+    Unstable: an eigenvalue below `-STABLE_EPS` machine epsilons (of the spectrum's dtype) times the
+    largest |eigenvalue|. The zero modes (the periodic sheet's x translation, disks out of contact)
+    round to within 1e-16 of the largest eigenvalue in float64 and 1e-7 in float32 (measured), a
+    thousandth of the allowance; a relaxed state that is a saddle has a clearly negative one.
+    """
+    f = jnp.asarray(frequencies)
+    lowest = f[..., 0] * jnp.abs(f[..., 0])
+    largest = jnp.maximum(f[..., 0] ** 2, f[..., -1] ** 2)
+    return lowest >= -STABLE_EPS * jnp.finfo(f.dtype).eps * largest
 
 
 def band_gap(frequencies: Array, cutoff: float) -> BandGap:
-    """Largest gap between consecutive sorted frequencies `[M]` above `cutoff` (zero modes dropped)."""
+    """Largest gap between consecutive sorted frequencies `[M]` above `cutoff` (zero modes, and the
+    negative frequencies of unstable modes, dropped); `BandGap` says what no gap reads as."""
     valid = frequencies > cutoff
     lower, upper = frequencies[:-1], frequencies[1:]
     gaps = jnp.where(valid[:-1] & valid[1:], upper - lower, -jnp.inf)
     i = jnp.argmax(gaps)
-    return BandGap(lower[i], upper[i], gaps[i])
+    none = gaps[i] == -jnp.inf
+    return BandGap(jnp.where(none, jnp.nan, lower[i]), jnp.where(none, jnp.nan, upper[i]), gaps[i])

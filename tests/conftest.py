@@ -1,4 +1,7 @@
-import jaxgran  # noqa: F401  (first: sets the device count and float64 before JAX starts)
+import jaxgran
+
+jaxgran.configure()  # float64, one CPU device per core (JAXGRAN_CPU_DEVICES); before anything starts JAX
+
 import numpy as np
 import pytest
 

@@ -1,38 +1,59 @@
-"""An independent plain NumPy transcription of the driven run (SPEC.md section 4), all pairs.
+"""An independent plain NumPy transcription of the driven run (docs/protocol.md section 4), all pairs.
 
-Used by the tests as a reference and by `benchmarks/bench_evaluate.py` as the baseline.
+Used by the tests as a reference and by `benchmarks/bench_evaluate.py` as the baseline. It shares no
+code with `jaxgran.physics`: forces are written out from the contact law `U = 0.5*k*(1 - r/D)^2`
+(walls: a disk against its mirror image), and the gecco2022 Verlet list from its description in
+docs/protocol.md ("The two contact models").
 """
 
 import numpy as np
 
 
-def numpy_driven_run(r0, genome, scene, w, amplitudes, steps):
-    """An independent all-pairs NumPy transcription of SPEC.md section 4 (the output's x per step)."""
-    n, lx, ly, d, dt = 30, scene.box[0], scene.box[1], scene.diameter, scene.time_step
-    ks = np.where(genome == 1, scene.k_stiff, scene.k_soft)
-    kij = np.where(genome[:, None] == genome[None, :], ks[:, None], 10 / 11)
+def numpy_driven_run(r0, genome, scene, w, amplitudes, steps, verlet_list=False):
+    """The output disk's x at every step of one driven run from `r0 [N, 2]`, `amplitudes [2]` at `w`.
 
-    def force(x):
+    `verlet_list=False`: every overlapping pair feels its force (the physical model). `True`: the
+    authors' list (gecco2022): only pairs closer than `verlet_cutoff*D` at the last build feel forces;
+    the list is built at `r0` and rebuilt at a step where some disk has moved at least
+    `verlet_skin*D` since the last build (checked after the inputs are placed, before the forces).
+    Returns the record `[steps]`, and with `verlet_list` also the number of rebuilds.
+    """
+    n, lx, ly, d, dt = scene.n_disks, scene.box[0], scene.box[1], scene.diameter, scene.time_step
+    genome = np.asarray(genome)
+    ks = np.where(genome == 1, scene.k_stiff, scene.k_soft)
+    kij = np.where(genome[:, None] == genome[None, :], ks[:, None], scene.k_mix)
+    off_diagonal = ~np.eye(n, dtype=bool)
+
+    def separations(x):
         dx = x[:, None, 0] - x[None, :, 0]
         dx -= np.round(dx / lx) * lx
         dy = x[:, None, 1] - x[None, :, 1]
-        r = np.hypot(dx, dy) + np.eye(n)
-        f = np.where((r < d) & ~np.eye(n, dtype=bool), kij * (1 - r / d) / d / r, 0.0)
+        return dx, dy, np.hypot(dx, dy) + np.eye(n)
+
+    def force(x, listed):
+        dx, dy, r = separations(x)
+        f = np.where((r < d) & listed, kij * (1 - r / d) / d / r, 0.0)
         out = np.stack([(f * dx).sum(1), (f * dy).sum(1)], 1)
         y = x[:, 1]
         out[:, 1] += np.where(y < d / 2, ks * (1 - y / (d / 2)) / (d / 2), 0.0)
         out[:, 1] -= np.where(ly - y < d / 2, ks * (1 - (ly - y) / (d / 2)) / (d / 2), 0.0)
         return out
 
+    def build(x):
+        return (separations(x)[2] < scene.verlet_cutoff * d) & off_diagonal
+
     x, v, a_old = r0.copy(), np.zeros_like(r0), np.zeros_like(r0)
+    listed, reference, rebuilds = (build(r0) if verlet_list else off_diagonal), r0.copy(), 0
     inputs = list(scene.input_disks)
     record = []
     for step in range(steps):
         x = x + v * dt + a_old * dt**2 / 2
         x[inputs, 0] = r0[inputs, 0] + amplitudes * np.sin(w * step * dt)
         x[inputs, 1] = r0[inputs, 1]
-        a = (force(x) - scene.drag * v) / scene.mass
+        if verlet_list and np.hypot(*(x - reference).T).max() >= scene.verlet_skin * d:
+            listed, reference, rebuilds = build(x), x.copy(), rebuilds + 1
+        a = (force(x, listed) - scene.drag * v) / scene.mass
         v = v + (a_old + a) * dt / 2
         a_old = a
         record.append(x[scene.output_disk, 0])
-    return np.array(record)
+    return (np.array(record), rebuilds) if verlet_list else np.array(record)

@@ -1,4 +1,7 @@
-"""SPEC.md section 10: the authors' simulator's values, reproduced by the gecco2022 preset."""
+"""The authors' simulator's values, reproduced by the gecco2022 preset (one replica, the paper's protocol).
+
+Provenance: every constant below was measured by running the authors' simulator, github
+AtoosaParsa/gecco-2022 at commit 342037e, folder AND-XOR, in float64 (docs/protocol.md, calibration)."""
 
 import numpy as np
 import pytest
@@ -6,11 +9,11 @@ import pytest
 import jaxgran
 from jaxgran import physics
 
-# genome -> AND-ness, XOR-ness, gains at w=7 (11/10/01), gains at w=10, band gap start, end
+# genome -> AND-ness, XOR-ness, gains at w=7 (cases 01/10/11), gains at w=10, band gap start, end
 CALIBRATION = {
-    "0" * 30: (0.962539, 0.635508, (0.243285, 0.252732, 0.252775), (0.469642, 0.298458, 0.298464),
+    "0" * 30: (0.962539, 0.635508, (0.252775, 0.252732, 0.243285), (0.298464, 0.298458, 0.469642),
                3.77875, 7.05742),
-    "1" * 30: (0.738500, 1.000566, (1.487600, 2.014367, 2.014340), (0.598979, 0.599318, 0.599318),
+    "1" * 30: (0.738500, 1.000566, (2.014340, 2.014367, 1.487600), (0.599318, 0.599318, 0.598979),
                11.94945, 22.31752),
 }
 
@@ -28,7 +31,7 @@ def test_calibration_values(calibrated):
         np.testing.assert_allclose(calibrated.gains[i, 1], g10, atol=1e-6)
         np.testing.assert_allclose(calibrated.band_gap.start[i], start, atol=1e-5)
         np.testing.assert_allclose(calibrated.band_gap.end[i], end, atol=1e-5)
-    assert calibrated.relaxation.converged.all() and calibrated.valid.all()
+    assert calibrated.relaxation.converged.all() and calibrated.valid.all() and calibrated.replicas == 1
 
 
 def test_all_soft_fire_state(calibrated):
@@ -44,15 +47,15 @@ def test_all_soft_fire_state(calibrated):
 
 
 def test_contact_models_agree_on_all_soft(calibrated):
-    physical = jaxgran.evaluate("0" * 30, jaxgran.physical())
+    physical = jaxgran.evaluate("0" * 30, jaxgran.physical(), replicas=1)
     np.testing.assert_allclose(physical.gains[0], calibrated.gains[0], rtol=1e-9)
     np.testing.assert_allclose(physical.andness[0], calibrated.andness[0], rtol=1e-9)
 
 
 def test_input_reference_magnitudes():
-    from jaxgran import spectra
+    from jaxgran import measurement
 
     scene = jaxgran.gecco2022()
-    np.testing.assert_allclose(spectra.input_magnitude(scene, 7.0), 0.0035575, atol=1e-7)
-    np.testing.assert_allclose(spectra.input_magnitude(scene, 10.0), 0.0049741, atol=1e-7)
-    assert spectra.frequency_bins(scene, 7.0)[0] == 14 and spectra.frequency_bins(scene, 10.0)[0] == 20
+    np.testing.assert_allclose(measurement.input_magnitude(scene, 7.0), 0.0035575, atol=1e-7)
+    np.testing.assert_allclose(measurement.input_magnitude(scene, 10.0), 0.0049741, atol=1e-7)
+    assert measurement.frequency_bins(scene, 7.0)[0] == 14 and measurement.frequency_bins(scene, 10.0)[0] == 20

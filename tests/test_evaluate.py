@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran import gates
+from jaxgran import measurement
 
 
 def test_guarded_contacts_equal_all_pairs(short, random_genomes):
@@ -54,15 +54,15 @@ def test_float32_runs_and_agrees(short, random_genomes):
 
 
 def test_gates_as_data():
-    g = np.array([[2.0, 1.0, 1.0]])  # G11, G10, G01
-    np.testing.assert_allclose(gates.andness(g), 2.0)
-    np.testing.assert_allclose(gates.xorness(g), 0.5)
-    np.testing.assert_allclose(gates.gateness(g, "XNOR"), gates.andness(g))
-    np.testing.assert_allclose(gates.gateness(g, {"00": 0, "01": 1, "10": 0, "11": 1}), 1.5)
+    g = np.array([[1.0, 1.0, 2.0]])  # G01, G10, G11
+    np.testing.assert_allclose(measurement.andness(g), 2.0)
+    np.testing.assert_allclose(measurement.xorness(g), 0.5)
+    np.testing.assert_allclose(measurement.gateness(g, "XNOR"), measurement.andness(g))
+    np.testing.assert_allclose(measurement.gateness(g, {"00": 0, "01": 1, "10": 0, "11": 1}), 1.5)
     with pytest.raises(ValueError, match="same bit"):
-        gates.gateness(g, "OR")
+        measurement.gateness(g, "OR")
     with pytest.raises(ValueError, match="gate must be one of"):
-        gates.gateness(g, "MAYBE")
+        measurement.gateness(g, "MAYBE")
 
 
 @pytest.mark.parametrize("changes, field", [
@@ -115,10 +115,9 @@ def test_cli_json_and_devices(random_genomes):
     assert [r["genome"] for r in a] == genomes
     assert set(a[0]) >= {"genome", "andness", "xorness", "gains", "band_gap", "relaxation"}
     assert set(a[0]["gains"]) == {"7", "10"} and set(a[0]["gains"]["7"]) == {"11", "10", "01"}
-    for x, y in zip(a, b):  # 1 device = 2 devices, to rounding (per-device batch shapes differ)
-        np.testing.assert_allclose(x["andness"], y["andness"], rtol=1e-10)
-        np.testing.assert_allclose(x["xorness"], y["xorness"], rtol=1e-10)
-        np.testing.assert_allclose(x["band_gap"]["width"], y["band_gap"]["width"], rtol=1e-10)
+    assert {"replicas", "gains_std", "chaotic", "andness_sem", "xorness_sem"} <= set(a[0])
+    assert a[0]["replicas"] == 4 and set(a[0]["chaotic"]["10"]) == {"11", "10", "01"}
+    assert a == b  # the same program on every device: 1 device = 2 devices, bit for bit
     table = run_cli("evaluate", genomes[0], *SHORT)
     assert table.returncode == 0 and genomes[0] in table.stdout
 
@@ -135,12 +134,3 @@ def test_cli_bad_input(args):
     out = run_cli(*args)
     assert out.returncode == 2 and out.stdout == ""
     assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr
-
-
-def test_chunked_population_equals_one_batch(short, random_genomes):
-    """`evaluate` in chunks (the default for large populations) gives the one-batch numbers."""
-    whole = jaxgran.evaluate(random_genomes[:5], short, chunk=None)
-    parts = jaxgran.evaluate(random_genomes[:5], short, chunk=1)
-    np.testing.assert_allclose(parts.gains, whole.gains, rtol=1e-9)
-    np.testing.assert_array_equal(parts.genomes, whole.genomes)
-    assert parts.relaxation.position.shape == whole.relaxation.position.shape

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran import multifunction, spectra
+from jaxgran import measurement, multifunction
 from jaxgran.search.objectives import Objective
 
 
@@ -16,10 +16,10 @@ def test_sequential_outputs_are_the_gains_runs(short, random_genomes):
     """One tone at a time is the paper's protocol: its outputs are the gains times the input spectrum."""
     genomes = random_genomes[:4]
     response = multifunction.respond(genomes, short, drive="sequential")
-    gains = jaxgran.evaluate(genomes, short).gains  # cases 11, 10, 01
-    inputs = np.array([spectra.input_magnitude(short, w) for w in short.frequencies])
-    expected = gains * inputs[None, :, None] * np.array([2, 1, 1])
-    np.testing.assert_allclose(response.outputs[..., [3, 2, 1]], expected, rtol=1e-12)
+    gains = jaxgran.evaluate(genomes, short).gains  # cases 01, 10, 11; the same replicas
+    inputs = np.array([measurement.input_magnitude(short, w) for w in short.frequencies])
+    expected = gains * inputs[None, :, None] * np.array([1, 1, 2])
+    np.testing.assert_allclose(response.outputs[..., 1:], expected, rtol=1e-12)
     assert (response.outputs[..., 0] == 0).all() and response.valid.all()
 
 
@@ -51,19 +51,23 @@ def test_traces_match_the_outputs(short, random_genomes):
     genome = random_genomes[2]
     tr = multifunction.traces(genome, short)[0]
     spectrum = np.abs(np.fft.rfft(tr, axis=-1)) / short.window
-    response = multifunction.respond(genome, short.replace(candidate_shells=None))
+    response = multifunction.respond(genome, short.replace(candidate_shells=None), replicas=1)
     for f, w in enumerate(short.frequencies):
-        b, frac = spectra.frequency_bins(short, w)
+        b, frac = measurement.frequency_bins(short, w)
         read = spectrum[:, b] + (spectrum[:, b + 1] - spectrum[:, b]) * frac
         np.testing.assert_allclose(read[1:], response.outputs[0, f, 1:], rtol=1e-9)
 
 
 def test_contrast():
     out = np.array([0.0, 1.0, 2.0, 6.0])  # 00, 01, 10, 11
-    assert multifunction.contrast(out, "AND") == 3.0
-    assert multifunction.contrast(out, "XOR") == 1.0 / 6.0
+    assert measurement.contrast(out, "AND") == 3.0
+    assert measurement.contrast(out, "XOR") == 1.0 / 6.0
     with pytest.raises(ValueError, match="same bit"):
-        multifunction.contrast(out, {"00": 1, "01": 1, "10": 1, "11": 1})
+        measurement.contrast(out, {"00": 1, "01": 1, "10": 1, "11": 1})
+    # the worst contrast separates every replica: 11 at its lowest over 10 at its highest
+    replicas = np.array([[0.0, 1.0, 2.0, 6.0], [0.0, 1.5, 2.5, 5.0]])
+    assert measurement.worst_contrast(replicas, "AND") == 5.0 / 2.5
+    assert measurement.worst_contrast(replicas, "XOR") == 1.0 / 6.0
 
 
 def test_bad_input(short):
@@ -86,7 +90,7 @@ def test_objectives(short, random_genomes):
     np.testing.assert_array_equal(Objective()(genomes, short), np.stack([out.andness, out.xorness], -1))
     report = multifunction.half_adder(multifunction.respond(genomes, short))
     f = Objective(("AND", "XOR"), "contrast")(genomes, short)
-    np.testing.assert_allclose(f, [[r["carry_contrast"], r["sum_contrast"]] for r in report])
+    np.testing.assert_allclose(f, [[r["carry_contrast_worst"], r["sum_contrast_worst"]] for r in report])
     three = short.replace(frequencies=(7.0, 10.0, 13.0))
     assert Objective(("AND", "XOR", "XOR"), "gain").names(three) == ["andness", "xorness@10", "xorness@13"]
 

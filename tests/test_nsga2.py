@@ -7,6 +7,7 @@ from deap import base, creator, tools
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
 from jaxgran.search import nsga2
+from jaxgran.search.hypervolume import hypervolume
 
 
 def objective_sets():
@@ -85,9 +86,9 @@ def test_variation_statistics():
 
 
 def test_hypervolume():
-    assert nsga2.hypervolume(np.array([[1.0, 1.0]])) == 1.0
-    np.testing.assert_allclose(nsga2.hypervolume(np.array([[2.0, 1.0], [1.0, 2.0], [0.5, 0.5]])), 3.0)
-    assert nsga2.hypervolume(np.array([[np.inf, 1.0], [-1.0, 2.0]])) == 0.0
+    assert hypervolume(np.array([[1.0, 1.0]])) == 1.0
+    np.testing.assert_allclose(hypervolume(np.array([[2.0, 1.0], [1.0, 2.0], [0.5, 0.5]])), 3.0)
+    assert hypervolume(np.array([[np.inf, 1.0], [-1.0, 2.0]])) == 0.0
 
 
 @pytest.mark.parametrize("m", [2, 3, 4])
@@ -97,7 +98,7 @@ def test_hypervolume_equals_pymoo(m):
     f = np.random.default_rng(m).random((40, m))
     f[:6] = f[6:12]  # duplicates
     f[12:15, 0] = f[15, 0]  # ties in one objective
-    np.testing.assert_allclose(nsga2.hypervolume(f, 0.1), HV(ref_point=np.full(m, -0.1))(-f), rtol=1e-12)
+    np.testing.assert_allclose(hypervolume(f, 0.1), HV(ref_point=np.full(m, -0.1))(-f), rtol=1e-12)
 
 
 def test_distinct_offspring():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran import physics, spectra
+from jaxgran import measurement, physics, spectra
 from jaxgran.evaluation import relax
 from numpy_reference import numpy_driven_run
 
@@ -56,7 +56,7 @@ def test_mirror_symmetry(short):
     a = short.amplitude
     run = physics.drive_fn(short, record=True)
     out = run(np.repeat(r[..., None], 2, -1), k, np.array([[7.0, 7.0]]), np.array([[a, 0.0], [0.0, -a]]),
-              np.array([[spectra.frequency_bins(short, 7.0)[0]] * 2]))
+              np.array([[measurement.frequency_bins(short, 7.0)[0]] * 2]))
     x0 = r[27, 0]
     np.testing.assert_allclose(out.record[:, 0] - x0, -(out.record[:, 1] - x0), atol=1e-12)
     np.testing.assert_allclose(np.abs(out.bins[..., 0]), np.abs(out.bins[..., 1]), rtol=1e-9)
@@ -101,7 +101,7 @@ def test_numpy_reference_run(preset):
     amps = np.array([scene.amplitude, scene.amplitude])
     k = physics.stiffness(genome.astype(float), scene)
     out = physics.drive_fn(scene, record=True)(r0, k, np.array([10.0]), amps,
-                                               np.array([spectra.frequency_bins(scene, 10.0)[0]]))
+                                               np.array([measurement.frequency_bins(scene, 10.0)[0]]))
     np.testing.assert_allclose(out.record, numpy_driven_run(r0, genome, scene, 10.0, amps, 400), atol=1e-13)
 
 

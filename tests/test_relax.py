@@ -1,16 +1,23 @@
-"""Gradient-relaxed design: exact at binary s, autodiff = central finite differences (float64)."""
+"""Gradient-relaxed design: exact at binary s, autodiff = central finite differences (float64); an
+unsound relaxation is flagged; polishing reaches a local optimum and keeps invalid designs invalid."""
 
+import json
+
+import jax
 import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran.search import relax, relax_run
+from jaxgran import physics
+from jaxgran.scene import sheet
+from jaxgran.search import gradient, gradient_run
+from jaxgran.search.objectives import Objective
 
 
 def test_binary_s_equals_evaluate(short, random_genomes):
     genomes = random_genomes[:3]
     out = jaxgran.evaluate(genomes, short)
-    relaxed = relax.objectives(genomes.astype(float), short, log=False)
+    relaxed = gradient.objectives(genomes.astype(float), short, log=False)
     np.testing.assert_allclose(np.asarray(relaxed.value), np.stack([out.andness, out.xorness], -1), rtol=1e-10)
     assert np.asarray(relaxed.ok).all()
 
@@ -26,21 +33,21 @@ def test_gradient_equals_finite_differences_full_protocol(objective):
     s = rng.uniform(0.2, 0.8, (2, scene.n_disks))
     weights = np.zeros((2, 2))
     weights[:, objective] = 1
-    out, grad = relax.scalarised_grad_fn(scene)(s, weights)
+    out, grad = gradient.scalarised_grad_fn(scene)(s, weights)
     assert np.asarray(out.ok).all()
     v = rng.normal(size=s.shape)
     v /= np.linalg.norm(v, axis=1, keepdims=True)
     ad = np.sum(np.asarray(grad) * v, axis=1)
-    f = lambda x: np.asarray(relax.objectives(x, scene).value)[:, objective]
+    f = lambda x: np.asarray(gradient.objectives(x, scene).value)[:, objective]
     errors = [np.abs((f(s + h * v) - f(s - h * v)) / (2 * h) / ad - 1) for h in (1e-5, 1e-6, 1e-7)]
     assert np.min(errors, axis=0).max() < 1e-4, errors
 
 
 def test_relaxed_design_run_resumes(tmp_path, monkeypatch):
     """A run stopped after two Adam steps and resumed equals an uninterrupted one; designs are binary."""
-    config = relax_run.default_config(designs=2, steps=4, polish=1, scene={"steps": 1000, "record_start": 500})
-    whole = relax_run.run(tmp_path / "whole", config)
-    step, calls = relax.design_step, []
+    config = gradient_run.default_config(designs=2, steps=4, polish=1, scene={"steps": 1000, "record_start": 500})
+    whole = gradient_run.run(tmp_path / "whole", config)
+    step, calls = gradient.design_step, []
 
     def stopping(*args):
         if len(calls) == 2:
@@ -48,15 +55,94 @@ def test_relaxed_design_run_resumes(tmp_path, monkeypatch):
         calls.append(1)
         return step(*args)
 
-    monkeypatch.setattr(relax, "design_step", stopping)
+    monkeypatch.setattr(gradient, "design_step", stopping)
     with pytest.raises(KeyboardInterrupt):
-        relax_run.run(tmp_path / "part", config)
-    monkeypatch.setattr(relax, "design_step", step)
-    resumed = relax_run.run(tmp_path / "part", config)
+        gradient_run.run(tmp_path / "part", config)
+    monkeypatch.setattr(gradient, "design_step", step)
+    resumed = gradient_run.run(tmp_path / "part", config)
     a, b = np.load(tmp_path / "whole" / "history.npz"), np.load(tmp_path / "part" / "history.npz")
     np.testing.assert_array_equal(a["objectives"], b["objectives"])
     np.testing.assert_array_equal(a["genomes"], b["genomes"])
     assert whole["hypervolume"] == resumed["hypervolume"] > 0
     assert set(np.unique(a["genomes"])) <= {0, 1}
     with pytest.raises(ValueError, match="other settings"):
-        relax_run.run(tmp_path / "part", dict(config, steps=5))
+        gradient_run.run(tmp_path / "part", dict(config, steps=5))
+
+
+
+def test_unproven_relaxation_is_unsound(short, random_genomes, monkeypatch):
+    """A FIRE whose contact search is unproven (here: said so for material 0) may have missed a
+    contact, so the implicit gradient would use forces that are not zero: `ok` is False there."""
+    relax_fn = physics.relax_fn
+
+    def unproven_first(scene):
+        relax = relax_fn(scene)
+
+        def relaxed(k):
+            out = relax(k)
+            return out._replace(unproven=out.unproven.at[0].set(True))
+
+        return relaxed
+
+    monkeypatch.setattr(physics, "relax_fn", unproven_first)
+    out = jax.jit(gradient.objective_fn(short, remat=None))(random_genomes[:2].astype(float))
+    assert np.asarray(out.ok).tolist() == [False, True]
+
+
+
+def test_polish_reaches_a_local_optimum_of_the_exact_objectives():
+    """On a 3 x 4 sheet, polished designs are local optima of `w . log f` under single bit flips,
+    checked by evaluating every flip with `evaluate`; the objectives returned are the polished
+    genomes' own, and the search stopped because no flip improved, not for lack of passes."""
+    scene = sheet(3, 4, steps=1000, record_start=500)
+    start = np.random.default_rng(3).integers(0, 2, (2, scene.n_disks))
+    weights = np.array([[0.7, 0.3], [0.2, 0.8]])
+    genomes, f, used = gradient.polish(start, weights, scene, passes=12)
+    b, n = genomes.shape
+    assert used < b + 12 * b * n and (used - b) % (b * n) == 0
+    polished = jaxgran.evaluate(genomes, scene)
+    assert polished.valid.all()
+    np.testing.assert_allclose(f, np.stack([polished.andness, polished.xorness], -1), rtol=1e-12)
+    for i in range(b):
+        flips = np.repeat(genomes[i : i + 1], n, 0)
+        flips[np.arange(n), np.arange(n)] ^= 1
+        e = jaxgran.evaluate(flips, scene)
+        logs = np.log(np.where(e.valid[:, None], np.stack([e.andness, e.xorness], -1), 1.0))
+        flip_scores = np.where(e.valid, logs @ weights[i], -np.inf)
+        assert np.log(f[i]) @ weights[i] >= flip_scores.max()
+
+
+def test_polish_keeps_invalid_designs_invalid(monkeypatch):
+    """Objectives invalid (-inf) wherever bit 0 or bit 1 is set, else (1 + ones, 1 + zeros); weight
+    (1, 0). A design with a valid neighbour moves to it and climbs to the optimum; one whose
+    neighbours are all invalid too stays, with -inf objectives (not a clipped 1e-300)."""
+
+    def objective(self, genomes, scene):
+        ones = genomes.sum(-1, keepdims=True).astype(float)
+        f = np.concatenate([1 + ones, 1 + genomes.shape[1] - ones], -1)
+        return np.where((genomes[:, :2] == 1).any(-1, keepdims=True), -np.inf, f)
+
+    monkeypatch.setattr(Objective, "__call__", objective)
+    start = np.array([[1, 0, 0, 0, 0], [1, 1, 0, 0, 0]], np.int8)
+    genomes, f, _ = gradient.polish(start, np.array([[1.0, 0.0], [1.0, 0.0]]), None, passes=10)
+    np.testing.assert_array_equal(genomes, [[0, 0, 1, 1, 1], [1, 1, 0, 0, 0]])
+    np.testing.assert_array_equal(f, [[4.0, 3.0], [-np.inf, -np.inf]])
+
+
+def test_invalid_designs_are_reported_invalid_in_strict_json(tmp_path):
+    """designs.json and summary.json of a sweep where one polished design is invalid: `valid` false
+    and null objectives for it (strict JSON, no -Infinity), the best and the hypervolume of the rest."""
+    f = np.array([[2.0, 3.0], [-np.inf, -np.inf]])
+    genomes = np.array([[0, 1] * 15, [1, 0] * 15], np.int8)
+    history = np.ones((3, 2, 2))
+    summary = gradient_run._finish(tmp_path, {"designs": 2}, gradient_run.weights(2), genomes, genomes, f,
+                                   history, np.ones((3, 2), bool), 62, 1.0)
+
+    def strict(name):
+        return json.loads((tmp_path / name).read_text(), parse_constant=lambda c: pytest.fail(f"{name}: {c}"))
+
+    designs = strict("designs.json")
+    assert [(d["valid"], d["andness"], d["xorness"]) for d in designs] == [(True, 2.0, 3.0), (False, None, None)]
+    assert strict("summary.json") == summary
+    assert (summary["best_andness"], summary["best_xorness"], summary["valid_designs"]) == (2.0, 3.0, 1)
+    assert summary["hypervolume"] == 6.0

@@ -1,6 +1,6 @@
 """Gradient-free baseline on the relaxed objective: evosax's CMA-ES over the logits of `s`.
 
-The same problem as the gradient designs (`relax`): for each weight `a`, maximise
+The same problem as the gradient designs (`gradient`): for each weight `a`, maximise
 `a*log(AND-ness) + (1-a)*log(XOR-ness)` of continuous materials `s = sigmoid(theta)` minus the same
 annealed binarising penalty; the best mean is rounded and polished by exact bit flips. One CMA-ES per
 weight, all advanced together: every generation evaluates `designs x population` materials in one call.
@@ -14,7 +14,7 @@ import numpy as np
 from evosax.algorithms import CMA_ES
 
 from jaxgran.scene import Scene
-from jaxgran.search import relax
+from jaxgran.search import gradient
 
 
 def search(key: jax.Array, scene: Scene, weights: np.ndarray, generations: int, population: int = 12,
@@ -33,11 +33,11 @@ def search(key: jax.Array, scene: Scene, weights: np.ndarray, generations: int, 
         keys = jax.vmap(lambda k: jax.random.fold_in(k, g))(keys)
         theta, state = ask(keys, state, params)  # [B, population, N]
         s = jax.nn.sigmoid(theta).reshape(-1, n)
-        out = relax.objectives(s, scene)
+        out = gradient.objectives(s, scene)
         ramp = penalty * min(1.0, g / max(1, generations - 1))
         score = np.sum(w * np.asarray(out.value), -1) - ramp * np.sum(4 * s * (1 - s), -1)
         fitness = np.where(np.asarray(out.ok) & np.isfinite(score), -score, np.inf).reshape(b, population)
         state, _ = tell(keys, theta, jnp.asarray(fitness), state, params)
     s_final = jax.nn.sigmoid(state.mean)
-    final = np.asarray(relax.objectives(s_final, scene).value)
+    final = np.asarray(gradient.objectives(s_final, scene).value)
     return (np.asarray(s_final) > 0.5).astype(np.int8), final, generations * b * population + b

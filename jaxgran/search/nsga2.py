@@ -4,8 +4,9 @@ Objectives are maximised. The selection pieces follow the references exactly: `n
 Deb's non-dominated sorting (pymoo's fronts), `crowding_distance` is DEAP's `assignCrowdingDist`
 (per front, each objective normalised by its range on that front times the number of objectives,
 infinite at the front's ends, ties kept in input order), `survive` takes whole fronts in rank order and
-cuts the last one by descending crowding. Variation is the paper's (SPEC.md section 8): uniform parents;
-each offspring is either a one-point-crossover child or a bit-flip mutant.
+cuts the last one by descending crowding. Variation is the paper's (docs/protocol.md, section 8):
+uniform parents; each offspring is either a one-point-crossover child or a bit-flip mutant. The score
+of a population is `jaxgran.search.hypervolume`.
 
 Every verb takes the PRNG key first; a state holds one run, and `jax.vmap` advances several runs at once.
 Individuals that could not be evaluated (FIRE did not converge, a run blew up) get `-inf` objectives, so
@@ -18,7 +19,6 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 Array = jax.Array
 
@@ -127,22 +127,3 @@ def tell(key: Array, state: State, offspring: Array, objectives: Array, params: 
     keep = survive(f, state.population.shape[0])
     return State(pool[keep], f[keep], state.generation + 1)
 
-
-def hypervolume(f: np.ndarray, reference=0.0) -> float:
-    """Exact hypervolume (maximised) of the points `f [n, M]` above `reference` (scalar or `[M]`).
-
-    Slices along the last objective (HSO): the volume between consecutive values of that objective is
-    the `(M-1)`-dimensional hypervolume of the points at or above it. Exact for any `M`; the cost grows
-    as `n^(M-1)`, fine for populations of a few hundred and `M <= 4`.
-    """
-    f = np.asarray(f, float)
-    ref = np.broadcast_to(np.asarray(reference, float), f.shape[-1:])
-    f = f[np.all(np.isfinite(f), axis=1) & np.all(f > ref, axis=1)]
-    if len(f) == 0:
-        return 0.0
-    if f.shape[1] == 1:
-        return float(f.max() - ref[0])
-    f = f[np.argsort(-f[:, -1], kind="stable")]  # by last objective, descending
-    levels = np.append(f[1:, -1], ref[-1])
-    return float(sum(hypervolume(f[: i + 1, :-1], ref[:-1]) * (f[i, -1] - levels[i])
-                     for i in range(len(f)) if f[i, -1] > levels[i]))

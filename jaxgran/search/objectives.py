@@ -1,13 +1,17 @@
 """What a search maximises: one logic function per drive frequency, measured one of two ways.
 
 - `measure="gain"` (the paper): each tone driven alone, one run per (tone, driven case), and the
-  gain-ratio `gates.gateness` of the function at its tone. `("AND", "XOR")` at `(7, 10)` are exactly the
+  gain-ratio `measurement.gateness` of the function at its tone. `("AND", "XOR")` at `(7, 10)` are exactly the
   paper's AND-ness and XOR-ness.
 - `measure="contrast"`: every tone superposed in one run per case (`multifunction`, the half adder's
-  drive), and the output contrast of the function at its tone (smallest 1-output over largest 0-output).
+  drive), and the output contrast of the function at its tone that separates every replica
+  (`measurement.worst_contrast`: smallest 1-output of any replica over largest 0-output of any replica).
 
-Individuals that could not be evaluated (FIRE did not converge, a run blew up, an objective not finite
-or not positive) get `-inf` in every objective.
+Every driven case is run in replicas (`evaluation.evaluate`): `sample` measures replicas of genomes,
+`score` turns the pooled replicas of each genome into objectives (gain: of the replica means, or their
+lower confidence bound; contrast: the worst-replica contrast). Individuals that could not be evaluated
+(FIRE did not converge, a run blew up, an objective not finite or not positive) get `-inf` in every
+objective.
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ import dataclasses
 
 import numpy as np
 
-from jaxgran import evaluation, gates, multifunction
+from jaxgran import evaluation, measurement, multifunction
 from jaxgran.scene import Scene
 
 MEASURES = ("gain", "contrast")
@@ -24,7 +28,7 @@ MEASURES = ("gain", "contrast")
 
 @dataclasses.dataclass(frozen=True)
 class Objective:
-    """`functions`: one gate (a `gates.TRUTH_TABLES` name) per entry of `Scene.frequencies`."""
+    """`functions`: one gate (a `measurement.TRUTH_TABLES` name) per entry of `Scene.frequencies`."""
 
     functions: tuple = ("AND", "XOR")
     measure: str = "gain"
@@ -36,10 +40,10 @@ class Objective:
             raise ValueError("functions must name at least one gate")
         for gate in self.functions:  # unknown gates and gates this measure cannot tell apart are refused
             if self.measure == "gain":
-                gates.gateness(np.ones(3), gate)
+                measurement.gateness(np.ones(3), gate)
                 continue
-            table = gates.truth_table(gate)
-            if table["00"] == 1 or all(table[c] == 1 for c in gates.CASES):
+            table = measurement.truth_table(gate)
+            if table["00"] == 1 or all(table[c] == 1 for c in measurement.DRIVEN):
                 raise ValueError(f"gate {gate!r} has no contrast to search for: case 00 drives nothing and "
                                  "always reads 0, so a gate needing 1 there, or 0 only there, is fixed by it")
 
@@ -58,16 +62,40 @@ class Objective:
         kind = "-ness" if self.measure == "gain" else " contrast"
         return [f"{g}{kind} (w={w:g})" for g, w in zip(self.functions, scene.frequencies)]
 
-    def __call__(self, genomes: np.ndarray, scene: Scene) -> np.ndarray:
-        """Objectives `[G, M]` of `genomes [G, N]`, `-inf` in every column of an invalid individual."""
+    def sample(self, genomes: np.ndarray, scene: Scene, replicas: int | None = None, first_replica=0,
+               seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Replicas `first_replica, ...` of each genome `[G, N]`: `(values [G, R, F, K], sound [G])`, the
+        gains (`K = 3` driven cases) or the outputs (`K = 4` cases), and whether FIRE converged and every
+        run stayed finite. Samples of one genome from several calls may be pooled (`score`)."""
         self.check(scene)
+        settings = dict(replicas=replicas, seed=seed, first_replica=first_replica)
         if self.measure == "gain":
-            out = evaluation.evaluate(genomes, scene)
-            f = np.stack([np.asarray(gates.gateness(out.gains[:, i], g)) for i, g in enumerate(self.functions)], -1)
-            ok = out.relaxation.converged & out.finite
+            out = evaluation.evaluate(genomes, scene, **settings)
+            return out.replica_gains, out.relaxation.converged & out.finite
+        out = multifunction.respond(genomes, scene, **settings)
+        return out.replica_outputs, out.converged & out.finite
+
+    def score(self, values: np.ndarray, sound: np.ndarray, k: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Objectives and their standard errors `[G, M]` from replica samples `values [G, R, F, K]`.
+
+        gain: the gate-ness of the replica-mean gains, standard error by the delta method (NaN for one
+        replica); with `k > 0`, the lower confidence bound `mean - k * sem`. contrast: the worst-replica
+        contrast, already a bound over the replicas (no standard error; `k` does not apply).
+        An individual that is not `sound`, or whose objectives are not finite and positive, gets `-inf`.
+        """
+        if self.measure == "gain":
+            f = np.stack([np.asarray(measurement.gateness(values[:, :, i].mean(1), g))
+                          for i, g in enumerate(self.functions)], -1)
+            sem = np.stack([measurement.gateness_sem(values[:, :, i], g) for i, g in enumerate(self.functions)], -1)
+            if k > 0:
+                f = f - k * sem
         else:
-            out = multifunction.respond(genomes, scene)
-            f = np.stack([multifunction.contrast(out.outputs[:, i], g) for i, g in enumerate(self.functions)], -1)
-            ok = out.valid
-        ok = ok & np.isfinite(f).all(-1) & (f > 0).all(-1)
-        return np.where(ok[:, None], f, -np.inf)
+            f = np.stack([measurement.worst_contrast(values[:, :, i], g) for i, g in enumerate(self.functions)], -1)
+            sem = np.full(f.shape, np.nan)
+        ok = sound & np.isfinite(f).all(-1) & (f > 0).all(-1)
+        return np.where(ok[:, None], f, -np.inf), sem
+
+    def __call__(self, genomes: np.ndarray, scene: Scene, replicas: int | None = None) -> np.ndarray:
+        """Objectives `[G, M]` of `genomes [G, N]` (`replicas` as `evaluation.evaluate`), `-inf` in every
+        column of an invalid individual."""
+        return self.score(*self.sample(genomes, scene, replicas))[0]

@@ -10,11 +10,14 @@ Differentiable objectives (`objective_fn`), for the physical contact model:
   `dR*/ds = H^+ dF/ds` (`H` the Hessian of the energy, pseudo-inverse over its nonzero modes, the x
   translation of the periodic sheet being a zero mode). It is applied as a zero-valued Newton
   correction `R* + (H^+ F(R*, s) - stop_gradient(...))`: exact for a converged minimum, no FIRE tape.
+  So a material is unsound (`ok` False) where FIRE did not converge, where it stopped at a saddle
+  (`spectra.stable`), or where its contact search is unproven (it may have missed a contact, so
+  `F(R*, s)` over all pairs is not zero and `R*` need not be `evaluate`'s minimum).
 - Driven runs: reverse mode through the 1e4-step scans, rematerialised in segments
   (`physics.drive_fn(remat=...)`), so the memory per run is ~`steps/remat + remat` states.
   The guarded lattice-shell contact search is kept; where its proof fails (`unproven`), the value and
   gradient miss a contact and the optimiser is told (the final designs are re-evaluated exactly).
-- Objectives: the gain ratios of `gates.gateness` at each tone, as logarithms by default
+- Objectives: the gain ratios of `measurement.gateness` at each tone, as logarithms by default
   (`log=True`): scalarising log-objectives weighs relative changes, and one objective near 0 or very
   large does not swamp the other.
 """
@@ -28,37 +31,40 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxgran import evaluation, gates, physics, spectra
+from jaxgran import measurement, physics, spectra
 from jaxgran.scene import Scene
 
 Array = jax.Array
 
 
 def _relaxed_positions(s: Array, scene: Scene):
-    """FIRE minima `[N, 2, B]` of materials `s [N, B]` with the implicit gradient; converged `[B]`."""
+    """FIRE minima `[N, 2, B]` of materials `s [N, B]` with the implicit gradient, and `sound [B]`: FIRE
+    converged to a minimum (`spectra.stable`) with its contact search proven complete."""
     k = physics.stiffness(s, scene)
     fire = physics.relax_fn(scene)(jax.lax.stop_gradient(k))
     r_star = jax.lax.stop_gradient(fire.position)
     energy = physics.energy_fn(scene)
     matrix = spectra.dynamical_matrix_fn(scene)
 
-    def newton(r, k_one):  # one material: H^+ F(R*, s), H held fixed
+    def newton(r, k_one):  # one material: H^+ F(R*, s), H held fixed; and the eigenvalues of H
         h = jax.lax.stop_gradient(matrix(r, k_one) * scene.mass)
         lam, vec = jnp.linalg.eigh(h)
         keep = jnp.abs(lam) > 1e-9 * jnp.max(jnp.abs(lam))
         inv = jnp.where(keep, 1 / jnp.where(keep, lam, 1), 0.0)
         force = -jax.grad(energy)(r, k_one).reshape(-1)
-        return (vec @ (inv * (vec.T @ force))).reshape(r.shape)
+        return (vec @ (inv * (vec.T @ force))).reshape(r.shape), lam
 
     last = lambda a: jnp.moveaxis(a, -1, 0)
-    step = jax.vmap(newton)(last(r_star), jax.tree.map(last, k))  # [B, N, 2]
+    step, curvatures = jax.vmap(newton)(last(r_star), jax.tree.map(last, k))  # [B, N, 2], [B, 2N]
     step = jnp.moveaxis(step - jax.lax.stop_gradient(step), 0, -1)
-    return r_star + step, fire.converged
+    minimum = spectra.stable(spectra.signed_sqrt(curvatures))
+    return r_star + step, fire.converged & ~fire.unproven & minimum
 
 
 class RelaxedObjectives(NamedTuple):
-    """Objectives `[B, M]` (logarithms when `log`), and per material `ok [B]`: FIRE converged, runs
-    finite, the contact search proven complete."""
+    """Objectives `[B, M]` (logarithms when `log`), and per material `ok [B]`: FIRE converged to a
+    minimum (`spectra.stable`), runs finite, the contact searches of FIRE and of every run proven
+    complete."""
 
     value: Array
     ok: Array
@@ -75,23 +81,21 @@ def objective_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True,
     if len(functions) != len(scene.frequencies):
         raise ValueError(f"functions {list(functions)} need one Scene.frequencies entry each, got "
                          f"{scene.frequencies}")
-    w, amplitudes, bin0, fraction = evaluation.drive_plan(scene)  # runs ordered (tone, case)
-    inputs = np.array([spectra.input_magnitude(scene, wf) for wf in scene.frequencies])
-    driven = (amplitudes != 0).sum(-1).reshape(len(scene.frequencies), 3)
+    w, amplitudes, bin0, fraction = measurement.drive_plan(scene)  # runs ordered (tone, case)
     run = physics.drive_fn(scene, remat=remat)
     n_runs = len(w)
 
     def f(s: Array) -> RelaxedObjectives:
         s = jnp.asarray(s, scene.dtype).T  # [N, B]
         b = s.shape[1]
-        r, converged = _relaxed_positions(s, scene)
+        r, sound = _relaxed_positions(s, scene)
         rep = lambda a: jnp.repeat(a, n_runs, axis=-1)  # [..., B] -> [..., B*R], material-major
         tile = lambda a: jnp.tile(jnp.asarray(a).T, (1, b))  # [R, X] -> [X, B*R]
         out = run(rep(r), physics.stiffness(rep(s), scene), tile(w), tile(amplitudes), tile(bin0))
-        magnitude = spectra.interpolate(out.bins[0].T.reshape(b, n_runs, 2), fraction[:, 0], scene.window)
-        gains = magnitude.reshape(b, len(scene.frequencies), 3) / (inputs[:, None] * driven)
-        value = jnp.stack([gates.gateness(gains[:, i], g) for i, g in enumerate(functions)], axis=-1)
-        ok = (converged & out.finite.reshape(b, n_runs).all(-1)
+        magnitude = measurement.interpolate(out.bins[0].T.reshape(b, n_runs, 2), fraction[:, 0], scene.window)
+        gains = measurement.gains(magnitude.reshape(b, len(scene.frequencies), len(measurement.DRIVEN)), scene)
+        value = jnp.stack([measurement.gateness(gains[:, i], g) for i, g in enumerate(functions)], axis=-1)
+        ok = (sound & out.finite.reshape(b, n_runs).all(-1)
               & ~out.contacts.unproven.reshape(b, n_runs).any(-1))
         return RelaxedObjectives(jnp.log(value) if log else value, ok)
 
@@ -158,9 +162,8 @@ def design_init(key: Array, n_designs: int, scene: Scene, params: DesignParams) 
 def design_step(state: DesignState, grad_fn, weights: Array, params: DesignParams):
     """One Adam step on `-(weights . f(s)) + penalty_t * sum 4 s (1 - s)` for every design.
 
-    `grad_fn` is `scalarised_grad_fn(...)`. A design whose runs were not sound (FIRE not converged, a
-    run not finite, the contact search unproven) or whose gradient is not finite does not move this
-    step. Returns `(state, RelaxedObjectives, moved [B])`.
+    `grad_fn` is `scalarised_grad_fn(...)`. A design whose runs were not sound (`RelaxedObjectives.ok`
+    False) or whose gradient is not finite does not move this step. Returns `(state, RelaxedObjectives, moved [B])`.
     """
     s = jax.nn.sigmoid(state.theta)
     out, grad_s = grad_fn(s, weights)
@@ -179,11 +182,12 @@ def polish(genomes: np.ndarray, weights: np.ndarray, scene: Scene, functions=("A
            passes: int = 2):
     """Local bit-flip search on binary genomes `[B, N]`: each pass evaluates every single-bit flip of
     every design exactly (`Objective` with the gain measure) and keeps the best if it improves
-    `weights . log f`. Returns `(genomes, log objectives [B, M], exact evaluations used)`."""
+    `weights . log f`; an invalid design scores `-inf`, so it never wins and any valid flip beats it.
+    Returns `(genomes, objectives [B, M] (-inf where invalid, as `Objective`'s), exact evaluations used)`.
+    """
     from jaxgran.search.objectives import Objective
 
     objective = Objective(tuple(functions))
-    score = lambda f, w: np.sum(w * np.log(np.maximum(f, 1e-300)), axis=-1)
     genomes = np.array(genomes, np.int8)
     f = objective(genomes, scene)
     used = len(genomes)
@@ -193,10 +197,16 @@ def polish(genomes: np.ndarray, weights: np.ndarray, scene: Scene, functions=("A
         flips[:, np.arange(n), np.arange(n)] ^= 1
         fn = objective(flips.reshape(-1, n), scene).reshape(b, n, -1)
         used += b * n
-        best = np.argmax(score(fn, weights[:, None]), axis=1)
-        better = score(fn[np.arange(b), best], weights) > score(f, weights)
+        best = np.argmax(_score(fn, weights[:, None]), axis=1)
+        better = _score(fn[np.arange(b), best], weights) > _score(f, weights)
         if not better.any():
             break
         genomes[better] = flips[better, best[better]]
         f[better] = fn[better, best[better]]
-    return genomes, np.log(np.maximum(f, 1e-300)), used
+    return genomes, f, used
+
+
+def _score(f: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """`weights . log f` of objectives `f [..., M]`, `-inf` where a design is invalid (`-inf` objectives)."""
+    valid = np.isfinite(f).all(-1)
+    return np.where(valid, np.sum(weights * np.log(np.where(valid[..., None], f, 1.0)), axis=-1), -np.inf)

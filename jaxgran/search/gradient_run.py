@@ -1,10 +1,11 @@
 """The gradient-relaxed design experiment: a sweep of scalarisation weights, one design per weight,
 optimised together with optax, rounded and polished, checkpointed every step into a run folder.
 
-Folder: `config.json`, `checkpoint.npz` (logits, optimiser state leaves, per-step objectives; rewritten
-atomically each step), and at the end `designs.json` (per design: weights, genome, exact AND-ness and
-XOR-ness), `history.npz`, `summary.json` (hypervolume of the binary designs, budget used, wall time)
-and `front.png`. Re-running on the same folder resumes; a different configuration is refused.
+Folder (`run_folder`): `config.json`, `checkpoint.npz` (logits, optimiser state leaves, per-step
+objectives; rewritten atomically each step), and at the end `designs.json` (per design: weights,
+genome, `valid`, and the exact AND-ness and XOR-ness, null where not valid), `history.npz`,
+`summary.json` (hypervolume of the valid binary designs, budget used, wall time) and `front.png`, all
+strict JSON. Re-running on the same folder resumes; a different configuration is refused.
 """
 
 from __future__ import annotations
@@ -19,8 +20,8 @@ import numpy as np
 from tqdm import tqdm
 
 import jaxgran
-from jaxgran.search import nsga2, relax
-from jaxgran.search.experiment import save_atomic
+from jaxgran.search import gradient, run_folder
+from jaxgran.search.hypervolume import hypervolume
 
 REFERENCE = 0.0  # hypervolume reference point, as the NSGA-II experiment's
 
@@ -54,46 +55,46 @@ def weights(n: int) -> np.ndarray:
 
 
 def run(out: pathlib.Path, config: dict) -> dict:
-    """Run or resume the relaxed-design experiment of `config` in `out`; returns the summary."""
-    out.mkdir(parents=True, exist_ok=True)
-    config = json.loads(json.dumps(config))
-    path = out / "config.json"
-    if path.exists() and json.loads(path.read_text()) != config:
-        raise ValueError(f"{out} holds a run with other settings; use another --out")
-    path.write_text(json.dumps(config, indent=1))
+    """Run or resume the relaxed-design experiment of `config` in `out`; returns the summary. A folder in
+    use or holding other settings is refused (`run_folder.hold`)."""
+    with run_folder.hold(out, config) as folder:
+        return _run(folder)
+
+
+def _run(folder: run_folder.RunFolder) -> dict:
+    config = folder.config
     sim = scene(config)
-    params = relax.DesignParams(config["learning_rate"], config["clip"], config["penalty"], config["steps"])
+    params = gradient.DesignParams(config["learning_rate"], config["clip"], config["penalty"], config["steps"])
     w = jnp.asarray(weights(config["designs"]))
-    grad_fn = relax.scalarised_grad_fn(sim, log=config["log"], remat=config["remat"])
-    state = relax.design_init(jax.random.PRNGKey(config["seed"]), config["designs"], sim, params)
+    grad_fn = gradient.scalarised_grad_fn(sim, log=config["log"], remat=config["remat"])
+    state = gradient.design_init(jax.random.PRNGKey(config["seed"]), config["designs"], sim, params)
     leaves, treedef = jax.tree.flatten(state.opt_state)
-    checkpoint = out / "checkpoint.npz"
     history, moved_log, wall = [], [], 0.0
-    if checkpoint.exists():
-        saved = np.load(checkpoint)
+    saved = folder.load()
+    if saved is not None:
         opt = jax.tree.unflatten(treedef, [jnp.asarray(saved[f"opt_{i}"]) for i in range(len(leaves))])
-        state = relax.DesignState(jnp.asarray(saved["theta"]), opt, jnp.asarray(saved["step"]))
+        state = gradient.DesignState(jnp.asarray(saved["theta"]), opt, jnp.asarray(saved["step"]))
         history, moved_log = list(saved["objectives"]), list(saved["moved"])
         wall = float(saved["wall_seconds"])
     bar = tqdm(range(int(state.step), params.steps), initial=int(state.step), total=params.steps, desc="step")
     for _ in bar:
         start = time.perf_counter()
-        state, objectives, moved = relax.design_step(state, grad_fn, w, params)
+        state, objectives, moved = gradient.design_step(state, grad_fn, w, params)
         value = np.asarray(objectives.value)
         history.append(np.exp(value) if config["log"] else value)
         moved_log.append(np.asarray(moved))
         wall += time.perf_counter() - start
-        save_atomic(checkpoint, theta=np.asarray(state.theta), step=np.asarray(state.step),
-              objectives=np.stack(history), moved=np.stack(moved_log), wall_seconds=wall,
-              **{f"opt_{i}": np.asarray(x) for i, x in enumerate(jax.tree.leaves(state.opt_state))})
+        folder.save(theta=np.asarray(state.theta), step=np.asarray(state.step), objectives=np.stack(history),
+                    moved=np.stack(moved_log), wall_seconds=wall,
+                    **{f"opt_{i}": np.asarray(x) for i, x in enumerate(jax.tree.leaves(state.opt_state))})
         f = history[-1]
         bar.set_postfix(AND=f"{f[:, 0].max():.3g}", XOR=f"{f[:, 1].max():.3g}", stuck=int((~moved).sum()),
                         s_binary=f"{np.mean(np.abs(jax.nn.sigmoid(state.theta) - 0.5) > 0.45):.2f}")
     start = time.perf_counter()
     rounded = (np.asarray(jax.nn.sigmoid(state.theta)) > 0.5).astype(np.int8)
-    genomes, log_f, exact_evaluations = relax.polish(rounded, np.asarray(w), sim, passes=config["polish"])
+    genomes, f, exact_evaluations = gradient.polish(rounded, np.asarray(w), sim, passes=config["polish"])
     wall += time.perf_counter() - start
-    return _finish(out, config, np.asarray(w), rounded, genomes, np.exp(log_f), np.stack(history),
+    return _finish(folder.out, config, np.asarray(w), rounded, genomes, f, np.stack(history),
                    np.stack(moved_log), exact_evaluations, wall)
 
 
@@ -103,27 +104,31 @@ def _finish(out, config, w, rounded, genomes, f, history, moved, exact_evaluatio
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    valid = np.isfinite(f).all(-1)  # invalid designs carry -inf objectives
+    value = lambda x, ok: float(x) if ok else None  # strict JSON: null where not valid
     designs = [{"weights": wi.tolist(), "genome": "".join(map(str, g)), "rounded": "".join(map(str, r)),
-                "andness": float(fi[0]), "xorness": float(fi[1])} for wi, g, r, fi in zip(w, genomes, rounded, f)]
-    (out / "designs.json").write_text(json.dumps(designs, indent=1))
+                "valid": bool(ok), "andness": value(fi[0], ok), "xorness": value(fi[1], ok)}
+               for wi, g, r, fi, ok in zip(w, genomes, rounded, f, valid)]
+    (out / "designs.json").write_text(json.dumps(designs, indent=1, allow_nan=False))
     np.savez(out / "history.npz", objectives=history, moved=moved, genomes=genomes, rounded=rounded)
-    valid = np.isfinite(f).all(-1) & (f > 0).all(-1)
     summary = {
-        "hypervolume": nsga2.hypervolume(np.where(valid[:, None], f, -np.inf), REFERENCE),
+        "hypervolume": hypervolume(f, REFERENCE),
         "hypervolume_reference_point": {"andness": REFERENCE, "xorness": REFERENCE},
         "best_andness": float(f[valid, 0].max()) if valid.any() else None,
         "best_xorness": float(f[valid, 1].max()) if valid.any() else None,
+        "valid_designs": int(valid.sum()),
         "gradient_evaluations": int(config["designs"] * len(history)),
         "exact_evaluations": int(exact_evaluations),
         "steps_where_a_design_could_not_move": int((~moved).any(-1).sum()),
         "wall_seconds": wall,
         "devices": [str(d) for d in jax.devices()],
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False))
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
     relaxed = history[-1]
     ax.scatter(relaxed[:, 0], relaxed[:, 1], marker="x", label="continuous s, last step")
-    ax.scatter(f[:, 0], f[:, 1], c=w[:, 0], cmap="viridis", label="binary, polished (colour: AND weight)")
+    ax.scatter(f[valid, 0], f[valid, 1], c=w[valid, 0], cmap="viridis", vmin=0, vmax=1,
+               label="binary, polished, valid (colour: AND weight)")
     ax.set_xlabel("AND-ness (w1)")
     ax.set_ylabel("XOR-ness (w2)")
     ax.set_xscale("log")

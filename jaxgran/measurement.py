@@ -1,0 +1,246 @@
+"""What is measured on a driven sheet, in one place: input cases, drive plans, gains, gates, replicas.
+
+Input case `"ab"` drives input disk `Scene.input_disks[0]` when `a == 1` and `input_disks[1]` when
+`b == 1` (`amplitude * sin(w t)` in x); an undriven input is clamped at rest. `CASES` lists the four
+cases; case `"00"` drives nothing, so the material rests at its FIRE minimum, its output is 0, and it
+is never simulated: gains are measured on `DRIVEN` (01, 10, 11), in that order.
+
+An output is the output disk's x-displacement spectrum at a drive frequency `w`: `|DFT|/window` of the
+recorded window, linearly interpolated between the two bins around `w` (`frequency_bins`,
+`interpolate`). A gain is that output over the same interpolated spectrum of a driven input's own
+signal, per driven input (`gains`). How well a material computes a gate:
+
+- `gateness(gains, gate)`: the mean gain of the driven cases whose output must be 1 over the mean gain
+  of those that must be 0 (the paper's AND-ness `G11 / ((G01 + G10)/2)` and XOR-ness, its inverse).
+  Tables whose driven cases all read the same bit (OR, NOR) cannot be told apart by gain ratios and are
+  refused; NAND reads like XOR and XNOR like AND on the driven cases.
+- `contrast(outputs, gate)`: the smallest output of the cases that must read 1 over the largest of those
+  that must read 0, over all four cases (> 1: a threshold separates them).
+
+Replicas. Many driven cases are chaotic: one trajectory's gain is one draw from a distribution. Each
+driven case can therefore be run `R` times from the relaxed state plus a tiny jitter (`jitter`);
+`replica_summary` reduces the replicas to a mean, a sample std, a chaos flag and, for any gate, the
+standard error of its gate-ness by the delta method (`gateness_sem`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxgran.scene import Scene
+
+Array = jax.Array
+
+CASES = ("00", "01", "10", "11")
+DRIVEN = CASES[1:]
+DRIVES = ("superposed", "sequential")
+
+TRUTH_TABLES = {
+    "AND": {"00": 0, "01": 0, "10": 0, "11": 1},
+    "OR": {"00": 0, "01": 1, "10": 1, "11": 1},
+    "XOR": {"00": 0, "01": 1, "10": 1, "11": 0},
+    "NAND": {"00": 1, "01": 1, "10": 1, "11": 0},
+    "NOR": {"00": 1, "01": 0, "10": 0, "11": 0},
+    "XNOR": {"00": 1, "01": 0, "10": 0, "11": 1},
+    "A_NOT_B": {"00": 0, "01": 0, "10": 1, "11": 0},  # a AND NOT b (inhibition): only input a driven
+    "B_NOT_A": {"00": 0, "01": 1, "10": 0, "11": 0},
+}
+
+
+# ---- truth tables --------------------------------------------------------------------------------
+def truth_table(gate) -> dict:
+    """A truth table from a gate name (`TRUTH_TABLES`) or a dict `{"00": 0|1, "01": ..., ...}`."""
+    table = TRUTH_TABLES.get(gate.upper()) if isinstance(gate, str) else gate
+    if table is None:
+        raise ValueError(f"gate must be one of {sorted(TRUTH_TABLES)} or a truth table, got {gate!r}")
+    if set(table) != set(CASES) or any(v not in (0, 1) for v in table.values()):
+        raise ValueError(f"a truth table maps each of {CASES} to 0 or 1, got {table!r}")
+    return table
+
+
+def _high(gate, cases) -> np.ndarray:
+    """Which of `cases` must read 1; refuses a gate that reads the same bit in all of them."""
+    table = truth_table(gate)
+    high = np.array([table[c] == 1 for c in cases])
+    if high.all() or not high.any():
+        raise ValueError(f"gate {gate!r} reads the same bit in every case of {cases}; a ratio of its "
+                         "1-outputs to its 0-outputs needs both (case '00' is never driven)")
+    return high
+
+
+def gateness(gains: Array, gate) -> Array:
+    """How well gains `[..., 3]` (cases `DRIVEN`) realise `gate`: mean(1-cases) / mean(0-cases)."""
+    high = _high(gate, DRIVEN)
+    mean = lambda m: jnp.sum(jnp.where(m, gains, 0.0), axis=-1) / np.sum(m)
+    return mean(high) / mean(~high)
+
+
+def andness(gains: Array) -> Array:
+    """`G11 / ((G01 + G10)/2)` from gains `[..., 3]`."""
+    return gateness(gains, "AND")
+
+
+def xorness(gains: Array) -> Array:
+    """`((G01 + G10)/2) / G11` from gains `[..., 3]`."""
+    return gateness(gains, "XOR")
+
+
+def contrast(outputs: np.ndarray, gate) -> np.ndarray:
+    """min(outputs that must read 1) / max(outputs that must read 0), outputs `[..., 4]` (cases `CASES`)."""
+    high = _high(gate, CASES)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.min(outputs[..., high], axis=-1) / np.max(outputs[..., ~high], axis=-1)
+
+
+def worst_contrast(replica_outputs: np.ndarray, gate) -> np.ndarray:
+    """The contrast that separates every replica, `[..., R, 4] -> [...]`: the smallest 1-output of any
+    replica over the largest 0-output of any replica (never above `contrast` of the replica means)."""
+    high = _high(gate, CASES)
+    return contrast(np.where(high, replica_outputs.min(-2), replica_outputs.max(-2)), gate)
+
+
+# ---- drive plan and spectra ----------------------------------------------------------------------
+def frequency_bins(scene: Scene, w: float) -> tuple[int, float]:
+    """`(bin0, fraction)`: `w` lies between DFT bins `bin0` and `bin0 + 1`, `fraction` of the way."""
+    f = scene.frequency_bin(w)
+    bin0 = int(math.floor(f))
+    return bin0, f - bin0
+
+
+def interpolate(bins: Array, fraction: Array, window: int) -> Array:
+    """Spectrum magnitude at the drive frequency from the two complex bins `[..., 2]`."""
+    magnitude = jnp.abs(bins) / window
+    return magnitude[..., 0] + (magnitude[..., 1] - magnitude[..., 0]) * fraction
+
+
+def input_magnitude(scene: Scene, w: float) -> float:
+    """Interpolated spectrum of a driven input's own signal `amplitude*sin(w*n*dt)` (float64)."""
+    n = np.arange(scene.record_start, scene.steps)
+    spectrum = np.abs(np.fft.rfft(scene.amplitude * np.sin(w * n * scene.time_step))) / scene.window
+    bin0, fraction = frequency_bins(scene, w)
+    return float(spectrum[bin0] + (spectrum[bin0 + 1] - spectrum[bin0]) * fraction)
+
+
+class DrivePlan(NamedTuple):
+    """One entry per driven run: tones `w [T, F]`, input amplitudes `amplitudes [T, 2]`, the DFT bin
+    below each tone `bin0 [T, F]` and the fraction of the way to the next `fraction [T, F]`."""
+
+    w: np.ndarray
+    amplitudes: np.ndarray
+    bin0: np.ndarray
+    fraction: np.ndarray
+
+
+def drive_plan(scene: Scene, drive: str = "sequential", cases=DRIVEN) -> DrivePlan:
+    """The runs that measure `cases` at every tone of `Scene.frequencies`.
+
+    `"sequential"` (the paper's protocol, what `evaluate` runs): one run per (frequency, case), in that
+    order, `F = 1` tone each. `"superposed"`: one run per case with all `F` frequencies at once.
+    """
+    if drive not in DRIVES:
+        raise ValueError(f"drive must be one of {DRIVES}, got {drive!r}")
+    amps = np.array([[scene.amplitude * int(bit) for bit in case] for case in cases])
+    w = np.array(scene.frequencies)
+    bins = [frequency_bins(scene, f) for f in w]
+    b, f = np.array([b for b, _ in bins], np.int32), np.array([f for _, f in bins])
+    if drive == "superposed":
+        c = len(cases)
+        return DrivePlan(np.tile(w, (c, 1)), amps, np.tile(b, (c, 1)), np.tile(f, (c, 1)))
+    rep = lambda a: np.repeat(a, len(cases))[:, None]
+    return DrivePlan(rep(w), np.tile(amps, (len(w), 1)), rep(b), rep(f))
+
+
+def gains(outputs: Array, scene: Scene) -> Array:
+    """Gains `[..., F, 3]` from the outputs of the sequential plan's runs `[..., F, 3]` (frequency,
+    case `DRIVEN`): each output over the input spectrum at its frequency times the number of driven
+    inputs of its case."""
+    inputs = np.array([input_magnitude(scene, w) for w in scene.frequencies])
+    driven = np.array([sum(int(bit) for bit in case) for case in DRIVEN])
+    return outputs / (inputs[:, None] * driven)
+
+
+# ---- replicas ------------------------------------------------------------------------------------
+JITTER = {"float64": 1e-10, "float32": 1e-6}  # default replica jitter in disk diameters, per dtype:
+# well above the rounding of a position (float64: ~5e-16 D; float32, offsets: ~1e-7 D), and at most 1e-4
+# of the drive amplitude (docs/chaos.md)
+CHAOS_FACTOR = 1e3  # a case is chaotic when its replicas spread by more than this times `chaos_floor`
+
+
+def jitter(genomes: np.ndarray, scene: Scene, replicas: int, size: float, seed: int, first=0) -> np.ndarray:
+    """Initial displacements `[G, R, N, 2]` (float64) of replicas `first, ..., first + R - 1` of each
+    genome (`first`: an int, or one per genome `[G]`), from the relaxed state.
+
+    Every disk but the driven inputs is displaced by normal noise of std `size * D` per component;
+    replica 0 is never displaced. The noise of replica `r` of a genome is drawn from
+    `SeedSequence([seed, r, N, *packed genome bits])`: the same genome gets the same replicas wherever,
+    and in whatever batch, it is evaluated, and a search can add replicas to a genome later.
+    """
+    g, n = genomes.shape
+    first = np.broadcast_to(np.asarray(first, int), (g,))
+    out = np.zeros((g, replicas, n, 2))
+    free = np.ones(n, bool)
+    free[list(scene.input_disks)] = False
+    for i, bits in enumerate(genomes):
+        words = np.packbits(bits.astype(np.uint8)).tolist()
+        for j, r in enumerate(range(first[i], first[i] + replicas)):
+            if r > 0:
+                rng = np.random.default_rng(np.random.SeedSequence([seed, r, n] + words))
+                out[i, j, free] = rng.normal(0.0, size * scene.diameter, (int(free.sum()), 2))
+    return out
+
+
+def chaos_floor(scene: Scene, size: float) -> float:
+    """The relative spread a regular case can show: the perturbation that replicas differ by, relative,
+    `max(jitter, machine epsilon of the dtype)`, which a regular case answers linearly."""
+    return max(size, float(np.finfo(scene.dtype).eps))
+
+
+class ReplicaSummary(NamedTuple):
+    """Replica statistics of values `[..., R, *S]` (over the replica axis): `mean`, `std` (sample std,
+    NaN for one replica), `sem` (`std/sqrt(R)`) and `chaotic` (bool, or None for one replica) `[..., *S]`."""
+
+    mean: np.ndarray
+    std: np.ndarray
+    sem: np.ndarray
+    chaotic: np.ndarray | None
+
+
+def replica_summary(values: np.ndarray, axis: int, floor: float) -> ReplicaSummary:
+    """Reduce replicas along `axis`. A value is chaotic when its replicas spread, relative to their mean,
+    by more than `CHAOS_FACTOR * floor` (`chaos_floor`): beyond what the perturbation between replicas
+    explains for a case that answers it linearly (docs/chaos.md measures the gap between the two)."""
+    r = values.shape[axis]
+    mean = values.mean(axis)
+    if r == 1:
+        nan = np.full(mean.shape, np.nan)
+        return ReplicaSummary(mean, nan, nan, None)
+    std = values.std(axis, ddof=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        chaotic = ~(std <= CHAOS_FACTOR * floor * np.abs(mean))  # NaN (a blow-up) counts as chaotic
+    return ReplicaSummary(mean, std, std / math.sqrt(r), chaotic)
+
+
+def gateness_sem(replica_gains: np.ndarray, gate) -> np.ndarray:
+    """Standard error of `gateness` of the replica-mean gains, `[..., R, 3] -> [...]` (NaN for R = 1).
+
+    Delta method: with `f(m)` the gate-ness of the mean gains `m` and `C` the sample covariance of the
+    three cases over the replicas (the cases of one replica share its jitter, so they are paired),
+    `sem^2 = grad f(m)^T C grad f(m) / R`.
+    """
+    r = replica_gains.shape[-2]
+    if r == 1:
+        return np.full(replica_gains.shape[:-2], np.nan)
+    high = _high(gate, DRIVEN)
+    m = replica_gains.mean(-2)
+    hi = np.sum(np.where(high, m, 0), -1) / high.sum()
+    lo = np.sum(np.where(~high, m, 0), -1) / (~high).sum()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        grad = np.where(high, 1 / (high.sum() * lo[..., None]), -hi[..., None] / ((~high).sum() * lo[..., None] ** 2))
+        d = replica_gains - m[..., None, :]
+        cov = np.einsum("...ri,...rj->...ij", d, d) / (r - 1)
+        return np.sqrt(np.einsum("...i,...ij,...j->...", grad, cov, grad) / r)

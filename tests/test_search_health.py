@@ -1,0 +1,143 @@
+"""What the searches report is what is there: unstable states, invalid designs, presets evaluated;
+and the searches themselves (CMA-ES, random search) against references found independently."""
+
+import importlib.util
+import pathlib
+import sys
+import types
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxgran
+from jaxgran import measurement, spectra
+from jaxgran.scene import sheet
+from jaxgran.search import cmaes, gradient, random_search
+from jaxgran.search.objectives import Objective
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    """A 3 x 4 sheet on a 1000-step record: a few seconds per search step."""
+    return sheet(3, 4, steps=1000, record_start=500)
+
+
+def experiment_script(name: str) -> types.ModuleType:
+    spec = importlib.util.spec_from_file_location(name, ROOT / "experiments" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+# ---- spectra: a saddle is reported, a missing gap is said ------------------------------------------
+@pytest.mark.parametrize("dtype", ["float64", "float32"])
+def test_eigenfrequencies_keep_the_sign_and_stable_allows_rounding_only(dtype):
+    """`sign(eig) sqrt(|eig|)` of rotated diagonal matrices; a negative eigenvalue of 1e-6 of the
+    largest is a saddle in float64 but rounding in float32 (1000 machine epsilons)."""
+    q, _ = np.linalg.qr(np.random.default_rng(0).normal(size=(3, 3)))
+    eigenvalues = np.array([[9.0, -4.0, 0.0], [9.0, -9e-6, 1.0], [9.0, -9e-14, 0.0]])
+    matrices = jnp.asarray(np.stack([q @ np.diag(e) @ q.T for e in eigenvalues]), dtype)
+    f = np.asarray(spectra.eigenfrequencies(matrices))
+    np.testing.assert_allclose(f[0], [-2.0, 0.0, 3.0], atol=1e-2 if dtype == "float32" else 1e-7)
+    assert (np.diff(f, axis=-1) >= 0).all()
+    expected = [False, dtype == "float32", True]
+    assert np.asarray(spectra.stable(f)).tolist() == expected
+
+
+def test_band_gap_when_there_is_none():
+    none = spectra.band_gap(jnp.array([-2.0, 0.0, 3.0]), 1e-4)  # one frequency above the cutoff
+    assert none.width == -np.inf and np.isnan(none.start) and np.isnan(none.end)
+    gap = spectra.band_gap(jnp.array([0.0, 1.0, 2.0, 5.0, 5.5]), 1e-4)
+    assert [float(x) for x in gap] == [2.0, 5.0, 3.0]
+
+
+def test_a_relaxed_saddle_is_unstable(tiny, short, random_genomes):
+    """Two 3 x 4 materials where FIRE converges (|F| < 1e-11) onto a saddle: a frequency near -4.5,
+    a clearly negative eigenvalue. The paper's 6 x 5 random materials relax to minima."""
+    saddles = ["101010111010", "000111110001"]
+    relaxed, f = jaxgran.evaluation.relax(saddles + ["111000000111"], tiny)
+    assert relaxed.converged.all()
+    assert (f[:2, 0] < -4).all()
+    assert np.asarray(spectra.stable(f)).tolist() == [False, False, True]
+    _, f = jaxgran.evaluation.relax(random_genomes, short)
+    assert np.asarray(spectra.stable(f)).all()
+
+
+# ---- invalid designs stay invalid ------------------------------------------------------------------
+def test_compare_search_keeps_invalid_polished_designs_out_of_the_front(tiny, monkeypatch):
+    """CMA-ES's rounded designs, polished: one invalid everywhere (all its flips too) comes back with
+    -inf objectives, not 1e-300, and the front leaves it out."""
+    compare = experiment_script("compare_search")
+    start = np.array([[0] * 12, [1] * 12], np.int8)
+
+    def objective(self, genomes, scene):  # design 1 and its neighbours (>= 11 ones) are invalid
+        ones = genomes.sum(-1, keepdims=True).astype(float)
+        return np.where(ones >= 11, -np.inf, np.concatenate([1 + ones, 13 - ones], -1))
+
+    monkeypatch.setattr(Objective, "__call__", objective)
+    monkeypatch.setattr(cmaes, "search", lambda key, scene, w, generations, population: (start, None, 10))
+    f, used = compare.run_cmaes(0, 100, tiny, designs=2)
+    assert np.isneginf(f[1]).all() and np.isfinite(f[0]).all()
+    assert used == 10 + 2 + 2 * 12
+    np.testing.assert_array_equal(compare.front_of(f), f[:1])
+
+
+def test_contact_model_comparison_evaluates_only_what_it_compares(tmp_path, monkeypatch):
+    compare = experiment_script("compare_contact_models")
+    evaluated = []
+
+    def evaluate(genomes, scene):
+        evaluated.append(scene)
+        ones = np.ones(len(genomes))
+        return types.SimpleNamespace(andness=ones, xorness=ones, valid=ones > 0, exact_fallback=ones < 0)
+
+    monkeypatch.setattr(jaxgran, "evaluate", evaluate)
+    monkeypatch.setattr(sys, "argv", ["compare_contact_models.py", "--samples", "3", "--chunk", "2",
+                                      "--out", str(tmp_path)])
+    compare.main()
+    assert evaluated == [jaxgran.physical(), jaxgran.gecco2022()] * 2
+    assert (tmp_path / "comparison.json").exists()
+
+
+# ---- CMA-ES and random search ----------------------------------------------------------------------
+def test_cmaes_finds_the_optimum_of_a_known_relaxed_objective(tiny, monkeypatch):
+    """Relaxed objectives replaced by `-|s - t_j|^2` with a known binary optimum `t_j` per objective,
+    unsound (`ok` False) where `s_0 > 0.5`: weight (1, 0) rounds to `t_1` with bit 0 forced to 0
+    (never the unsound optimum), weight (0, 1) to `t_2`; the budget is counted exactly."""
+    rng = np.random.default_rng(1)
+    targets = rng.integers(0, 2, (2, tiny.n_disks))
+    targets[:, 0] = 1, 0
+
+    def objectives(s, scene):
+        s = np.asarray(s)
+        value = -np.sum((s[:, None, :] - targets[None]) ** 2, axis=-1)
+        return gradient.RelaxedObjectives(value, s[:, 0] <= 0.5)
+
+    monkeypatch.setattr(gradient, "objectives", objectives)
+    weights = np.array([[1.0, 0.0], [0.0, 1.0]])
+    rounded, final, used = cmaes.search(jax.random.PRNGKey(0), tiny, weights, generations=80, population=12)
+    expected = targets.copy()
+    expected[0, 0] = 0
+    np.testing.assert_array_equal(rounded, expected)
+    assert final.shape == (2, 2) and used == 80 * 2 * 12 + 2
+
+
+def test_random_search_scores_what_evaluate_scores(tiny):
+    """Chunked (2 + 1) scores equal one `evaluate` of the same uniform genomes; `xorness_w1` is
+    `mean(G01, G10) / G11` at the first frequency; statistics skip invalid samples."""
+    out = random_search.sample(3, 5, tiny, chunk=2)
+    genomes = np.random.default_rng(5).integers(0, 2, (3, tiny.n_disks))
+    np.testing.assert_array_equal(out["genomes"], genomes)
+    e = jaxgran.evaluate(genomes, tiny)
+    np.testing.assert_array_equal(out["valid"], e.valid)
+    for name in ("andness", "xorness"):
+        np.testing.assert_allclose(out[name], getattr(e, name), rtol=1e-12)
+    g = {case: e.gains[:, 0, i] for i, case in enumerate(measurement.DRIVEN)}
+    np.testing.assert_allclose(out["xorness_w1"], (g["01"] + g["10"]) / 2 / g["11"], rtol=1e-12)
+
+    stats = random_search.statistics(np.array([3.0, 1.0, 2.0, 0.0]), np.array([True, True, True, False]))
+    assert stats == {"min": 1.0, "max": 3.0, "mean": 2.0, "median": 2.0, "argmin": 1, "argmax": 0}
