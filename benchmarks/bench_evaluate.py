@@ -74,8 +74,8 @@ def side_by_side(sizes, repeats, n_devices):
     best = {}
     for g in sizes:
         batch = genomes[:g]
-        runners = {"jaxgran": lambda: jax_evaluate(batch, scene, n_devices),
-                   "numba": lambda: numba_evaluate(batch, scene, n_devices)}
+        runners = {"jaxgran": lambda batch=batch: jax_evaluate(batch, scene, n_devices),
+                   "numba": lambda batch=batch: numba_evaluate(batch, scene, n_devices)}
         for run in runners.values():
             run()  # compile and warm up at this size
         walls, cpus, outs = {k: [] for k in runners}, {k: [] for k in runners}, {}

@@ -1,52 +1,54 @@
 """An independent numba implementation of jaxgran's physical preset: the baseline that
 `benchmarks/bench_evaluate.py` times jaxgran against, and the cross-check of `tests/test_numba_reference.py`.
 
-It is written the way a careful research code would be: float64 throughout, plain loops over
-structure-of-arrays positions (`x[N]`, `y[N]`), no allocation inside a time step, every trigonometric
-value precomputed once per scene, `prange` over materials (`parallel=True`, `fastmath=False`). It reads
-the constants of a `jaxgran.Scene` but uses none of jaxgran's code. Per material (a genome of N bits,
-1 = stiff):
+Written the way a careful research code would be: float64 throughout, plain loops over structure-of-arrays
+positions (`x[N]`, `y[N]`), no allocation inside a time step, every trigonometric value tabulated once per
+scene, one square root and one division per touching pair, `prange` over materials (`parallel=True`,
+`fastmath=False`; `error_model="numpy"`, so that a division is a division and not a zero test and a
+branch). It reads the constants of a `jaxgran.Scene` but uses none of jaxgran's code. Per material (a genome
+of N bits, 1 = stiff):
 
-1. Stiffness. A pair's stiffness is looked up from the 2x2 table (soft-soft `k_soft`, stiff-stiff
-   `k_stiff`, mixed `k_mix`); each wall acts on a disk with the disk's own stiffness.
-2. FIRE from the ideal lattice with the authors' parameters (velocity-Verlet half steps, the mixing
-   `v <- (1-alpha) v + alpha |v| F/|F|`, the restart on `P = v.F <= 0` after `n_delay` steps that shrinks
-   `dt`, resets `alpha` and backs the positions up by `v dt/2`), converged when the L1 norm of the forces
-   is below `Scene.fire_tol`; forces over the candidate pairs only (the lattice bonds). At the end each
-   disk's largest move from the lattice, `m_i`, proves that no other pair came into contact: a pair at
-   lattice distance `d_ij` stayed apart if `d_ij - m_i - m_j > D` (triangle inequality). A material the
-   proof does not cover is relaxed again over all pairs.
-3. The spectrum: the Hessian of the total energy at the relaxed state, written out (for a touching
-   pair at distance `r`, the block `U'' rr^T + (U'/r)(1 - rr^T)`; a touching wall adds `k_i/(D/2)^2`
-   to the disk's yy term), over the mass; eigenfrequencies `sqrt(|eig|)` by LAPACK (`eigvalsh`), sorted;
-   the band gap is the largest gap between consecutive frequencies above `Scene.spectrum_cutoff`.
+1. Stiffness. A pair's stiffness is looked up from the 2x2 table (soft-soft `k_soft`, stiff-stiff `k_stiff`,
+   mixed `k_mix`); each wall acts on a disk with the disk's own stiffness.
+2. FIRE from the ideal lattice with the authors' parameters: velocity-Verlet half steps, the mixing
+   `v <- (1-alpha) v + alpha |v| F/|F|`, and on `P = v.F <= 0` after `n_delay` steps the restart that
+   shrinks `dt` (not below `dt_min`), resets `alpha` and backs the positions up by `v dt/2`; converged when
+   the L1 norm of the forces is below `Scene.fire_tol`. Forces over the candidate pairs only (the lattice
+   bonds); at the end each disk's largest move from the lattice, `m_i`, proves that no other pair came
+   into contact: a pair at lattice distance `d_ij` stayed apart if `d_ij - m_i - m_j > D` (triangle
+   inequality). A material the proof does not cover is relaxed again over all pairs.
+3. The spectrum: the Hessian of the total energy at the relaxed state, written out (a touching pair at
+   distance `r` gives the block `U'' rr^T + (U'/r)(1 - rr^T)`; a touching wall adds `k_i/(D/2)^2` to the
+   disk's yy term) over the mass; after the `prange`, numpy's batched `eigvalsh` (LAPACK) gives the
+   eigenfrequencies `sqrt(|eig|)`, sorted; the band gap is the largest gap between consecutive frequencies
+   above `Scene.spectrum_cutoff`.
 4. The driven runs: for each drive frequency `w` and case 01, 10, 11 (each input disk driven, or clamped
    at rest), velocity Verlet with lagged linear drag from rest at the relaxed state:
    `x += v dt + a dt^2/2`; inputs set to `x0 + A sin(w n dt)`, `y0`; forces; `a' = (F - B v)/m`;
-   `v += (a + a') dt/2`. From step `record_start` on the output disk's x displacement is accumulated
-   into the two DFT bins around `w` (phases `2 pi ((k m) mod W)/W`, tabulated).
-   Contacts: forces over the candidate pairs only, guarded. Each disk's largest displacement relative
-   to the mean displacement of all disks (no distance depends on the mean) is tracked since the last
-   proof; every `guard_interval` steps (and at the last) `|r_ij(ref)| - m_i - m_j > D (1 + 1e-9)` proves that no pair
-   outside the table touched in that segment. When the proof fails, the run resumes from the state
-   saved at the last proven point with all pairs to its end. This is the all-pairs run exactly: up to
-   that point no other pair touched, so all-pairs forces would have added exact zeros, and the pairs
-   are visited in the same order in both tables.
-5. Gains: `|DFT|/W` at the two bins, linearly interpolated at `w`, over the same interpolated spectrum
-   of the prescribed input signal `A sin(w n dt)` times the number of driven inputs; AND-ness
+   `v += (a + a') dt/2`. From step `record_start` on, the output disk's x displacement is accumulated into
+   the two DFT bins around `w` (phases `2 pi ((k m) mod W)/W`, tabulated).
+   Contacts: forces over the candidate pairs only, guarded. Each disk's largest displacement relative to
+   the mean displacement of all disks (no distance depends on the mean) is tracked since the last proof;
+   every `guard_interval` steps (and at the last step) `|r_ij(ref)| - m_i - m_j > D (1 + 1e-9)` proves that
+   no pair outside the table touched in that segment. When a proof fails, the run resumes over all pairs
+   from the state saved at the last proven step. That is the all-pairs run bit for bit: up to that step no
+   other pair touched, so all-pairs forces would only have skipped more pairs, and the pairs are visited
+   in the same order in both lists.
+5. Gains: `|DFT|/W` at the two bins, linearly interpolated at `w`, over the same interpolated spectrum of
+   the prescribed input signal `A sin(w n dt)` times the number of driven inputs; AND-ness
    `G11 / ((G10 + G01)/2)` at the first frequency, XOR-ness `((G10 + G01)/2) / G11` at the last.
 
 Only the physical contact model (no contact ever missed) in float64 is implemented.
 
-    from numba_reference import evaluate   # with benchmarks/ on sys.path
-    out = evaluate(genomes, jaxgran.physical(), threads=2)
+    import numba_reference                      # with benchmarks/ on sys.path
+    out = numba_reference.evaluate(genomes, jaxgran.physical(), threads=2)
 """
 
 from __future__ import annotations
 
 import math
 from collections import namedtuple
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -116,13 +118,15 @@ def pair_lists(scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def constants(scene) -> Constants:
+    """The scalars the kernels read, from a physical float64 `Scene` (derived ones included)."""
     if scene.contact_model != "physical" or scene.dtype != "float64":
         raise ValueError("numba_reference implements the physical contact model in float64 only, got "
                          f"{scene.contact_model!r}, {scene.dtype!r}")
     dt0 = scene.fire_dt_initial
     return Constants(
-        float(scene.box[0]), 1.0 / float(scene.box[0]), float(scene.box[1]), float(scene.diameter), float(scene.time_step),
-        float(scene.drag), float(scene.mass), int(scene.steps), int(scene.record_start), int(scene.guard_interval),
+        float(scene.box[0]), 1.0 / float(scene.box[0]), float(scene.box[1]), float(scene.diameter),
+        float(scene.time_step), float(scene.drag), float(scene.mass), int(scene.steps), int(scene.record_start),
+        int(scene.guard_interval),
         int(scene.input_disks[0]), int(scene.input_disks[1]), int(scene.output_disk),
         float(scene.k_soft), float(scene.k_stiff), float(scene.k_mix),
         float(dt0), float(dt0 * scene.fire_dt_max_ratio), float(dt0 * scene.fire_dt_min_ratio),
@@ -208,10 +212,10 @@ def _apart(rx, ry, move2, oi, oj, c):
 
 @njit(cache=True, error_model="numpy")
 def _stiffness(bits, pairs, c):
-    """Per-pair stiffness `[P]` of a genome from the 2x2 table."""
-    kp = np.empty(pairs.shape[0])
-    for p in range(pairs.shape[0]):
-        a, b = bits[pairs[p, 0]], bits[pairs[p, 1]]
+    """Per-pair stiffness `[P]` of a genome from the 2x2 table; `pairs [2, P]`."""
+    kp = np.empty(pairs.shape[1])
+    for p in range(pairs.shape[1]):
+        a, b = bits[pairs[0, p]], bits[pairs[1, p]]
         kp[p] = c.k_stiff if a and b else (c.k_soft if not a and not b else c.k_mix)
     return kp
 
@@ -281,13 +285,14 @@ def _fire(x, y, r0x, r0y, pi, pj, kp, kw, c):
 
 
 @njit(cache=True, error_model="numpy")
-def _spectrum(x, y, everyone, kp_all, kw, c):
-    """Sorted eigenfrequencies `sqrt(|eig|)` `[2N]` of the Hessian over the mass at `(x, y)`."""
+def _hessian(x, y, everyone, kp_all, kw, c, h):
+    """The Hessian of the total energy over the mass at `(x, y)` into `h [2N, 2N]` (coordinate `2d + axis`);
+    every pair `everyone [2, P]`, of stiffness `kp_all`."""
     n = x.shape[0]
-    h = np.zeros((2 * n, 2 * n))
+    h[:] = 0.0
     dd = c.diameter
-    for p in range(everyone.shape[0]):
-        i, j = everyone[p, 0], everyone[p, 1]
+    for p in range(everyone.shape[1]):
+        i, j = everyone[0, p], everyone[1, p]
         dx = x[i] - x[j]
         dx -= np.rint(dx * c.inv_lx) * c.lx
         dy = y[i] - y[j]
@@ -311,7 +316,6 @@ def _spectrum(x, y, everyone, kp_all, kw, c):
         if c.ly - y[d] < half:
             h[2 * d + 1, 2 * d + 1] += kw[d] / (half * half)
     h /= c.mass
-    return np.sort(np.sqrt(np.abs(np.linalg.eigvalsh(h))))
 
 
 @njit(cache=True, error_model="numpy")
@@ -367,10 +371,10 @@ def _drive(r0x, r0y, pi, pj, kp, oi, oj, ai, aj, kp_all, kw, amp0, amp1, drive, 
             _forces(x, y, pi, pj, kp, kw, c, fx, fy)
         for d in range(n):
             anx = (fx[d] - c.drag * vx[d]) / c.mass
-            any_ = (fy[d] - c.drag * vy[d]) / c.mass
+            ayn = (fy[d] - c.drag * vy[d]) / c.mass
             vx[d] += (ax[d] + anx) * half_dt
-            vy[d] += (ay[d] + any_) * half_dt
-            ax[d], ay[d] = anx, any_
+            vy[d] += (ay[d] + ayn) * half_dt
+            ax[d], ay[d] = anx, ayn
         if step >= start:
             m = step - start
             u = x[out] - x_out0
@@ -390,39 +394,44 @@ def _drive(r0x, r0y, pi, pj, kp, oi, oj, ai, aj, kp_all, kw, amp0, amp1, drive, 
     return resumed, finite
 
 
+@njit(cache=True, error_model="numpy")
+def _material(b, r0x, r0y, table, others, everyone, c, amplitudes, drive, cos, nsin, spectrum,
+              position, fire_out, bins, flags, hessian):
+    """One material of bits `b [N]` (pair lists `[2, P]`): FIRE (over all pairs if the lattice-bond run
+    is not proven), the Hessian, and the driven runs of every frequency and case; writes one row of each
+    output of `_population`."""
+    n = b.shape[0]
+    (pi, pj), (oi, oj), (ai, aj) = table, others, everyone
+    kw = np.empty(n)
+    for d in range(n):
+        kw[d] = c.k_stiff if b[d] else c.k_soft
+    kp, kp_all = _stiffness(b, table, c), _stiffness(b, everyone, c)
+    x, y = np.empty(n), np.empty(n)
+    converged, steps, residual, move2 = _fire(x, y, r0x, r0y, pi, pj, kp, kw, c)
+    unproven = oi.shape[0] > 0 and not _apart(r0x, r0y, move2, oi, oj, c)
+    if unproven:
+        converged, steps, residual, move2 = _fire(x, y, r0x, r0y, ai, aj, kp_all, kw, c)
+    fire_out[0], fire_out[1], fire_out[2], fire_out[3] = converged, steps, residual, unproven
+    position[:, 0], position[:, 1] = x, y
+    if spectrum:
+        _hessian(x, y, everyone, kp_all, kw, c, hessian)
+    for f in range(drive.shape[0]):
+        for case in range(amplitudes.shape[0]):
+            resumed, finite = _drive(x, y, pi, pj, kp, oi, oj, ai, aj, kp_all, kw, amplitudes[case, 0],
+                                     amplitudes[case, 1], drive[f], cos[f], nsin[f], c, bins[f, case])
+            flags[f, case, 0], flags[f, case, 1] = resumed, finite
+
+
 @njit(parallel=True, fastmath=False, cache=True, error_model="numpy")
 def _population(bits, r0, table, others, everyone, c, amplitudes, drive, cos, nsin, spectrum,
-                positions, fire_out, bins, flags, freqs):
+                positions, fire_out, bins, flags, hessians):
     """Every material of `bits [G, N]`, `prange` over materials. Writes FIRE positions `[G, N, 2]`,
     `fire_out [G, 4]` (converged, steps, residual, unproven), `bins [G, F, 3, 2, 2]`,
-    `flags [G, F, 3, 2]` (resumed over all pairs, finite) and eigenfrequencies `[G, 2N]`."""
-    g_count, n = bits.shape
-    n_freq, n_cases = drive.shape[0], amplitudes.shape[0]
-    pi, pj = table[:, 0].copy(), table[:, 1].copy()
-    oi, oj = others[:, 0].copy(), others[:, 1].copy()
-    ai, aj = everyone[:, 0].copy(), everyone[:, 1].copy()
+    `flags [G, F, 3, 2]` (resumed over all pairs, finite) and, if `spectrum`, Hessians `[G, 2N, 2N]`."""
     r0x, r0y = r0[:, 0].copy(), r0[:, 1].copy()
-    for g in prange(g_count):
-        b = bits[g]
-        kw = np.empty(n)
-        for d in range(n):
-            kw[d] = c.k_stiff if b[d] else c.k_soft
-        kp, kp_all = _stiffness(b, table, c), _stiffness(b, everyone, c)
-        x, y = np.empty(n), np.empty(n)
-        converged, steps, residual, move2 = _fire(x, y, r0x, r0y, pi, pj, kp, kw, c)
-        unproven = oi.shape[0] > 0 and not _apart(r0x, r0y, move2, oi, oj, c)
-        if unproven:
-            converged, steps, residual, move2 = _fire(x, y, r0x, r0y, ai, aj, kp_all, kw, c)
-        fire_out[g, 0], fire_out[g, 1], fire_out[g, 2], fire_out[g, 3] = converged, steps, residual, unproven
-        for d in range(n):
-            positions[g, d, 0], positions[g, d, 1] = x[d], y[d]
-        if spectrum:
-            freqs[g] = _spectrum(x, y, everyone, kp_all, kw, c)
-        for f in range(n_freq):
-            for case in range(n_cases):
-                resumed, finite = _drive(x, y, pi, pj, kp, oi, oj, ai, aj, kp_all, kw, amplitudes[case, 0],
-                                         amplitudes[case, 1], drive[f], cos[f], nsin[f], c, bins[g, f, case])
-                flags[g, f, case, 0], flags[g, f, case, 1] = resumed, finite
+    for g in prange(bits.shape[0]):
+        _material(bits[g], r0x, r0y, table, others, everyone, c, amplitudes, drive, cos, nsin, spectrum,
+                  positions[g], fire_out[g], bins[g], flags[g], hessians[g])
 
 
 # ---- driver ----------------------------------------------------------------------------------------
@@ -435,7 +444,7 @@ def band_gap(freqs: np.ndarray, cutoff: float):
     return freqs[rows, k], freqs[rows, k + 1], gaps[rows, k]
 
 
-def evaluate(genomes, scene, threads: Optional[int] = None, spectrum: bool = True) -> NumbaEvaluation:
+def evaluate(genomes, scene, threads: int | None = None, spectrum: bool = True) -> NumbaEvaluation:
     """Relax, drive and measure genomes `[G, N]` (bits, 1 = stiff) in `scene` (a physical float64
     `jaxgran.Scene`); `threads`: numba threads (default numba's); `spectrum=False` skips the Hessian."""
     bits = np.atleast_2d(np.asarray(genomes)).astype(np.int8)
@@ -443,18 +452,18 @@ def evaluate(genomes, scene, threads: Optional[int] = None, spectrum: bool = Tru
     n, n_freq = bits.shape[1], len(scene.frequencies)
     if n != scene.rows * scene.cols:
         raise ValueError(f"genomes must have {scene.rows * scene.cols} bits, got {n}")
-    table, others, everyone = pair_lists(scene)
+    table, others, everyone = (np.ascontiguousarray(p.T) for p in pair_lists(scene))  # [2, P] each
     drive, _, fraction, cos, nsin, in_mag = tables(scene)
     amplitudes = np.array([[scene.amplitude * int(bit) for bit in case] for case in CASES])
     g = len(bits)
     positions, fire_out = np.empty((g, n, 2)), np.empty((g, 4))
     bins, flags = np.empty((g, n_freq, len(CASES), 2, 2)), np.empty((g, n_freq, len(CASES), 2), np.bool_)
-    freqs = np.full((g, 2 * n), np.nan)
+    hessians = np.zeros((g, 2 * n, 2 * n) if spectrum else (g, 0, 0))
     if threads is not None:
         numba.set_num_threads(threads)
     with numba.parallel_chunksize(1):  # hand out one material at a time: fallbacks make their costs uneven
         _population(bits, lattice(scene), table, others, everyone, c, amplitudes, drive, cos, nsin, spectrum,
-                    positions, fire_out, bins, flags, freqs)
+                    positions, fire_out, bins, flags, hessians)
     window = scene.steps - scene.record_start
     magnitude = np.hypot(bins[..., 0], bins[..., 1]) / window  # [G, F, 3, 2]
     out_mag = magnitude[..., 0] + (magnitude[..., 1] - magnitude[..., 0]) * fraction[None, :, None]
@@ -463,6 +472,7 @@ def evaluate(genomes, scene, threads: Optional[int] = None, spectrum: bool = Tru
     g01, g10, g11 = (CASES.index(case) for case in ("01", "10", "11"))
     andness = gains[:, 0, g11] / ((gains[:, 0, g10] + gains[:, 0, g01]) / 2)
     xorness = ((gains[:, -1, g10] + gains[:, -1, g01]) / 2) / gains[:, -1, g11]
+    freqs = np.sort(np.sqrt(np.abs(np.linalg.eigvalsh(hessians))), axis=-1) if spectrum else np.full((g, 2 * n), np.nan)
     start, end, width = band_gap(freqs, scene.spectrum_cutoff) if spectrum else (np.full(g, np.nan),) * 3
     return NumbaEvaluation(gains, andness, xorness, positions, fire_out[:, 0] > 0, fire_out[:, 1].astype(int),
                            fire_out[:, 3] > 0, flags[..., 0], flags[..., 1].all(axis=(1, 2)), freqs, start, end, width)

@@ -4,13 +4,14 @@
                                   [--set FIELD=VALUE ...] [--frames 120] [--periods 3] [--fps 24]
                                   [--magnify auto] [--dpi 90] --out F.gif|F.mp4
 
-The material is relaxed by FIRE, then driven for `Scene.steps` steps as in `physics.drive_fn` (one tone
-`--frequency`, the inputs of `--case` driven, all pairs computed), and every disk's position is recorded
-over the recorded window (the steady state). The frames cover the last `--periods` drive periods of that
-window (0: the whole window): the relaxed configuration with each disk's displacement from rest
-magnified (`auto`: the largest displacement drawn is 0.3 D), stiff disks dark and soft disks light as in
-`jaxgran.plot`, the inputs (red; solid edge: driven, dashed: clamped) and the output (blue) marked, and a
-side panel with the output disk's x over the window and the animated span, a marker at the current time.
+The material is relaxed by FIRE, then driven for `Scene.steps` steps by `physics.drive`'s steps as
+`physics.drive_fn` runs them (one tone `--frequency`, the inputs of `--case` driven, all pairs computed),
+and every disk's position is recorded over the recorded window (the steady state). The frames cover the
+last `--periods` drive periods of that window (0: the whole window): the relaxed configuration with each
+disk's displacement from rest magnified (`auto`: the largest displacement drawn is 0.3 D), stiff disks
+dark and soft disks light as in `jaxgran.plot`, the inputs (red; solid edge: driven, dashed: clamped)
+and the output (blue) marked, and a side panel with the output disk's x over the window and over the
+animated span, a marker at the current time.
 GIF is written with Pillow, MP4 with ffmpeg (exit 2 if it is missing). Bad input exits 2 with one line on
 stderr.
 """
@@ -35,11 +36,12 @@ import matplotlib  # noqa: E402
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib import animation  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
+from PIL import Image  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from jaxgran import evaluation, measurement, physics  # noqa: E402
 from jaxgran.scene import Scene, parse_assignments  # noqa: E402
-from PIL import Image  # noqa: E402
 
 STIFF, SOFT = "0.25", "0.85"  # jaxgran.plot.draw_material's face colours
 INPUT, OUTPUT = "red", "blue"
@@ -48,39 +50,28 @@ EXTENSIONS = (".gif", ".mp4")
 
 
 # ---- the driven run, every disk recorded ---------------------------------------------------------
-def positions_fn(scene: Scene):
+def displacements_fn(scene: Scene):
     """`run(r0 [N,2,*B], k: Stiffness, w [F,*B], amplitudes [2,*B]) -> [window, N, 2, *B]`: every disk's
-    position over the recorded window of the driven run of `physics.drive_fn` with all pairs (the same
-    velocity-Verlet step, drive and contact record; `drive_fn(scene.replace(candidate_shells=None))`'s
-    `record` is `[..., output_disk, 0]` of this)."""
+    displacement from `r0` over the recorded window of the driven run of `physics.drive_fn`, all pairs
+    computed: `physics.drive`'s steps (offsets from `r0`), step `n` driven by `sum_f sin(w_f*n*dt)`.
+    `drive_fn(scene.replace(candidate_shells=None), record=True)`'s record is `r0[out, 0]` plus
+    `[:, out, 0]` of this (tests/test_animate.py)."""
+    scene = scene.replace(candidate_shells=None)  # all pairs: no contact guard to close
     dtype = jnp.dtype(scene.dtype)
-    table = physics.all_pairs(scene.n_disks)
-    others = physics.unlisted_pairs(scene, table)  # empty: no guard needed
-    forces = physics.force_fn(scene, table)
-    dt, drag, mass = scene.time_step, scene.drag, scene.mass
+    precise = jnp.promote_types(dtype, jax.dtypes.canonicalize_dtype(jnp.float64))
 
     @jax.jit
     def run(r0, k: physics.Stiffness, w, amplitudes):
-        r0 = jnp.asarray(r0, dtype)
-        k_pairs, k_wall = physics.pair_stiffness(k, table).astype(dtype), k.wall.astype(dtype)
-        w, amplitudes = jnp.asarray(w, dtype), jnp.asarray(amplitudes, dtype)
+        init_fn, step_fn, _ = physics.drive(scene, r0, k, amplitudes)
+        w = jnp.asarray(w, precise)
 
-        def step(carry, n):
-            x, v, a_old, c = carry
-            x = x + v * dt + a_old * (dt * dt / 2)
-            drive = jnp.sum(jnp.sin(w * n.astype(dtype) * dt), axis=0)
-            for j, i in enumerate(scene.input_disks):
-                x = x.at[i].set(r0[i].at[0].add(amplitudes[j] * drive))
-            c = physics.track(scene, c, x, table, others)
-            a = (forces(x, k_pairs, k_wall, c.mask) - drag * v) / mass
-            v = v + (a_old + a) * (dt / 2)
-            return (x, v, a, c), x
+        def step(state, n):
+            signal = jnp.sum(jnp.sin(w * n.astype(precise) * scene.time_step), axis=0).astype(dtype)
+            state = step_fn(state, signal)
+            return state, state.position
 
-        zero = jnp.zeros_like(r0)
-        carry = (r0, zero, zero, physics.contacts_at(scene, r0, table, others))
-        carry, _ = jax.lax.scan(lambda cr, n: (step(cr, n)[0], None), carry, jnp.arange(0, scene.record_start))
-        _, trajectory = jax.lax.scan(step, carry, jnp.arange(scene.record_start, scene.steps))
-        return trajectory
+        state, _ = jax.lax.scan(lambda s, n: (step(s, n)[0], None), init_fn(), jnp.arange(scene.record_start))
+        return jax.lax.scan(step, state, jnp.arange(scene.record_start, scene.steps))[1]
 
     return run
 
@@ -109,7 +100,7 @@ def vibrate(genome, scene: Scene, case: str = "11", w: float = 10.0) -> Vibratio
     rest = np.asarray(relaxed.position[0])
     amplitudes = np.array([scene.amplitude * int(b) for b in case])
     k = physics.stiffness(bits.astype(scene.dtype), scene)
-    trajectory = np.asarray(positions_fn(scene)(rest, k, np.array([float(w)]), amplitudes))
+    trajectory = rest + np.asarray(displacements_fn(scene)(rest, k, np.array([float(w)]), amplitudes))
     times = np.arange(scene.record_start, scene.steps) * scene.time_step
     return Vibration(rest, trajectory, times, bits, case, float(w), bool(relaxed.converged[0]),
                      bool(np.isfinite(trajectory).all()))
@@ -181,9 +172,12 @@ def animate(vib: Vibration, scene: Scene, path, frames: int = 120, periods: floa
                                linewidth=2.2 if port else 0.5, linestyle=style, zorder=2 if port else 1)
             ax.add_patch(patch)
             patches.append((i, image, patch))
-    ax.plot(vib.rest[:, 0], vib.rest[:, 1], ".", color="0.5", ms=2, zorder=3)
+    ax.plot(vib.rest[:, 0], vib.rest[:, 1], ".", color="C1", ms=2.5, zorder=3)
+    arrows = LineCollection([], colors="C1", linewidths=1.4, zorder=5)  # rest centre -> drawn centre
+    ax.add_collection(arrows)
     labels = {inputs[0]: "A", inputs[1]: "B", out: "out"}
-    texts = {i: ax.text(*vib.rest[i], t, ha="center", va="center", fontsize=8, zorder=4, fontweight="bold",
+    below = np.array([0.0, -0.45 * radius])  # labels off the centre: the displacement shows
+    texts = {i: ax.text(*(vib.rest[i] + below), t, ha="center", va="center", fontsize=8, zorder=4, fontweight="bold",
                         color="white" if vib.bits[i] == 1 else "black") for i, t in labels.items()}
     for y in (0.0, ly):
         ax.axhline(y, color="0.35", lw=3, zorder=0)
@@ -192,8 +186,9 @@ def animate(vib: Vibration, scene: Scene, path, frames: int = 120, periods: floa
     ax.set_aspect("equal")
     ax.set_xticks([])
     ax.set_yticks([])
-    ax.text(0.0, -0.045, "dark stiff, light soft; red inputs (dashed: clamped), blue output; x periodic",
-            transform=ax.transAxes, fontsize=7, va="top", color="0.3")
+    ax.text(0.0, -0.03, "dark stiff, light soft; red inputs (dashed: clamped), blue output;\n"
+            "orange: rest → now (magnified); periodic in x", transform=ax.transAxes, fontsize=7, va="top",
+            color="0.3")
 
     # the output's x: the whole recorded window (the animated span shaded), and the animated span
     scale = 10 ** math.floor(math.log10(max(np.max(np.abs(x_out)), 1e-300)))
@@ -220,8 +215,9 @@ def animate(vib: Vibration, scene: Scene, path, frames: int = 120, periods: floa
         shown = vib.rest + m * (vib.positions[n] - vib.rest)
         for i, image, patch in patches:
             patch.center = (shown[i, 0] + image, shown[i, 1])
+        arrows.set_segments(np.stack([vib.rest, shown], axis=1))
         for i, text in texts.items():
-            text.set_position(shown[i])
+            text.set_position(shown[i] + below)
         t = vib.times[n]
         marker.set_xdata([t, t])
         top_marker.set_xdata([t, t])
@@ -268,15 +264,20 @@ def _magnify(text: str):
 def _scene(args) -> Scene:
     """The checked scene (tone `--frequency`), or ValueError for any bad input."""
     scene = jaxgran.preset(args.preset)
-    scene = scene.replace(**parse_assignments(scene, args.set))
+    changes = parse_assignments(scene, args.set)
+    if "frequencies" in changes:
+        raise ValueError("--set frequencies: the drive is one tone, give it as --frequency")
     if args.case not in measurement.DRIVEN:
-        raise ValueError(f"--case must be one of {', '.join(measurement.DRIVEN)} (00 drives nothing), got {args.case!r}")
+        raise ValueError(f"--case must be one of {', '.join(measurement.DRIVEN)} (00 drives nothing), "
+                         f"got {args.case!r}")
     if not math.isfinite(args.frequency):
         raise ValueError(f"--frequency must be finite, got {args.frequency!r}")
     try:
-        scene = scene.replace(frequencies=(args.frequency,))
+        scene = scene.replace(**changes, frequencies=(args.frequency,))
     except ValueError as error:
-        raise ValueError(f"--frequency {args.frequency:g}: {error}") from None
+        if str(error).startswith("Scene.frequencies"):
+            raise ValueError(f"--frequency {args.frequency:g}: {error}") from None
+        raise
     evaluation.as_genomes(args.genome, scene)
     if args.frames < 2:
         raise ValueError(f"--frames must be at least 2, got {args.frames}")

@@ -2,7 +2,9 @@
 
     python experiments/compare_contact_models.py [--samples 300] [--seed 0] [--out runs/contact_models]
 
-Writes `comparison.json` (per-genome objectives in both models, and a summary) to `--out`.
+Writes `comparison.json` (per-genome objectives in both models, and a summary) to `--out`. Both models
+are compared on single trajectories (one replica, the unperturbed run), so a chaotic case differs by
+its spread as well as by the contacts (docs/chaos.md).
 """
 
 import argparse
@@ -29,7 +31,7 @@ def main():
     results = {m: {"andness": [], "xorness": [], "valid": [], "fallback": []} for m in MODELS}
     for start in tqdm(range(0, args.samples, args.chunk), desc="chunks"):
         for model in MODELS:
-            out = jaxgran.evaluate(genomes[start:start + args.chunk], jaxgran.preset(model))
+            out = jaxgran.evaluate(genomes[start:start + args.chunk], jaxgran.preset(model), replicas=1)
             for key, value in (("andness", out.andness), ("xorness", out.xorness), ("valid", out.valid),
                                ("fallback", out.exact_fallback)):
                 results[model][key] += value.tolist()

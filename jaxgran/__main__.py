@@ -1,8 +1,8 @@
 """Command line.
 
-    python -m jaxgran evaluate GENOME... [--preset P] [--dtype D] [--set F=V ...]
+    python -m jaxgran evaluate GENOME... [--preset P] [--dtype D] [--sheet ROWSxCOLS] [--set F=V ...]
                                [--replicas R] [--jitter E] [--seed S] [--json]
-    python -m jaxgran half-adder GENOME... [--preset P] [--dtype D] [--set F=V ...]
+    python -m jaxgran half-adder GENOME... [--preset P] [--dtype D] [--sheet ROWSxCOLS] [--set F=V ...]
                                  [--drive superposed|sequential] [--replicas R] [--jitter E] [--seed S] [--json]
 
 Every driven case runs R times (default 4; 1 in gecco2022, the paper's protocol): replica 0 from the
@@ -21,7 +21,7 @@ import sys
 
 from jaxgran import config
 from jaxgran.measurement import CASES, DRIVEN
-from jaxgran.scene import DTYPES, PRESETS, Scene, parse_assignments, preset
+from jaxgran.scene import DTYPES, PRESETS, Scene, parse_assignments, preset, sheet_fields
 
 
 class _Parser(argparse.ArgumentParser):
@@ -29,8 +29,16 @@ class _Parser(argparse.ArgumentParser):
         raise ValueError(message)
 
 
+def _sheet(text: str) -> dict:
+    """`ROWSxCOLS` -> the Scene fields of that sheet (`scene.sheet_fields`)."""
+    rows, _, cols = text.lower().partition("x")
+    if not (rows.isdigit() and cols.isdigit()):
+        raise ValueError(f"--sheet expects ROWSxCOLS (e.g. 20x24), got {text!r}")
+    return sheet_fields(int(rows), int(cols))
+
+
 def _scene(args) -> Scene:
-    scene = preset(args.preset, dtype=args.dtype)
+    scene = preset(args.preset, dtype=args.dtype, **(_sheet(args.sheet) if args.sheet else {}))
     return scene.replace(**parse_assignments(scene, args.set))
 
 
@@ -67,6 +75,7 @@ def _records(result, scene: Scene) -> list[dict]:
             "relaxation": {"converged": bool(result.relaxation.converged[i]),
                            "steps": int(result.relaxation.steps[i]),
                            "residual": float(result.relaxation.residual[i])},
+            "stable": bool(result.stable[i]),
             "finite": bool(result.finite[i]),
             "exact_fallback": bool(result.exact_fallback[i]),
             "valid": bool(result.valid[i]),
@@ -96,12 +105,13 @@ def _table(records: list[dict], scene: Scene) -> str:
 
 
 def _half_adder_table(records: list[dict]) -> str:
-    head = (f"{'genome':<30}  {'carry 00/01/10/11 (x1e-3)':>27} {'C':>6}  {'sum 00/01/10/11 (x1e-3)':>27} "
+    width = len(records[0]["genome"])
+    head = (f"{'genome':<{width}}  {'carry 00/01/10/11 (x1e-3)':>27} {'C':>6}  {'sum 00/01/10/11 (x1e-3)':>27} "
             f"{'S':>6}")
     lines = [head, "-" * len(head)]
     for r in records:
         out = lambda d: " ".join(f"{1e3 * d[c]:6.3f}" for c in CASES)
-        lines.append(f"{r['genome']:<30}  {out(r['carry']):>27} {r['carry_contrast']:6.2f}  {out(r['sum']):>27} "
+        lines.append(f"{r['genome']:<{width}}  {out(r['carry']):>27} {r['carry_contrast']:6.2f}  {out(r['sum']):>27} "
                      f"{r['sum_contrast']:6.2f}" + ("" if r["valid"] else "  INVALID"))
     lines.append(f"replica means over {records[0]['replicas']} replicas; worst-replica contrasts (C, S): "
                  + ", ".join(f"{r['carry_contrast_worst']:.2f}/{r['sum_contrast_worst']:.2f}" for r in records))
@@ -120,6 +130,8 @@ def main(argv=None) -> int:
         p.add_argument("genomes", nargs="+", metavar="GENOME", help="bit strings, 1 = stiff disk")
         p.add_argument("--preset", default="physical", choices=sorted(PRESETS))
         p.add_argument("--dtype", default="float64", choices=DTYPES)
+        p.add_argument("--sheet", default=None, metavar="ROWSxCOLS",
+                       help="a larger sheet, ports placed by the paper's rule (genomes of ROWS*COLS bits)")
         p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                        help="change a Scene field (tuples comma-separated, 'none' for None)")
         p.add_argument("--replicas", type=int, default=None,

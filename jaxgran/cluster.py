@@ -44,14 +44,16 @@ def initialize(coordinator: str, num_processes: int, process_id: int) -> None:
     jax.distributed.initialize(coordinator, num_processes, process_id)
 
 
-def evaluate(genomes, scene: Scene | None = None) -> Evaluation:
+def evaluate(genomes, scene: Scene | None = None, replicas: int | None = None, jitter: float | None = None,
+             seed: int = 0) -> Evaluation:
     """`jaxgran.evaluate` of a population split over all processes; the whole `Evaluation` on each.
 
     Every process passes the same `genomes` (bits `[G, N]` or `[N]`, or '0'/'1' strings). The population
     is padded to `P * L` genomes (`P` processes, `L = ceil(G / P)`, padding repeats the first genome);
     process `p` evaluates rows `[p * L, (p + 1) * L)` on its local devices, and every leaf of the
     results, `[L, ...]` per process, is gathered to `[P * L, ...]` on all processes and cut back to
-    `[G, ...]`. With one process this is `jaxgran.evaluate(genomes, scene)`.
+    `[G, ...]`. With one process this is `jaxgran.evaluate(genomes, scene)`. `replicas`, `jitter`,
+    `seed`: as `jaxgran.evaluate` (a genome's replicas do not depend on the process that runs them).
     """
     from jaxgran import evaluation  # here, not at the top: importing it starts the backend
 
@@ -65,6 +67,7 @@ def evaluate(genomes, scene: Scene | None = None) -> Evaluation:
     per_process = -(-len(bits) // n_processes)  # L = ceil(G / P)
     padded = np.concatenate([bits, np.repeat(bits[:1], n_processes * per_process - len(bits), axis=0)])
     mine = padded[rank * per_process:(rank + 1) * per_process]
-    local = evaluation.evaluate(mine, scene, n_devices=jax.local_device_count())
-    gathered = multihost_utils.process_allgather(local, tiled=True)
-    return jax.tree.map(lambda leaf: leaf[:len(bits)], gathered)
+    local = evaluation.evaluate(mine, scene, n_devices=jax.local_device_count(), replicas=replicas,
+                                jitter=jitter, seed=seed)
+    gathered = multihost_utils.process_allgather(local._replace(replicas=None), tiled=True)  # per-genome leaves
+    return jax.tree.map(lambda leaf: np.asarray(leaf)[:len(bits)], gathered)._replace(replicas=local.replicas)

@@ -42,13 +42,15 @@ class Evaluation(NamedTuple):
     chaotic: bool `[G, F, 3]`, the replicas of the case disagree beyond what the jitter explains for a
       regular case (`measurement.replica_summary`); None for one replica.
     replicas: `R`; replica 0 is the unperturbed run, replicas 1.. start `jitter*D` away (`measurement.jitter`).
-    band_gap: `BandGap` of `[G]` arrays; eigenfrequencies: `[G, 2N]`.
+    band_gap: `BandGap` of `[G]` arrays (no gap: width -inf, start and end NaN); eigenfrequencies: `[G, 2N]`,
+      negative where the Hessian has negative curvature; stable: bool `[G]`, the relaxed state is a
+      minimum (`spectra.stable`).
     relaxation: `physics.Relaxation` of the FIRE runs (positions `[G, N, 2]`, converged, steps, residual,
       unproven: a contact outside the lattice bonds may have formed, so FIRE was re-run with all pairs).
     finite: bool `[G]`, every driven run stayed finite.
     exact_fallback: bool `[G]`, some driven run was re-run with all pairs (the lattice-shell shortcut unproven).
     rebuilds: int `[G, R, F, 3]`, Verlet-list rebuilds per run (gecco2022 model; 0 otherwise).
-    valid: bool `[G]`: relaxation converged, runs finite, objectives finite and positive.
+    valid: bool `[G]`: relaxation converged to a stable minimum, runs finite, objectives finite and positive.
     """
 
     genomes: np.ndarray
@@ -63,6 +65,7 @@ class Evaluation(NamedTuple):
     replicas: int
     band_gap: spectra.BandGap
     eigenfrequencies: np.ndarray
+    stable: np.ndarray
     relaxation: physics.Relaxation
     finite: np.ndarray
     exact_fallback: np.ndarray
@@ -281,9 +284,10 @@ def evaluate(genomes, scene: Scene | None = None, n_devices: int | None = None, 
     xor_ = np.asarray(measurement.xorness(stats.mean[:, -1]))
     finite = runs.finite.all(-1)
     objectives_ok = np.isfinite(and_) & np.isfinite(xor_) & (and_ > 0) & (xor_ > 0)
-    valid = np.asarray(relaxed.converged) & finite & objectives_ok
+    stable = np.asarray(spectra.stable(freqs))
+    valid = np.asarray(relaxed.converged) & stable & finite & objectives_ok
     return Evaluation(bits, and_, xor_, measurement.gateness_sem(replica_gains[:, :, 0], "AND"),
                       measurement.gateness_sem(replica_gains[:, :, -1], "XOR"), stats.mean, stats.std,
-                      replica_gains, stats.chaotic, replicas, band, np.asarray(freqs), relaxed, finite,
+                      replica_gains, stats.chaotic, replicas, band, np.asarray(freqs), stable, relaxed, finite,
                       runs.exact_fallback.any(-1), runs.rebuilds.reshape(g, replicas, f, len(measurement.DRIVEN)),
                       valid)

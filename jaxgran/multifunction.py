@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from jaxgran import evaluation, measurement, physics
+from jaxgran import evaluation, measurement, physics, spectra
 from jaxgran.measurement import CASES, DRIVEN
 from jaxgran.scene import Scene
 
@@ -29,7 +29,7 @@ class Response(NamedTuple):
     """Outputs of `G` genomes at `F` tones, `R` replicas: `replica_outputs [G, R, F, 4]` (cases
     `CASES`), their mean `outputs` and sample std `outputs_std [G, F, 4]` (NaN for one replica); per
     genome `converged` (FIRE), `finite` (every run), `exact_fallback` (some run re-run with all pairs),
-    `valid` (all of these and every output finite). `frequencies [F]`, `drive` as asked."""
+    `valid` (converged to a stable minimum, every run and output finite). `frequencies [F]`, `drive` as asked."""
 
     genomes: np.ndarray
     frequencies: np.ndarray
@@ -63,7 +63,7 @@ def respond(genomes, scene: Scene | None = None, frequencies=None, drive: str = 
     plan = measurement.drive_plan(scene, drive)
     bits = evaluation.as_genomes(genomes, scene)
     replicas, jitter = evaluation.replica_settings(scene, replicas, jitter)
-    relaxed, _ = evaluation.relax(bits, scene, n_devices)
+    relaxed, freqs = evaluation.relax(bits, scene, n_devices)
     out, runs = evaluation.replica_runs(bits, relaxed.position, plan, scene, replicas, jitter, seed, n_devices,
                                         first_replica)
     g, f = len(bits), len(scene.frequencies)
@@ -71,7 +71,7 @@ def respond(genomes, scene: Scene | None = None, frequencies=None, drive: str = 
     per_case = np.concatenate([np.zeros(driven.shape[:-1] + (1,)), driven], axis=-1)  # case 00 reads 0
     stats = measurement.replica_summary(per_case, 1, measurement.chaos_floor(scene, jitter))
     finite = runs.finite.all(-1)
-    valid = relaxed.converged & finite & np.isfinite(per_case).all((1, 2, 3))
+    valid = relaxed.converged & np.asarray(spectra.stable(freqs)) & finite & np.isfinite(per_case).all((1, 2, 3))
     return Response(bits, np.array(scene.frequencies), drive, stats.mean, stats.std, per_case,
                     relaxed.converged, finite, runs.exact_fallback.any(-1), valid)
 

@@ -3,8 +3,10 @@
 Every builder here takes a static `Scene` and returns pure functions over arrays, the way jax-md builds
 physics from a space: `periodic_x` returns `(displacement_fn, shift_fn)`, `energy_fn` turns
 stiffnesses into the total energy (jax-md's `soft_sphere`, alpha 2, walls as mirror images),
-`force_fn` gives its forces over a static `PairTable`, `relax_fn` returns a FIRE program
-(`jax.lax.while_loop`) and `drive_fn` the driven velocity-Verlet run (`jax.lax.scan`).
+`force_fn` gives its forces over a static `PairTable`, `fire_fn` returns FIRE as jax-md's
+`(init_fn, step_fn)` pair and `relax_fn` runs it to the end (`jax.lax.while_loop`), `drive` returns
+the driven velocity-Verlet run as `(init_fn, step_fn, close_fn)` and `drive_fn` scans it. A force table
+short of all pairs comes with proofs that no other pair touched (`close_segment`), linear in the disks.
 
 Layout: the simulation functions take any number of trailing batch axes `*B` (one per material or
 run), positions `[N, 2, *B]`, per-pair values `[P, *B]`. With the batch innermost, every operation of a
@@ -168,10 +170,21 @@ def energy_fn(scene: Scene) -> Callable[[Array, Stiffness], Array]:
     return total_energy
 
 
-def _separations(scene: Scene, r: Array, table: PairTable) -> tuple[Array, Array]:
-    """`(dx, dy)` `[P, *B]` from each pair's `j` to its `i`, positions `r [N, 2, *B]`."""
+def _separations(scene: Scene, r: Array, table: PairTable, rest: Optional[Array] = None) -> tuple[Array, Array]:
+    """`(dx, dy)` `[P, *B]` from each pair's `j` to its `i`: of positions `r [N, 2, *B]`, or, given the
+    pairs' separations `rest [P, >=2, *B]` at an origin, of offsets `r` from that origin."""
     d = r[table.i] - r[table.j]
-    return minimum_image(d[:, 0], scene.box[0]), d[:, 1]
+    if rest is None:
+        return minimum_image(d[:, 0], scene.box[0]), d[:, 1]
+    return _offset_x(scene, rest[:, 0], d[:, 0])[0], rest[:, 1] + d[:, 1]
+
+
+def _offset_x(scene: Scene, rest_x: Array, du_x: Array) -> tuple[Array, Array]:
+    """`(dx, change)`: the minimum-image x separation `rest_x + du_x` and its change from `rest_x`, which is
+    `du_x` itself (no rounding) unless the pair crosses half the box."""
+    lx = scene.box[0]
+    change = du_x - jnp.round((rest_x + du_x) / lx) * lx
+    return rest_x + change, change
 
 
 def pair_distances(scene: Scene, r: Array, table: PairTable) -> Array:
@@ -179,31 +192,69 @@ def pair_distances(scene: Scene, r: Array, table: PairTable) -> Array:
     return jnp.hypot(*_separations(scene, r, table))
 
 
-def force_fn(scene: Scene, table: PairTable) -> Callable:
-    """Forces `F(R [N,2,*B], k_pairs [P,*B], k_wall [N,*B], mask [P,*B]|None) -> [N,2,*B]`.
+def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
+    """Forces `F(R [N,2,*B], k_pairs [P,*B], k_wall [N,*B], mask [P,*B]|None, frame=None) -> [N,2,*B]`.
 
     `-grad` of `energy_fn` restricted to the pairs of `table` (where `mask`), written out: each pair
     is computed once, and each disk sums its pairs through the static `table.incidence`.
+    `once`: make XLA keep to that on CPU (`_computed_once`; 2.4x faster forces, same values but for the
+    rounding of fused multiply-adds).
+    `frame`: a `Frame` of the same batch: `R` are then offsets from its origin, and each pair's overlap is
+    its exact rest overlap less the change `(2 d0.du + du.du) / ((|d0 + du| + |d0|) D)` of separation
+    `d0 + du`, so its rounding is that of the offsets, not of the positions.
     """
     ly, diameter = scene.box[1], scene.diameter
     incidence, sign = table.incidence, table.sign
 
-    def forces(r, k_pairs, k_wall, mask=None):
-        dx, dy = _separations(scene, r, table)
-        dist = jnp.sqrt(dx * dx + dy * dy)
-        overlap = 1 - dist / diameter
-        touching = overlap > 0 if mask is None else (overlap > 0) & mask
-        magnitude = jnp.where(touching, k_pairs * overlap / (diameter * dist), 0.0)
+    def forces(r, k_pairs, k_wall, mask=None, frame=None):
+        if frame is None:
+            dx, dy = _separations(scene, r, table)
+            dist = jnp.sqrt(dx * dx + dy * dy)
+            overlap = 1 - dist / diameter
+            touching = overlap > 0 if mask is None else (overlap > 0) & mask
+            magnitude = jnp.where(touching, k_pairs * overlap / (diameter * dist), 0.0)
+            y = r[:, 1]
+            bottom, top = 1 - 2 * y / diameter, 1 - 2 * (ly - y) / diameter
+        else:  # overlap * (|d| + |d0|) * D, with |d| - |d0| = (2 d0.du + du.du) / (|d| + |d0|): one division
+            du = r[table.i] - r[table.j]
+            rest = frame.pairs  # [P, 4, *B]: x, y, distance, overlap at the origin
+            dx, change_x = _offset_x(scene, rest[:, 0], du[:, 0])
+            dy = rest[:, 1] + du[:, 1]
+            dist = jnp.sqrt(dx * dx + dy * dy)
+            both = dist + rest[:, 2]
+            scaled = rest[:, 3] * diameter * both - (change_x * (rest[:, 0] + dx) + du[:, 1] * (rest[:, 1] + dy))
+            touching = scaled > 0 if mask is None else (scaled > 0) & mask
+            magnitude = jnp.where(touching, k_pairs * scaled / (diameter ** 2 * dist * both), 0.0)
+            uy = 2 * r[:, 1] / diameter
+            bottom, top = frame.walls[:, 0] - uy, frame.walls[:, 1] + uy
+        if once:  # the magnitude (a square root and a division) once per pair, not per component
+            magnitude = _computed_once(magnitude, r)
         f = jnp.stack([magnitude * dx, magnitude * dy], axis=1)  # on i, from j: [P, 2, *B]
+        f = _computed_once(f, r) if once else f
         f = jnp.concatenate([f, jnp.zeros_like(f[:1])])
         s = sign.reshape(sign.shape + (1,) * (f.ndim - 1)).astype(f.dtype)
         total = jnp.sum(f[incidence] * s, axis=1)
-        y = r[:, 1]
-        bottom, top = 1 - 2 * y / diameter, 1 - 2 * (ly - y) / diameter
         wall = 2 * k_wall / diameter * (jnp.maximum(bottom, 0) - jnp.maximum(top, 0))
         return total.at[:, 1].add(wall)
 
     return forces
+
+
+def _computed_once(a: Array, key: Array) -> Array:
+    """`a`, computed once before its uses. XLA's CPU fusion copies an elementwise producer into each
+    consumer that gathers from it, so `force_fn`'s incidence sum would compute every pair's force (a
+    square root and a division) once per disk and component that reads it, 4.6x the work
+    (benchmarks/profile_drive.py). Fusion does not cross a conditional; both branches return `a`, and
+    its predicate reads an element of `key`, an input already at hand (not of `a`, which would make its
+    producers feed a second consumer)."""
+    if a.size == 0 or key.size == 0:
+        return a
+
+    def barrier(a):
+        first = key.reshape(-1)[0]
+        return jax.lax.cond(first == first, lambda a: a, lambda a: a + 0, a)
+
+    return jax.lax.platform_dependent(a, cpu=barrier, default=lambda a: a)
 
 
 # ---- contact records -----------------------------------------------------------------------------
@@ -211,9 +262,8 @@ class Contacts(NamedTuple):
     """Which candidate pairs feel forces, and what proves the others stayed apart.
 
     mask: bool `[P, *B]`, the gecco2022 Verlet list over the candidate pairs (None: every candidate).
-    reference: `[N, 2, *B]`, positions when the record was built.
-    max_move: `[N, *B]`, the largest displacement of each disk since that build (physical model:
-      relative to the mean displacement of all disks, which no distance depends on).
+    reference: `[N, 2, *B]`, positions when the record was built (offsets, for a record in a `Frame`).
+    max_move: `[N, *B]`, the largest displacement of each disk since that build.
     rebuilds: int `[*B]`, Verlet-list rebuilds (gecco2022).
     unproven: bool `[*B]`, a pair outside the candidate table may have touched (physical model) or
       entered the Verlet list (gecco2022).
@@ -226,75 +276,183 @@ class Contacts(NamedTuple):
     unproven: Array
 
 
-def contacts_at(scene: Scene, r: Array, table: PairTable, others: Optional[PairTable] = None) -> Contacts:
-    """A fresh record at `r [N, 2, *B]` for the pairs of `table`: in gecco2022 the authors' list (pairs
-    closer than `verlet_cutoff*D`), and `unproven` where a pair of `others` (outside `table`) is that
-    close too; every pair of `table` in the physical model."""
+class Frame(NamedTuple):
+    """Positions of a batch stored as offsets `u = r - origin` (`offset_frame`), with what depends on the
+    origin alone computed in float64 and then cast to the working dtype, so that float32 resolves offsets
+    far below its resolution of the positions.
+
+    pairs: `[P, 4, *B]`, for each pair of the force table its separation x, y (from `j` to `i`, minimum
+      image), distance and overlap `1 - distance/D` at the origin.
+    unlisted: `[Q, 2, *B]`, the separations at the origin of the pairs `Unlisted` checks one by one.
+    walls: `[N, 2, *B]`, each disk's overlap with the bottom and the top wall at the origin.
+    lattice: `[N, 2, *B]`, the origin less the lattice sites.
+    """
+
+    pairs: Array
+    unlisted: Array
+    walls: Array
+    lattice: Array
+
+
+def offset_frame(scene: Scene, origin: Array, table: PairTable, others: "Unlisted", dtype) -> Frame:
+    """The `Frame` of offsets from `origin [N, 2, *B]` (float64 where enabled) in `dtype`, for the force
+    table `table` and the unlisted pairs `others`."""
+    diameter, ly = scene.diameter, scene.box[1]
+    origin = jnp.asarray(origin, _precise(dtype))
+    dx, dy = _separations(scene, origin, table)
+    distance = jnp.hypot(dx, dy)
+    pairs = jnp.stack([dx, dy, distance, 1 - distance / diameter], axis=1)
+    unlisted = jnp.stack(_separations(scene, origin, others), axis=1)
+    y = origin[:, 1]
+    walls = jnp.stack([1 - 2 * y / diameter, 1 - 2 * (ly - y) / diameter], axis=1)
+    sites = np.asarray(others.lattice).reshape(others.lattice.shape + (1,) * (origin.ndim - 2))
+    return Frame(*(a.astype(dtype) for a in (pairs, unlisted, walls, origin - sites)))
+
+
+def _precise(dtype) -> np.dtype:
+    """float64 where JAX has it enabled, else `dtype`: the type exact references are computed in."""
+    return jnp.promote_types(dtype, jax.dtypes.canonicalize_dtype(jnp.float64))
+
+
+def contacts_at(scene: Scene, r: Array, table: PairTable, others: Optional["Unlisted"] = None,
+                frame: Optional[Frame] = None) -> Contacts:
+    """A fresh record at `r [N, 2, *B]` (offsets, in `frame`) for the pairs of `table`: in gecco2022 the
+    authors' list (pairs closer than `verlet_cutoff*D`), and `unproven` where a pair of `others` (outside
+    `table`) may be that close too; every pair of `table` in the physical model."""
     batch = r.shape[2:]
     mask, unproven = None, jnp.zeros(batch, bool)
     if scene.contact_model == "gecco2022":
         cutoff = scene.verlet_cutoff * scene.diameter
-        mask = pair_distances(scene, r, table) < cutoff
+        mask = jnp.hypot(*_separations(scene, r, table, None if frame is None else frame.pairs)) < cutoff
         if others is not None and len(others.i):
-            unproven = jnp.any(pair_distances(scene, r, others) < cutoff, axis=0)
+            unproven = ~_apart(scene, others, r, jnp.zeros(r.shape[:1] + batch, r.dtype), cutoff, frame)
     return Contacts(mask, r, jnp.zeros(r.shape[:1] + batch, r.dtype), jnp.zeros(batch, jnp.int32), unproven)
 
 
-def track(scene: Scene, c: Contacts, r: Array, table: PairTable, others: PairTable) -> Contacts:
-    """Update the record after a move to `r`; the gecco2022 list rebuilds after a whole skin's move
-    (computed only in the steps where some run of the batch rebuilds)."""
+def track(scene: Scene, c: Contacts, r: Array, table: PairTable, others: "Unlisted",
+          frame: Optional[Frame] = None) -> Contacts:
+    """Update the record after a move to `r` (offsets, in `frame`); the gecco2022 list rebuilds after a
+    whole skin's move (computed only in the steps where some run of the batch rebuilds)."""
     u = r - c.reference
     if scene.contact_model != "gecco2022":
-        move = jnp.linalg.norm(u - jnp.mean(u, axis=0), axis=1)
-        return c._replace(max_move=jnp.maximum(c.max_move, move))
+        return c._replace(max_move=jnp.maximum(c.max_move, jnp.linalg.norm(u, axis=1)))
     move = jnp.linalg.norm(u, axis=1)
     rebuild = jnp.max(move, axis=0) >= scene.verlet_skin * scene.diameter
 
     def rebuilt(c: Contacts) -> Contacts:
-        fresh = contacts_at(scene, r, table, others)
+        fresh = contacts_at(scene, r, table, others, frame)
         return Contacts(jnp.where(rebuild, fresh.mask, c.mask), jnp.where(rebuild, r, c.reference),
                         c.max_move, c.rebuilds + rebuild, c.unproven | (rebuild & fresh.unproven))
 
     return jax.lax.cond(jnp.any(rebuild), rebuilt, lambda c: c, c)
 
 
-def unlisted_pairs(scene: Scene, table: PairTable) -> PairTable:
-    """Every pair that `table` leaves out."""
-    listed = set(zip(table.i.tolist(), table.j.tolist()))
-    everyone = all_pairs(scene.n_disks)
-    rest = [(a, b) for a, b in zip(everyone.i.tolist(), everyone.j.tolist()) if (a, b) not in listed]
-    return pair_table(np.array(rest, dtype=int).reshape(-1, 2), scene.n_disks)
+PROOF_RADIUS = 2.0  # unlisted pairs of lattice sites closer than this many diameters are checked one by one
 
 
-def close_segment(scene: Scene, others: PairTable, c: Contacts, r: Array) -> Contacts:
-    """End a guard segment at positions `r`: prove that no pair of `others` (those the force
-    computation leaves out) touched since `c.reference`, and start the next segment at `r`.
+class Unlisted(NamedTuple):
+    """The pairs a force table leaves out, as `close_segment` proves them apart (`unlisted_pairs`).
 
-    With `u_i(t)` a disk's displacement and `m(t)` the mean displacement, `|r_ij(t)| >= |r_ij(ref)|
-    - |u_i - m| - |u_j - m|` (triangle inequality), so a pair stayed apart if
-    `|r_ij(ref)| - max_move_i - max_move_j > D`. Short segments (`Scene.guard_interval` steps) keep
-    `max_move` small, so the proof rarely fails where no contact was missed.
+    i, j: int `[Q]`, the pairs checked one by one (`i < j`).
+    lattice: `[N, 2]`, the lattice sites.
+    reach: every other unlisted pair is at least this far apart on the lattice (`inf`: there is none).
     """
-    gap = pair_distances(scene, c.reference, others) - c.max_move[others.i] - c.max_move[others.j]
-    missed = jnp.any(gap <= scene.diameter * (1 + 1e-9), axis=0)
-    return Contacts(c.mask, r, jnp.zeros_like(c.max_move), c.rebuilds, c.unproven | missed)
+
+    i: np.ndarray
+    j: np.ndarray
+    lattice: np.ndarray
+    reach: float
+
+
+def unlisted_pairs(scene: Scene, table: PairTable, exact: bool = False) -> Unlisted:
+    """The pairs that `table` leaves out, for the proofs of `close_segment` and gecco2022's list checks.
+
+    The unlisted pairs of lattice sites within `PROOF_RADIUS` diameters (at least the nearest of them)
+    are listed; all farther pairs are proven together from each disk's distance from its lattice site
+    (`reach`), so a proof costs O(N), not O(N^2). `exact=True` lists every unlisted pair instead.
+    """
+    sites = lattice(scene)
+    i, j = np.triu_indices(scene.n_disks, 1)
+    d = sites[i] - sites[j]
+    d[:, 0] -= np.round(d[:, 0] / scene.box[0]) * scene.box[0]
+    distance = np.hypot(d[:, 0], d[:, 1])
+    listed = np.zeros((scene.n_disks,) * 2, bool)
+    listed[table.i, table.j] = True
+    unlisted = ~listed[i, j]
+    near = unlisted
+    if not exact and unlisted.any():
+        radius = max(PROOF_RADIUS * scene.diameter, distance[unlisted].min())
+        near = unlisted & (distance <= radius * (1 + 1e-9))
+    far = distance[unlisted & ~near]
+    return Unlisted(i[near], j[near], sites, float(far.min()) if len(far) else math.inf)
+
+
+def _apart(scene: Scene, others: Unlisted, r: Array, max_move: Array, distance: float,
+           frame: Optional[Frame] = None) -> Array:
+    """bool `[*B]`: every pair of `others` stays farther apart than `distance` while each disk stays within
+    `max_move [N, *B]` of `r [N, 2, *B]` (`r` offsets, in `frame`).
+
+    A listed pair by its distance at `r` less both moves (triangle inequality). Any other pair is at
+    least `others.reach` apart on the lattice, and `|r_ij| >= reach - |w_i| - |w_j|` with `w_i` a disk's
+    displacement from its site less the mean one (no distance depends on a common translation): every
+    such pair stays apart if the two largest `|w_i| + max_move_i` sum to less than `reach - distance`.
+    """
+    dx, dy = _separations(scene, r, others, None if frame is None else frame.unlisted)
+    apart = jnp.all(dx * dx + dy * dy > (distance + max_move[others.i] + max_move[others.j]) ** 2, axis=0)
+    if math.isinf(others.reach):
+        return apart
+    sites = np.asarray(others.lattice).reshape(others.lattice.shape + (1,) * (r.ndim - 2))
+    w = r - sites if frame is None else frame.lattice + r
+    bound = jnp.linalg.norm(w - jnp.mean(w, axis=0), axis=1) + max_move
+    first = jnp.max(bound, axis=0)
+    tied = jnp.sum(bound == first, axis=0) > 1
+    second = jnp.where(tied, first, jnp.max(jnp.where(bound == first, -jnp.inf, bound), axis=0))
+    return apart & (others.reach - first - second > distance)
+
+
+def close_segment(scene: Scene, others: Unlisted, c: Contacts, r: Array, frame: Optional[Frame] = None) -> Contacts:
+    """End a guard segment at positions `r` (offsets, in `frame`): prove that no pair of `others` (those
+    the force computation leaves out) touched since `c.reference`, and start the next segment at `r`.
+
+    With `u_i(t)` a disk's displacement since `c.reference`, `|r_ij(t)| >= |r_ij(ref)| - |u_i| - |u_j|`
+    (triangle inequality), so a pair stayed apart if `|r_ij(ref)| - max_move_i - max_move_j > D`
+    (`_apart`: the pairs beyond `others.reach` all at once).
+    Short segments (`Scene.guard_interval` steps) keep `max_move` small, so the proof rarely fails
+    where no contact was missed.
+    """
+    apart = _apart(scene, others, c.reference, c.max_move, scene.diameter * (1 + 1e-9), frame)
+    return Contacts(c.mask, r, jnp.zeros_like(c.max_move), c.rebuilds, c.unproven | ~apart)
 
 
 # ---- FIRE relaxation -----------------------------------------------------------------------------
 class FireState(NamedTuple):
-    """State of FIRE minimisations: positions, velocities, forces `[N, 2, *B]`, each disk's largest
-    move from the lattice `[N, *B]`, the rest `[*B]`."""
+    """State of FIRE minimisations of a batch of materials (`fire_fn`'s `step_fn` maps it to the next).
+
+    position, velocity, force: `[N, 2, *B]`, the force at `position` (unit masses: it is also the
+      acceleration).
+    dt, alpha: `[*B]`, FIRE's time step and velocity mixing.
+    positive_run, uphill_run, step: int `[*B]`, the steps with `P = v.F > 0` in a row, with `P <= 0` in
+      a row, and all steps so far.
+    residual: `[*B]`, the L1 norm of `force` (converged below `Scene.fire_tol`).
+    k_pairs: `[P, *B]`, k_wall: `[N, *B]`, the material: the stiffness of each pair of the force table,
+      and of each disk against the walls.
+    contacts: the `Contacts` record built at the start (`reference`, `[N, 2, *B]`) and never rebuilt:
+      in gecco2022 the authors' list (`mask`) and `unproven` where a pair outside the table is on it;
+      `max_move` `[N, *B]` is each disk's largest distance from `reference` so far.
+    """
 
     position: Array
     velocity: Array
     force: Array
-    max_move: Array
     dt: Array
     alpha: Array
     positive_run: Array
     uphill_run: Array
     step: Array
     residual: Array
+    k_pairs: Array
+    k_wall: Array
+    contacts: Contacts
 
 
 class Relaxation(NamedTuple):
@@ -308,162 +466,329 @@ class Relaxation(NamedTuple):
     unproven: Array
 
 
-def relax_fn(scene: Scene) -> Callable[[Stiffness], Relaxation]:
-    """The authors' FIRE (SPEC.md section 3) from the ideal lattice: `relax(Stiffness) -> Relaxation`.
+def fire_fn(scene: Scene, table: Optional[PairTable] = None) -> tuple[Callable, Callable]:
+    """The authors' FIRE, jax-md style (`minimize.fire_descent`): `(init_fn, step_fn)`.
 
-    Contacts: in gecco2022 the authors' list, the lattice bonds, built once and never rebuilt. In the
-    physical model every pair touches if it overlaps; the forces are computed over
-    `candidate_pairs(scene)` only, and at the end the largest moves from the lattice prove that no other
-    pair came within reach (`unproven` where they do not; `candidate_shells=None` computes all pairs).
-    Each material stops on its own (converged, 2000 uphill steps in a row, or `fire_max_steps`); the
-    loop ends when all have stopped.
+    FIRE: Bitzek, Koskinen, Gaehler, Moseler and Gumbsch, Phys. Rev. Lett. 97, 170201 (2006), in the
+    authors' variant: masses ignored, velocity-Verlet half steps, on `P = v.F <= 0` after the first
+    `fire_n_delay` steps the step shrinks (not below `fire_dt_min_ratio*dt0`), alpha resets, positions
+    back up by `v*dt/2` and velocities are zeroed; the parameters are the `Scene`'s `fire_*` fields.
+    Forces are computed over the pairs of `table` (default `candidate_pairs(scene)`).
+
+    - `init_fn(k: Stiffness, r0=None) -> FireState`: at rest at `r0 [N, 2, *B]` (default the ideal
+      lattice, for the batch of `k.pair [N, N, *B]`, `k.wall [N, *B]`). In gecco2022 it builds the
+      authors' Verlet list there (pairs closer than `verlet_cutoff*D`, kept for the whole run) over
+      `table`, and marks `contacts.unproven` where a pair outside `table` is on it too.
+    - `step_fn(state: FireState) -> FireState`: one FIRE step of every material still running
+      (`fire_running`); the others come back unchanged, so a batch can be stepped past its end.
+
+    Both are pure and jittable; `relax_fn` is `init_fn`, then `step_fn` in a `jax.lax.while_loop`, then
+    `fire_relaxation`. A Python loop of the jitted `step_fn` gives its numbers bit for bit; inside another
+    compiled loop (`jax.lax.scan`, to record states) XLA fuses the step differently: the same to rounding.
     """
     dtype = jnp.dtype(scene.dtype)
-    table = candidate_pairs(scene)
+    table = candidate_pairs(scene) if table is None else table
     others = unlisted_pairs(scene, table)
     forces = force_fn(scene, table)
     dt0 = scene.fire_dt_initial
     dt_max, dt_min = dt0 * scene.fire_dt_max_ratio, dt0 * scene.fire_dt_min_ratio
     tol = scene.fire_tol
+    l1 = lambda f: jnp.sum(jnp.abs(f), axis=(0, 1))
+    norm = lambda a: jnp.sqrt(jnp.sum(a * a, axis=(0, 1)))
 
-    def relax(k: Stiffness) -> Relaxation:
+    def init_fn(k: Stiffness, r0: Optional[Array] = None) -> FireState:
         batch = k.wall.shape[1:]
-        r0 = jnp.broadcast_to(jnp.asarray(lattice(scene), dtype).reshape((-1, 2) + (1,) * len(batch)),
-                              k.wall.shape[:1] + (2,) + batch)
-        mask = contacts_at(scene, r0, table).mask
+        if r0 is None:
+            r0 = jnp.broadcast_to(jnp.asarray(lattice(scene), dtype).reshape((-1, 2) + (1,) * len(batch)),
+                                  k.wall.shape[:1] + (2,) + batch)
+        r0 = jnp.asarray(r0, dtype)
+        contacts = contacts_at(scene, r0, table, others)
         k_pairs, k_wall = pair_stiffness(k, table).astype(dtype), k.wall.astype(dtype)
-        f_of = lambda r: forces(r, k_pairs, k_wall, mask)
-        l1 = lambda f: jnp.sum(jnp.abs(f), axis=(0, 1))
-        norm = lambda a: jnp.sqrt(jnp.sum(a * a, axis=(0, 1)))
-        f0 = f_of(r0)
+        f0 = forces(r0, k_pairs, k_wall, contacts.mask)
         zero = jnp.zeros(batch, jnp.int32)
         full = lambda v: jnp.full(batch, v, dtype)
-        state = FireState(r0, jnp.zeros_like(r0), f0, jnp.zeros_like(r0[:, 0]), full(dt0),
-                          full(scene.fire_alpha_start), zero, zero, zero, l1(f0))
+        return FireState(r0, jnp.zeros_like(r0), f0, full(dt0), full(scene.fire_alpha_start), zero, zero, zero,
+                         l1(f0), k_pairs, k_wall, contacts)
 
-        def running(s: FireState) -> Array:
-            return ((s.residual >= tol) & (s.uphill_run < scene.fire_max_uphill)
-                    & (s.step < scene.fire_max_steps))
+    def step_fn(s: FireState) -> FireState:
+        x, v, f, dt, alpha = s.position, s.velocity, s.force, s.dt, s.alpha
+        downhill = jnp.sum(v * f, axis=(0, 1)) > 0
+        positive_run = jnp.where(downhill, s.positive_run + 1, 0)
+        uphill_run = jnp.where(downhill, 0, s.uphill_run + 1)
+        speed_up = downhill & (positive_run > scene.fire_n_delay)
+        restart = ~downhill & (s.step >= scene.fire_n_delay)
+        shrink = restart & (dt * scene.fire_f_dec >= dt_min)
+        dt = jnp.where(speed_up, jnp.minimum(dt * scene.fire_f_inc, dt_max),
+                       jnp.where(shrink, dt * scene.fire_f_dec, dt))
+        alpha = jnp.where(speed_up, alpha * scene.fire_f_alpha, jnp.where(restart, scene.fire_alpha_start, alpha))
+        x = jnp.where(restart, x - v * dt / 2, x)
+        v = jnp.where(restart, 0.0, v)
+        v = v + f * dt / 2
+        f_norm = norm(f)
+        mix = jnp.where(f_norm > 0, norm(v) / jnp.where(f_norm > 0, f_norm, 1), 0)
+        v = (1 - alpha) * v + alpha * mix * f
+        x = x + v * dt
+        f = forces(x, s.k_pairs, s.k_wall, s.contacts.mask)
+        residual = l1(f)
+        v = jnp.where(residual < tol, v, v + f * dt / 2)
+        c = s.contacts
+        moved = c._replace(max_move=jnp.maximum(c.max_move, jnp.linalg.norm(x - c.reference, axis=1)))
+        new = s._replace(position=x, velocity=v, force=f, dt=dt, alpha=alpha, positive_run=positive_run,
+                         uphill_run=uphill_run, step=s.step + 1, residual=residual, contacts=moved)
+        go = fire_running(scene, s)
+        return jax.tree.map(lambda a, b: jnp.where(go, a, b), new, s)
 
-        def fire_step(s: FireState) -> FireState:
-            x, v, f, dt, alpha = s.position, s.velocity, s.force, s.dt, s.alpha
-            downhill = jnp.sum(v * f, axis=(0, 1)) > 0
-            positive_run = jnp.where(downhill, s.positive_run + 1, 0)
-            uphill_run = jnp.where(downhill, 0, s.uphill_run + 1)
-            speed_up = downhill & (positive_run > scene.fire_n_delay)
-            restart = ~downhill & (s.step >= scene.fire_n_delay)
-            shrink = restart & (dt * scene.fire_f_dec >= dt_min)
-            dt = jnp.where(speed_up, jnp.minimum(dt * scene.fire_f_inc, dt_max),
-                           jnp.where(shrink, dt * scene.fire_f_dec, dt))
-            alpha = jnp.where(speed_up, alpha * scene.fire_f_alpha,
-                              jnp.where(restart, scene.fire_alpha_start, alpha))
-            x = jnp.where(restart, x - v * dt / 2, x)
-            v = jnp.where(restart, 0.0, v)
-            v = v + f * dt / 2
-            f_norm = norm(f)
-            mix = jnp.where(f_norm > 0, norm(v) / jnp.where(f_norm > 0, f_norm, 1), 0)
-            v = (1 - alpha) * v + alpha * mix * f
-            x = x + v * dt
-            f = f_of(x)
-            residual = l1(f)
-            v = jnp.where(residual < tol, v, v + f * dt / 2)
-            max_move = jnp.maximum(s.max_move, jnp.linalg.norm(x - r0, axis=1))
-            new = FireState(x, v, f, max_move, dt, alpha, positive_run, uphill_run, s.step + 1, residual)
-            go = running(s)
-            return jax.tree.map(lambda a, b: jnp.where(go, a, b), new, s)
+    return init_fn, step_fn
 
-        final = jax.lax.while_loop(lambda s: jnp.any(running(s)), fire_step, state)
-        unproven = jnp.zeros(batch, bool)
-        if scene.contact_model == "physical" and len(others.i):
-            missed = Contacts(None, r0, final.max_move, None, unproven)
-            unproven = close_segment(scene, others, missed, r0).unproven
-        return Relaxation(final.position, final.residual < tol, final.step, final.residual, unproven)
+
+def fire_running(scene: Scene, state: FireState) -> Array:
+    """bool `[*B]`: the materials FIRE still steps (not converged, fewer than `fire_max_uphill` steps
+    with `P <= 0` in a row, fewer than `fire_max_steps` steps)."""
+    return ((state.residual >= scene.fire_tol) & (state.uphill_run < scene.fire_max_uphill)
+            & (state.step < scene.fire_max_steps))
+
+
+def fire_relaxation(scene: Scene, state: FireState, table: Optional[PairTable] = None) -> Relaxation:
+    """The `Relaxation` of a FIRE state (`fire_fn(scene, table)`, default table `candidate_pairs(scene)`).
+
+    Converged: residual below `Scene.fire_tol`. Unproven: in gecco2022, a pair outside `table` was on
+    the authors' list; in the physical model, the largest moves from the start do not prove that no such
+    pair came within reach (`close_segment`).
+    """
+    table = candidate_pairs(scene) if table is None else table
+    others = unlisted_pairs(scene, table)
+    unproven = state.contacts.unproven
+    if scene.contact_model == "physical" and len(others.i):
+        unproven = close_segment(scene, others, state.contacts, state.contacts.reference).unproven
+    return Relaxation(state.position, state.residual < scene.fire_tol, state.step, state.residual, unproven)
+
+
+def relax_fn(scene: Scene) -> Callable[[Stiffness], Relaxation]:
+    """FIRE (`fire_fn`) from the ideal lattice to the end: `relax(Stiffness) -> Relaxation`.
+
+    Contacts: in gecco2022 the authors' list, built once at the lattice and never rebuilt. In the
+    physical model every pair touches if it overlaps; the forces are computed over
+    `candidate_pairs(scene)` only, and at the end the largest moves from the lattice prove that no other
+    pair came within reach (`unproven` where they do not; `candidate_shells=None` computes all pairs).
+    Each material stops on its own (`fire_running`: converged, `fire_max_uphill` uphill steps in a row,
+    or `fire_max_steps`); the loop ends when all have stopped.
+    """
+    init_fn, step_fn = fire_fn(scene)
+
+    def relax(k: Stiffness) -> Relaxation:
+        final = jax.lax.while_loop(lambda s: jnp.any(fire_running(scene, s)), step_fn, init_fn(k))
+        return fire_relaxation(scene, final)
 
     return relax
 
 
 # ---- driven run ----------------------------------------------------------------------------------
+RESOLUTION = 10.0  # `DriveResult.resolved`: the output's amplitude spans this many roundings of a separation
+
+
+class DriveState(NamedTuple):
+    """Driven runs after a step (`drive`): `position`, each disk's offset (displacement) from its rest
+    position `r0`, velocity and acceleration, `[N, 2, *B]` in `Scene.dtype`, and the contact record (its
+    positions as the force computation sees them: offsets in a `Frame`, else absolute)."""
+
+    position: Array
+    velocity: Array
+    acceleration: Array
+    contacts: Contacts
+
+
+class DriveFns(NamedTuple):
+    """The functions of a driven run (`drive`): `init_fn, step_fn, close_fn = drive(...)`."""
+
+    init_fn: Callable
+    step_fn: Callable
+    close_fn: Callable
+
+
+def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Optional[bool] = None) -> DriveFns:
+    """Driven velocity-Verlet runs (SPEC.md section 4) of materials `k` at rest at `r0 [N, 2, *B]`.
+
+    jax-md style (`simulate.nve`): pure, jittable functions of a `DriveState`.
+    - `init_fn(u0=None) -> DriveState`: at rest, displaced from `r0` by `u0 [N, 2, *B]` (default none;
+      the input disks stay at `r0`), with a fresh contact record.
+    - `step_fn(state, signal [*B]) -> DriveState`: one step: `x += v*dt + a_old*dt^2/2`; the input
+      disks to `r0 + amplitudes*signal` in x and `r0` in y (`amplitudes [2, *B]`, one per input disk);
+      forces at `x` over `candidate_pairs(scene)`, `a = (F - drag*v_old)/mass`; `v += (a_old + a)*dt/2`.
+      Step `n` driven by `sum_f sin(w_f*n*dt)` is the paper's protocol (`drive_fn`).
+    - `close_fn(state) -> DriveState`: ends a segment of the contact guard (`close_segment`, in the
+      physical model with a partial table; else the identity). `contacts.unproven` covers the steps up to
+      the last close: `drive_fn` closes one every `Scene.guard_interval` steps and at the end.
+
+    offsets: compute forces from the displacements and the rest separations and wall overlaps of `r0`,
+    exact (a `Frame`: float64, then cast), so that float32 resolves displacements far below its
+    resolution of the positions; False: from the absolute positions `r0 + displacement` in the working
+    dtype (the plain path). Default: offsets in float32 only. In float64 the two agree to about 1e-13 on
+    regular runs at the paper's amplitude, and the plain path reads a third of the memory per pair: as
+    fast on the paper's sheet, 1.5x faster on 20x24 (benchmarks/profile_drive.py).
+    """
+    dtype = jnp.dtype(scene.dtype)
+    offsets = dtype != jnp.float64 if offsets is None else offsets
+    table = candidate_pairs(scene)
+    others = unlisted_pairs(scene, table)
+    forces = force_fn(scene, table, once=True)
+    guarded = len(others.i) > 0 and scene.contact_model != "gecco2022"
+    dt, drag, mass = scene.time_step, scene.drag, scene.mass
+    origin = jnp.asarray(r0, _precise(dtype))
+    frame = offset_frame(scene, origin, table, others, dtype) if offsets else None
+    seen = (lambda u: u) if offsets else (lambda u, base=origin.astype(dtype): base + u)  # what forces see
+    is_input = np.zeros((scene.n_disks, 2) + (1,) * (origin.ndim - 2), bool)
+    is_input[list(scene.input_disks)] = True
+    amplitudes = jnp.asarray(amplitudes, dtype)
+    pattern = jnp.zeros(origin.shape, dtype)  # each input's amplitude in x, zero elsewhere
+    for j, i in enumerate(scene.input_disks):
+        pattern = pattern.at[i, 0].set(amplitudes[j])
+    k_pairs, k_wall = pair_stiffness(k, table).astype(dtype), k.wall.astype(dtype)
+
+    def init_fn(u0: Optional[Array] = None) -> DriveState:
+        u = jnp.zeros(origin.shape, dtype) if u0 is None else jnp.where(is_input, 0, jnp.asarray(u0, dtype))
+        zero = jnp.zeros_like(u)
+        return DriveState(u, zero, zero, contacts_at(scene, seen(u), table, others, frame))
+
+    def step_fn(state: DriveState, signal: Array) -> DriveState:
+        u, v, a_old, c = state
+        u = u + v * dt + a_old * (dt * dt / 2)
+        u = jnp.where(is_input, pattern * signal, u)
+        x = seen(u)
+        c = track(scene, c, x, table, others, frame)
+        a = (forces(x, k_pairs, k_wall, c.mask, frame) - drag * v) / mass
+        return DriveState(u, v + (a_old + a) * (dt / 2), a, c)
+
+    def close_fn(state: DriveState) -> DriveState:
+        if not guarded:
+            return state
+        c = close_segment(scene, others, state.contacts, seen(state.position), frame)
+        return state._replace(contacts=c)
+
+    return DriveFns(init_fn, step_fn, close_fn)
+
+
 class DriveResult(NamedTuple):
     """Driven runs: the two DFT bins around each drive frequency (complex `[F, 2, *B]`), the contact
-    record, positions and velocities (`[N, 2, *B]`) at the end, whether each run stayed finite
-    (`[*B]`), and the output disk's x over the recorded window (`[window, *B]`, when asked for)."""
+    record (positions as `DriveState`'s), positions and velocities (`[N, 2, *B]`) at the end, whether
+    each run stayed finite and whether its dtype resolved its output (`[*B]`: the output's spectrum at
+    the larger bin is at least `RESOLUTION` roundings `eps*D` of a separation near contact; float32 at
+    drive amplitudes below about 1e-6 D), and the output disk's x over the recorded window
+    (`[window, *B]`, when asked for)."""
 
     bins: Array
     contacts: Contacts
     position: Array
     velocity: Array
     finite: Array
+    resolved: Array
     record: Optional[Array]
 
 
-def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None) -> Callable:
-    """Driven velocity-Verlet runs exactly as SPEC.md section 4, with `F` superposed tones.
+def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, direct_phases: bool = False,
+             offsets: Optional[bool] = None) -> Callable:
+    """Driven velocity-Verlet runs exactly as SPEC.md section 4, with `F` superposed tones: `drive`,
+    stepped in `jax.lax.scan`.
 
-    Returns `run(r0 [N,2,*B], k: Stiffness, w [F,*B], amplitudes [2,*B], bin0 [F,*B]) -> DriveResult`.
-    The input disks follow `r0 + amplitudes * sum_f sin(w_f*n*dt)` in x (clamped in y): `F = 1` is the
-    paper's single-frequency drive, `F > 1` the superposed drive of the half adder. The DFT of the
-    output disk's x is accumulated over the recorded window at integer bins `bin0` and `bin0 + 1` of
-    each tone. Forces come from `candidate_pairs(scene)` (and the authors' Verlet list in gecco2022);
-    with a partial table, `contacts.unproven` says where `close_segment` could not prove it complete.
+    Returns `run(r0 [N,2,*B], k: Stiffness, w [F,*B], amplitudes [2,*B], bin0 [F,*B], u0=None) ->
+    DriveResult`. The input disks follow `r0 + amplitudes * sum_f sin(w_f*n*dt)` in x (clamped in y):
+    `F = 1` is the paper's single-frequency drive, `F > 1` the superposed drive of the half adder. The
+    DFT of the output disk's x is accumulated over the recorded window at integer bins `bin0` and
+    `bin0 + 1` of each tone. `u0 [N, 2, *B]` starts the disks that far from `r0` (the input disks
+    excepted); None and zeros give the same numbers, bit for bit. Forces come from
+    `candidate_pairs(scene)` (and the authors' Verlet list in gecco2022); with a partial table,
+    `contacts.unproven` says where `close_segment` could not prove it complete.
 
-    `remat`: for reverse-mode gradients, scan over segments of `remat` steps, each a `jax.checkpoint`:
-    the backward pass keeps one state per segment and recomputes one segment at a time (memory per
-    run ~ `steps/remat + remat` states instead of `steps`; one extra forward pass of compute).
+    The steps run in segments of `Scene.guard_interval`, each ended by the guard's proof. In a segment
+    from step `n0`, every phase (tone `w*n*dt`, DFT `2*pi*b*(n - record_start)/window`) is the one at `n0`
+    (sin and cos once per segment) advanced by the one of the step's offset in the segment (sin and cos
+    tabulated once per run), by `sin(a + b) = sin a cos b + cos a sin b`: a few roundings from the direct
+    value at every step, with no recurrence to drift. Each segment's DFT sums are rotated into the
+    totals at its end, in float64 where enabled. `direct_phases=True` takes sin and cos of every step's
+    phases instead (the reference path). `offsets`: see `drive`.
+
+    `remat`: for reverse-mode gradients, scan over groups of `remat` steps, each a `jax.checkpoint`:
+    the backward pass keeps one state per group and recomputes one group at a time (memory per run
+    ~ `steps/remat + remat` states instead of `steps`; one extra forward pass of compute).
     """
-    if remat is not None and (remat < 1 or scene.record_start % remat or scene.window % remat):
-        raise ValueError(f"remat must be a positive divisor of record_start ({scene.record_start}) and of "
-                         f"the window ({scene.window}), got {remat!r}")
+    seg = scene.guard_interval
+    if remat is not None and (remat < 1 or remat % seg or scene.record_start % remat or scene.window % remat):
+        raise ValueError(f"remat must be a positive divisor of record_start ({scene.record_start}) and of the "
+                         f"window ({scene.window}), and a multiple of guard_interval ({seg}), got {remat!r}")
     dtype = jnp.dtype(scene.dtype)
-    table = candidate_pairs(scene)
-    forces = force_fn(scene, table)
-    others = unlisted_pairs(scene, table)
-    dt, drag, mass = scene.time_step, scene.drag, scene.mass
-    out, window, start = scene.output_disk, scene.window, scene.record_start
-    guarded = len(others.i) > 0 and scene.contact_model != "gecco2022"
+    precise = _precise(dtype)
+    dt, out, window, start = scene.time_step, scene.output_disk, scene.window, scene.record_start
 
-    def run(r0, k: Stiffness, w, amplitudes, bin0) -> DriveResult:
-        r0 = jnp.asarray(r0, dtype)
-        k_pairs, k_wall = pair_stiffness(k, table).astype(dtype), k.wall.astype(dtype)
-        w, amplitudes = jnp.asarray(w, dtype), jnp.asarray(amplitudes, dtype)
-        bin0 = jnp.asarray(bin0)
+    def run(r0, k: Stiffness, w, amplitudes, bin0, u0=None) -> DriveResult:
+        init_fn, step_fn, close_fn = drive(scene, r0, k, amplitudes, offsets)
+        origin_out = jnp.asarray(r0, precise)[out, 0]
+        w = jnp.asarray(w, precise)
         bins = jnp.stack([bin0, bin0 + 1], axis=1)  # [F, 2, *B]
-        x_out0 = r0[out, 0]
 
-        def step(carry, n, recording):
-            x, v, a_old, c, acc = carry
-            x = x + v * dt + a_old * (dt * dt / 2)
-            drive = jnp.sum(jnp.sin(w * n.astype(dtype) * dt), axis=0)
-            for j, i in enumerate(scene.input_disks):
-                x = x.at[i].set(r0[i].at[0].add(amplitudes[j] * drive))
-            c = track(scene, c, x, table, others)
-            if guarded:
-                c = jax.lax.cond((n + 1) % scene.guard_interval == 0,
-                                 lambda c: close_segment(scene, others, c, x), lambda c: c, c)
-            a = (forces(x, k_pairs, k_wall, c.mask) - drag * v) / mass
-            v = v + (a_old + a) * (dt / 2)
-            if recording:  # the mean only enters bin 0, so the rest position is taken out
-                phase = (2 * math.pi / window) * ((bins * (n - start)) % window).astype(dtype)
-                acc = acc + (x[out, 0] - x_out0) * jnp.stack([jnp.cos(phase), -jnp.sin(phase)], axis=2)
-            return (x, v, a, c, acc), (x[out, 0] if record and recording else None)
+        def trig(n):
+            """sin and cos of the tones' phases `[M, F, *B]` and cos and sin of the DFT's `[M, F, 2, *B]`
+            at the steps `n [M]`."""
+            tone = w * n.reshape((-1,) + (1,) * w.ndim).astype(precise) * dt
+            dft = (2 * math.pi / window) * ((bins * (n.reshape((-1,) + (1,) * bins.ndim) - start)) % window)
+            dft = dft.astype(precise)
+            return jnp.sin(tone), jnp.cos(tone), jnp.cos(dft), jnp.sin(dft)
+
+        offset_in_segment = jnp.arange(seg)
+        table = trig(offset_in_segment)[:2] + trig(offset_in_segment + start)[2:]
+
+        def phases(n0, length: int):
+            """`(anchor, rows)`: the phases at step `n0` and of the segment's `length` steps from it."""
+            if direct_phases:
+                one, nil = jnp.ones_like(table[0][0]), jnp.zeros_like(table[0][0])
+                return (nil, one, jnp.ones_like(table[2][0]), jnp.zeros_like(table[2][0])), \
+                    trig(n0 + jnp.arange(length))
+            return tuple(a[0] for a in trig(n0[None])), tuple(a[:length] for a in table)
+
+        def segment(carry, n0, length: int, recording: bool):
+            (sin0, cos0, dft_cos0, dft_sin0), rows = phases(n0, length)
+
+            def body(inner, row):
+                state, part = inner
+                tone_sin, tone_cos, dft_cos, dft_sin = row
+                state = step_fn(state, jnp.sum(sin0 * tone_cos + cos0 * tone_sin, axis=0).astype(dtype))
+                x_out = state.position[out, 0]
+                if recording:
+                    part = part + x_out.astype(precise) * jnp.stack([dft_cos, dft_sin], axis=2)
+                trace = (origin_out + x_out).astype(dtype) if record and recording else None
+                return (state, part), trace
+
+            state, acc = carry
+            (state, part), trace = jax.lax.scan(body, (state, jnp.zeros_like(acc)), rows)
+            if recording:  # sum x cos(a + b) = cos a sum x cos b - sin a sum x sin b, and sin likewise
+                cos_sum, sin_sum = part[:, :, 0], part[:, :, 1]
+                acc = acc + jnp.stack([dft_cos0 * cos_sum - dft_sin0 * sin_sum,
+                                       -(dft_sin0 * cos_sum + dft_cos0 * sin_sum)], axis=2)
+            return (close_fn(state), acc), trace
 
         def steps(carry, first: int, last: int, recording: bool):
-            body = lambda cr, n: step(cr, n, recording)
+            full, tail = divmod(last - first, seg)
+            body = lambda cr, n0: segment(cr, n0, seg, recording)
+            starts = first + seg * jnp.arange(full)
             if remat is None:
-                return jax.lax.scan(body, carry, jnp.arange(first, last))
-            segment = jax.checkpoint(lambda cr, ns: jax.lax.scan(body, cr, ns))
-            carry, trace = jax.lax.scan(segment, carry, jnp.arange(first, last).reshape(-1, remat))
-            return carry, None if trace is None else trace.reshape((-1,) + trace.shape[2:])
+                carry, trace = jax.lax.scan(body, carry, starts)
+            else:
+                group = jax.checkpoint(lambda cr, n0s: jax.lax.scan(body, cr, n0s))
+                carry, trace = jax.lax.scan(group, carry, starts.reshape(-1, remat // seg))
+            traces = [] if trace is None else [trace.reshape((-1,) + trace.shape[trace.ndim - len(bin0.shape[1:]):])]
+            if tail:
+                carry, last_trace = segment(carry, jnp.asarray(first + full * seg), tail, recording)
+                traces += [] if last_trace is None else [last_trace]
+            return carry, jnp.concatenate(traces) if traces else None
 
-        zero = jnp.zeros_like(r0)
-        acc = jnp.zeros(bins.shape[:2] + (2,) + w.shape[1:], dtype)
-        carry = (r0, zero, zero, contacts_at(scene, r0, table, others), acc)
-        carry, _ = steps(carry, 0, start, False)
-        carry, trace = steps(carry, start, scene.steps, True)
-        x, v, _, c, acc = carry
-        if guarded:
-            c = close_segment(scene, others, c, x)
+        acc = jnp.zeros(bins.shape[:2] + (2,) + w.shape[1:], precise)
+        carry, _ = steps((init_fn(u0), acc), 0, start, False)
+        (state, acc), trace = steps(carry, start, scene.steps, True)
+        x, v = state.position, state.velocity
         finite = (jnp.all(jnp.isfinite(x), axis=(0, 1)) & jnp.all(jnp.isfinite(v), axis=(0, 1))
                   & jnp.all(jnp.isfinite(acc), axis=(0, 1, 2)))
-        return DriveResult(acc[:, :, 0] + 1j * acc[:, :, 1], c, x, v, finite, trace if record else None)
+        spectrum = jnp.max(jnp.hypot(acc[:, :, 0], acc[:, :, 1]), axis=(0, 1)) / window
+        resolved = spectrum >= RESOLUTION * jnp.finfo(dtype).eps * scene.diameter
+        position = (jnp.asarray(r0, precise) + x).astype(dtype)
+        bins_out = (acc[:, :, 0] + 1j * acc[:, :, 1]).astype(jnp.result_type(dtype, jnp.complex64))
+        return DriveResult(bins_out, state.contacts, position, v, finite, resolved, trace if record else None)
 
     return run

@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from jaxgran import physics  # noqa: E402
-from jaxgran.scene import Scene  # noqa: E402
+from jaxgran import physics
+from jaxgran.scene import Scene
 
 
 def progress(objectives: np.ndarray, labels, path) -> None:

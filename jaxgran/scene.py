@@ -37,10 +37,11 @@ class Scene:
     Driven runs: velocity Verlet with time step `dt` (default `D/40`) for `steps` steps, linear drag
     `drag`, inputs `input_disks` driven as `amplitude*sin(w*t)` in x for each `w` in `frequencies`
     (angular frequencies), the output disk's x recorded from step `record_start` on.
-    Relaxation: FIRE with the authors' parameters (`fire_dt0` default `0.01*D*sqrt(10/11)`; `dt_max`,
-    `dt_min` as ratios of it); converged when the L1 norm of all force
-    components is below `fire_tolerance` (default 1e-11 scaled by the dtype's machine epsilon:
-    1e-11 in float64, 5.4e-3 in float32).
+    Relaxation: FIRE with the authors' parameters (`fire_dt0` default `0.01*D*sqrt(10/11)` at their
+    stiffnesses, scaled by `sqrt(10/k_max)`, see `fire_dt_initial`; `dt_max`, `dt_min` as ratios of it);
+    converged when the L1 norm of all force components is below `fire_tolerance` (default 1e-11
+    scaled by the dtype's machine epsilon and by `k_max/10`: 1e-11 in float64, 5.4e-3 in float32, at
+    the authors' stiffnesses).
     `contact_model`: "physical" never misses a contact; "gecco2022" emulates the authors' lists.
     `candidate_shells`: in the physical model, the driven runs compute only the pairs of lattice sites
     at most this many neighbour shells apart, and prove every `guard_interval` steps, from the largest
@@ -116,6 +117,12 @@ class Scene:
             return self.k_mixed
         return self.k_soft * self.k_stiff / (self.k_soft + self.k_stiff)
 
+    @property
+    def k_max(self) -> float:
+        """The stiffest contact: the largest of `k_soft`, `k_stiff`, `k_mix` (continuous materials, the
+        bilinear extension of `physics.stiffness`, never exceed it)."""
+        return max(self.k_soft, self.k_stiff, self.k_mix)
+
     # ---- derived protocol -------------------------------------------------------------------
     @property
     def time_step(self) -> float:
@@ -150,13 +157,31 @@ class Scene:
     # ---- derived relaxation -----------------------------------------------------------------
     @property
     def fire_dt_initial(self) -> float:
-        return 0.01 * self.diameter * math.sqrt(10 / 11) if self.fire_dt0 is None else self.fire_dt0
+        """FIRE's first time step `dt0`: `fire_dt0`, by default the authors' `0.01*D*sqrt(10/11)` scaled
+        by `sqrt(10/k_max)`, so exactly theirs at their stiffnesses (`k_max = 10`).
+
+        FIRE moves unit masses (it ignores `mass`) with velocity-Verlet half steps, stable below
+        `2/omega_max`, `omega_max^2 = 14*k_max/D^2` (the Gershgorin bound of `max_stable_dt` at mass 1),
+        and grows its step up to `fire_dt_max_ratio*dt0`: the authors' `dt_max` is 0.56 of that limit
+        at `k_max = 10`. The scaling keeps that fraction at every stiffness; unscaled, `dt_max` is 1.8x
+        the limit at `k_max = 100` (FIRE never converges) and 5.6x at 1000 (it diverges). With
+        `fire_tol` scaled too, FIRE on a material with every stiffness times `c` takes the same steps.
+        """
+        if self.fire_dt0 is not None:
+            return self.fire_dt0
+        return 0.01 * self.diameter * math.sqrt(10 / 11) * math.sqrt(10 / self.k_max)
 
     @property
     def fire_tol(self) -> float:
+        """FIRE's tolerance on the L1 norm of all force components: `fire_tolerance`, by default the
+        authors' 1e-11 scaled by the dtype's machine epsilon (relative to float64's) and by `k_max/10`.
+
+        Forces scale with the stiffness, and so does their rounding floor (float64: ~2e-11 at
+        `k_max = 100`, ~1e-10 at 1000, both above 1e-11); the scaling is 1 at the authors' `k_max = 10`.
+        """
         if self.fire_tolerance is not None:
             return self.fire_tolerance
-        return 1e-11 * float(np.finfo(self.dtype).eps / np.finfo(np.float64).eps)
+        return 1e-11 * float(np.finfo(self.dtype).eps / np.finfo(np.float64).eps) * (self.k_max / 10)
 
     def replace(self, **changes) -> "Scene":
         """A copy with `changes` applied (validated); unknown field names raise `ValueError`."""
@@ -177,12 +202,17 @@ def gecco2022(**changes) -> Scene:
     return Scene(contact_model="gecco2022").replace(**changes)
 
 
+def sheet_fields(rows: int, cols: int) -> dict:
+    """The Scene fields of a `rows x cols` sheet with its ports placed by the paper's rule: inputs in the
+    bottom row at columns `cols//3` and `2*cols//3`, output in the top row at column `cols//2` (6x5:
+    disks 2, 4 and 27, the paper's)."""
+    return dict(rows=rows, cols=cols, input_disks=(cols // 3, 2 * cols // 3),
+                output_disk=(rows - 1) * cols + cols // 2)
+
+
 def sheet(rows: int, cols: int, **changes) -> Scene:
-    """A `rows x cols` physical scene with its ports placed by the paper's rule: inputs in the bottom row
-    at columns `cols//3` and `2*cols//3`, output in the top row at column `cols//2` (6x5: disks 2, 4
-    and 27, the paper's)."""
-    ports = dict(input_disks=(cols // 3, 2 * cols // 3), output_disk=(rows - 1) * cols + cols // 2)
-    return Scene(rows=rows, cols=cols, **ports).replace(**changes)
+    """A `rows x cols` physical scene, ports placed by the paper's rule (`sheet_fields`)."""
+    return Scene(**sheet_fields(rows, cols)).replace(**changes)
 
 
 def fast(**changes) -> Scene:

@@ -1,13 +1,17 @@
 """The authors' simulator's values, reproduced by the gecco2022 preset (one replica, the paper's protocol).
 
 Provenance: every constant below was measured by running the authors' simulator, github
-AtoosaParsa/gecco-2022 at commit 342037e, folder AND-XOR, in float64 (docs/protocol.md, calibration)."""
+AtoosaParsa/gecco-2022 at commit 342037e, folder AND-XOR, in float64 (docs/protocol.md, calibration).
+Tolerances: one unit of the last digit recorded (6 decimals for gains and gate-nesses, 5 for the band
+edges, 7 for the energy and the input magnitudes; the largest FIRE move, 3.129e-4, to 1e-6), or, between jaxgran's two contact models, float64 rounding (they differ only in
+which pairs they sum, and no pair outside the lattice bonds touches the all-soft sheet)."""
 
 import numpy as np
 import pytest
 
 import jaxgran
 from jaxgran import physics
+from jaxgran.evaluation import relax
 
 # genome -> AND-ness, XOR-ness, gains at w=7 (cases 01/10/11), gains at w=10, band gap start, end
 CALIBRATION = {
@@ -23,6 +27,7 @@ def calibrated():
     return jaxgran.evaluate(list(CALIBRATION), jaxgran.gecco2022())
 
 
+@pytest.mark.slow  # the paper's full protocol (10000 steps)
 def test_calibration_values(calibrated):
     for i, (a, x, g7, g10, start, end) in enumerate(CALIBRATION.values()):
         np.testing.assert_allclose(calibrated.andness[i], a, atol=1e-6)
@@ -34,9 +39,9 @@ def test_calibration_values(calibrated):
     assert calibrated.relaxation.converged.all() and calibrated.valid.all() and calibrated.replicas == 1
 
 
-def test_all_soft_fire_state(calibrated):
+def test_all_soft_fire_state():
     scene = jaxgran.gecco2022()
-    r = calibrated.relaxation.position[0]
+    r = relax("0" * 30, scene)[0].position[0]  # FIRE only: no driven run needed
     k = physics.stiffness(np.zeros(30), scene)
     np.testing.assert_allclose(physics.energy_fn(scene)(r, k), 0.1233583, atol=1e-7)
     everyone = physics.all_pairs(30)
@@ -46,6 +51,7 @@ def test_all_soft_fire_state(calibrated):
     np.testing.assert_allclose(np.abs(r - physics.lattice(scene)).max(), 3.129e-4, atol=1e-6)
 
 
+@pytest.mark.slow  # the paper's full protocol (10000 steps)
 def test_contact_models_agree_on_all_soft(calibrated):
     physical = jaxgran.evaluate("0" * 30, jaxgran.physical(), replicas=1)
     np.testing.assert_allclose(physical.gains[0], calibrated.gains[0], rtol=1e-9)

@@ -1,4 +1,5 @@
-"""`jaxgran.cluster`: two processes of `experiments/evaluate_cluster.py` give what one process gives."""
+"""`jaxgran.cluster`: two processes of `experiments/evaluate_cluster.py` give what one process gives, and
+a population that does not divide by the process count is padded and cut back right."""
 
 import os
 import pathlib
@@ -12,11 +13,11 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran import cluster
+from jaxgran import cluster, evaluation
 
 LAUNCHER = pathlib.Path(__file__).parent.parent / "experiments" / "evaluate_cluster.py"
-SAMPLES, SEED = 6, 0
-SHORT = ["--set", "steps=2000", "--set", "record_start=1000"]
+SAMPLES, SEED = 5, 0  # 5: not a multiple of 2 processes, so process 1 evaluates one padding row
+SHORT = ["--set", "steps=2000", "--set", "record_start=1000"]  # the `scene` fixture's record, for the launcher
 
 
 @pytest.fixture(scope="module")
@@ -49,6 +50,7 @@ def _child_env() -> dict:
     return os.environ | {"XLA_FLAGS": " ".join(flags), "JAXGRAN_CPU_DEVICES": "1"}
 
 
+@pytest.mark.slow
 def test_two_processes_equal_one(tmp_path, expected):
     out = tmp_path / "cluster.npz"
     coordinator = f"127.0.0.1:{_free_port()}"
@@ -58,7 +60,7 @@ def test_two_processes_equal_one(tmp_path, expected):
     logs = [open(tmp_path / f"process{i}.log", "w+") for i in range(2)]
     processes = [subprocess.Popen(c, stdout=log, stderr=subprocess.STDOUT, env=_child_env())
                  for c, log in zip(commands, logs)]
-    deadline = time.monotonic() + 600
+    deadline = time.monotonic() + 600  # a limit, far above the run: a hang fails instead of blocking
     try:
         codes = [p.wait(timeout=max(1.0, deadline - time.monotonic())) for p in processes]
     except subprocess.TimeoutExpired:
@@ -82,6 +84,70 @@ def test_two_processes_equal_one(tmp_path, expected):
     for name in ("andness", "xorness", "gains"):
         np.testing.assert_allclose(result[name], getattr(expected, name), rtol=1e-12, err_msg=name)
     np.testing.assert_array_equal(result["valid"], expected.valid)
+
+
+class FakeProcesses:
+    """`jax` and `multihost_utils` as `cluster` sees them with `count` processes of this process's
+    devices: `rank` is whichever process is being played; `process_allgather` returns what real
+    processes would send, `gathered[rank]` for each, as JAX gathers it (`tiled`: arrays concatenated
+    along axis 0, scalars stacked)."""
+
+    def __init__(self, count):
+        self.count, self.rank, self.gathered = count, 0, {}
+        self.tree = jax.tree
+
+    def process_count(self):
+        return self.count
+
+    def process_index(self):
+        return self.rank
+
+    def local_device_count(self):
+        return jax.local_device_count()
+
+    def device_count(self):
+        return self.count * jax.local_device_count()
+
+    def process_allgather(self, local, tiled=False):
+        assert tiled
+        self.gathered.setdefault(self.rank, local)
+        if len(self.gathered) < self.count:  # not every process has sent yet: echo this one's share
+            parts = [local] * self.count
+        else:
+            parts = [self.gathered[r] for r in range(self.count)]
+        join = lambda *x: np.stack(x) if np.ndim(x[0]) == 0 else np.concatenate([np.asarray(v) for v in x])
+        return jax.tree.map(join, *parts)
+
+
+def test_uneven_population_over_three_processes(genomes, scene, expected, monkeypatch):
+    """5 genomes on 3 processes: `L = ceil(5/3) = 2` rows each, the last process evaluates genome 4 and
+    one padding row (a repeat of genome 0); every process ends with the 5 genomes' results, equal to
+    one `evaluate` of all 5 bit for bit (a genome's numbers do not depend on its batch,
+    `tests/test_replicas.py`), and the `Evaluation` keeps its types (`replicas` an int)."""
+    fake = FakeProcesses(3)
+    monkeypatch.setattr(cluster, "jax", fake)
+    monkeypatch.setattr(cluster, "multihost_utils", fake)
+    shares, real = {}, evaluation.evaluate
+
+    def local(mine, scene, n_devices=None, **replica_settings):  # each process's share, evaluated once
+        if fake.rank not in shares:
+            shares[fake.rank] = (np.array(mine), real(mine, scene, n_devices=n_devices, **replica_settings))
+        np.testing.assert_array_equal(mine, shares[fake.rank][0])
+        return shares[fake.rank][1]
+
+    monkeypatch.setattr(evaluation, "evaluate", local)
+    results = []
+    for _ in range(2):  # first every process sends its share, then each gathers all of them
+        for fake.rank in range(3):
+            results.append(cluster.evaluate(genomes, scene))
+    bits = genomes.astype(np.int8)
+    np.testing.assert_array_equal(shares[0][0], bits[0:2])
+    np.testing.assert_array_equal(shares[1][0], bits[2:4])
+    np.testing.assert_array_equal(shares[2][0], bits[[4, 0]])  # one padding row
+    for result in results[3:]:
+        jax.tree.map(np.testing.assert_array_equal, result, expected)
+    for result in results[3:]:
+        assert np.ndim(result.replicas) == 0 and result.replicas == expected.replicas, result.replicas
 
 
 def test_one_process_is_plain_evaluate(genomes, scene, expected):

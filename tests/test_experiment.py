@@ -18,7 +18,7 @@ import pytest
 from jaxgran.search import experiment, gradient_run, run_folder
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-FAST = ["--population", "6", "--runs", "2", "--set", "steps=2000", "--set", "record_start=1000"]
+FAST = ["--population", "6", "--runs", "2", "--set", "steps=2000", "--set", "record_start=1000"]  # sizes, not calibration
 
 
 def nsga2(out, generations, *extra, wait=True):
@@ -36,6 +36,7 @@ def generations_saved(out):
         return -1
 
 
+@pytest.mark.slow
 def test_kill_resume_and_extend_are_bit_identical(tmp_path):
     whole = nsga2(tmp_path / "whole", 6)
     assert whole.returncode == 0, whole.stderr

@@ -1,4 +1,10 @@
-"""Multi-frequency drive, the half-adder report, and contrast objectives."""
+"""Multi-frequency drive, the half-adder report, and contrast objectives.
+
+Provenance of the constants: rtol 1e-12 where the same numbers go through another code path (float64
+rounding of a few operations); rtol 1e-9 where a spectrum is read by `np.fft` instead of the run's own
+two-bin DFT (sums of 1500 terms in another order); the superposition thresholds are measured (in the
+test); the contrast data are hand-made with their answers worked out by hand.
+"""
 
 import json
 import subprocess
@@ -23,19 +29,22 @@ def test_sequential_outputs_are_the_gains_runs(short, random_genomes):
     assert (response.outputs[..., 0] == 0).all() and response.valid.all()
 
 
+@pytest.mark.slow
 def test_superposed_drive(short, random_genomes):
     """One tone superposed equals the sequential drive. Several tones: at a small amplitude the sheet is
     linear and the superposed trajectory is the sum of the single-tone ones (error ~ amplitude); at the
     paper's amplitude contacts open and close and the tones interact."""
     genome = random_genomes[0]
-    one = multifunction.respond(genome, short, frequencies=(7.0,))
-    alone = multifunction.respond(genome, short, frequencies=(7.0,), drive="sequential")
+    one = multifunction.respond(genome, short, frequencies=(7.0,), replicas=1)
+    alone = multifunction.respond(genome, short, frequencies=(7.0,), drive="sequential", replicas=1)
     np.testing.assert_array_equal(one.outputs, alone.outputs)
     error = {}
     for amplitude in (1e-5, short.amplitude):
         scene = short.replace(amplitude=amplitude)
         both, apart = multifunction.traces(genome, scene)[0], multifunction.traces(genome, scene, drive="sequential")
         error[amplitude] = np.abs(both - apart.sum(0))[1:].max() / np.abs(both[1:]).max()
+    # measured 1.1e-4 at 1e-5 (far below the rest overlap D - d0 = 5.5e-3: linear) and 0.76 at 1e-2
+    # (contacts open and close)
     assert error[1e-5] < 1e-3 and error[short.amplitude] > 0.1, error
 
 
@@ -43,7 +52,7 @@ def test_case_00_is_not_simulated_because_it_is_zero(short, random_genomes):
     """The shortcut: simulating 00 (no drive) gives an output at rounding level, far below any other."""
     tr = multifunction.traces(random_genomes[1], short)
     assert tr.shape == (1, 4, short.window)
-    assert np.abs(tr[0, 0]).max() < 1e-9 * np.abs(tr[0, 1:]).max()
+    assert np.abs(tr[0, 0]).max() < 1e-9 * np.abs(tr[0, 1:]).max()  # measured 6.7e-13: FIRE's residual force
 
 
 def test_traces_match_the_outputs(short, random_genomes):
@@ -84,19 +93,26 @@ def test_bad_input(short):
 
 
 def test_objectives(short, random_genomes):
-    """The default objective is the paper's AND-ness and XOR-ness; contrasts are the half adder's."""
-    genomes = random_genomes[:3]
-    out = jaxgran.evaluate(genomes, short)
-    np.testing.assert_array_equal(Objective()(genomes, short), np.stack([out.andness, out.xorness], -1))
-    report = multifunction.half_adder(multifunction.respond(genomes, short))
-    f = Objective(("AND", "XOR"), "contrast")(genomes, short)
-    np.testing.assert_allclose(f, [[r["carry_contrast_worst"], r["sum_contrast_worst"]] for r in report])
+    """The default objective is the paper's AND-ness `G11/((G01+G10)/2)` at w1 and XOR-ness
+    `((G01+G10)/2)/G11` at w2, written out here from `evaluate`'s gains; the contrast objective is the
+    worst-replica contrast, written out from `respond`'s replica outputs (carry: the lowest 11 over the
+    highest 00/01/10; sum: the lowest 01/10 over the highest 00/11)."""
+    genomes = random_genomes[:2]
+    g = jaxgran.evaluate(genomes, short).gains  # [G, F, 3], cases 01, 10, 11
+    paper = np.stack([g[:, 0, 2] / ((g[:, 0, 0] + g[:, 0, 1]) / 2), ((g[:, 1, 0] + g[:, 1, 1]) / 2) / g[:, 1, 2]], -1)
+    np.testing.assert_allclose(Objective()(genomes, short), paper, rtol=1e-12)
+    reps = multifunction.respond(genomes, short).replica_outputs  # [G, R, F, 4], cases 00, 01, 10, 11
+    carry = reps[:, :, 0, 3].min(1) / reps[:, :, 0, :3].max((1, 2))
+    total = reps[:, :, 1, 1:3].min((1, 2)) / reps[:, :, 1, [0, 3]].max((1, 2))
+    np.testing.assert_allclose(Objective(("AND", "XOR"), "contrast")(genomes, short), np.stack([carry, total], -1),
+                               rtol=1e-12)
     three = short.replace(frequencies=(7.0, 10.0, 13.0))
     assert Objective(("AND", "XOR", "XOR"), "gain").names(three) == ["andness", "xorness@10", "xorness@13"]
 
 
+@pytest.mark.slow
 def test_half_adder_cli():
-    genome = "011010011101000110101100101101"
+    genome = "011010011101000110101100101101"  # any valid genome (a fixed arbitrary one)
     cmd = [sys.executable, "-m", "jaxgran", "half-adder", genome, "--json", "--set", "steps=2000",
            "--set", "record_start=1000"]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)

@@ -1,4 +1,9 @@
-"""NSGA-II pieces against pymoo (non-dominated sorting) and DEAP (crowding distance)."""
+"""NSGA-II pieces against pymoo (non-dominated sorting) and DEAP (crowding distance).
+
+Provenance of the constants: seeds and sizes are arbitrary and fixed; statistical bounds are a number
+of binomial standard deviations (worked out where used); hypervolumes of small sets are worked out by
+hand; rtol 1e-12 against pymoo/DEAP is float64 rounding of sums of a few terms.
+"""
 
 import jax
 import numpy as np
@@ -78,15 +83,17 @@ def test_variation_statistics():
     state = nsga2.start(zeros, np.zeros((50, 2)))
     ask = jax.jit(lambda k, s, p: jax.vmap(lambda kk: nsga2.ask(kk, s, p))(jax.random.split(k, 400)))
     mutants = np.asarray(ask(key, state, nsga2.Params(crossover=0.0, bit_flip=0.05)))
-    assert abs(mutants.mean() - 0.05) < 0.003
+    assert abs(mutants.mean() - 0.05) < 0.003  # 600000 bits: binomial std 2.8e-4, so ~11 sigma
     half = np.concatenate([zeros[:25], 1 - zeros[25:]])
     children = np.asarray(ask(key, nsga2.start(half, np.zeros((50, 2))), nsga2.Params(0.2, 0.0)))
     mixed = (children.min(-1) != children.max(-1)).mean()  # only a crossover of unlike parents mixes
+    # crossover 0.2 x unlike parents 0.5, over 20000 children: binomial std 2.1e-3, so ~5 sigma
     assert abs(mixed - 0.2 * 0.5) < 0.01
 
 
 def test_hypervolume():
     assert hypervolume(np.array([[1.0, 1.0]])) == 1.0
+    # [0,2]x[0,1] and [0,1]x[0,2] overlap in [0,1]^2: 2 + 2 - 1; (0.5, 0.5) is dominated
     np.testing.assert_allclose(hypervolume(np.array([[2.0, 1.0], [1.0, 2.0], [0.5, 0.5]])), 3.0)
     assert hypervolume(np.array([[np.inf, 1.0], [-1.0, 2.0]])) == 0.0
 

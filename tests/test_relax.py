@@ -1,5 +1,10 @@
 """Gradient-relaxed design: exact at binary s, autodiff = central finite differences (float64); an
-unsound relaxation is flagged; polishing reaches a local optimum and keeps invalid designs invalid."""
+unsound relaxation is flagged; polishing reaches a local optimum and keeps invalid designs invalid.
+
+Provenance of the constants: rtol 1e-10/1e-12 where the same float64 numbers come by another path;
+the finite-difference steps h = 1e-5..1e-7 bracket the optimum of truncation (~h^2) against rounding
+(~eps/h), and 1e-4 is the agreement the best of them reaches (see the test); seeds, sizes and weights
+are arbitrary and fixed."""
 
 import json
 
@@ -16,12 +21,13 @@ from jaxgran.search.objectives import Objective
 
 def test_binary_s_equals_evaluate(short, random_genomes):
     genomes = random_genomes[:3]
-    out = jaxgran.evaluate(genomes, short)
+    out = jaxgran.evaluate(genomes, short, replicas=1)  # replica 0, the one trajectory the gradient follows
     relaxed = gradient.objectives(genomes.astype(float), short, log=False)
     np.testing.assert_allclose(np.asarray(relaxed.value), np.stack([out.andness, out.xorness], -1), rtol=1e-10)
     assert np.asarray(relaxed.ok).all()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("objective", [0, 1])
 def test_gradient_equals_finite_differences_full_protocol(objective):
     """The paper's protocol (1e4 steps): directional derivatives along random directions at interior
@@ -43,6 +49,7 @@ def test_gradient_equals_finite_differences_full_protocol(objective):
     assert np.min(errors, axis=0).max() < 1e-4, errors
 
 
+@pytest.mark.slow
 def test_relaxed_design_run_resumes(tmp_path, monkeypatch):
     """A run stopped after two Adam steps and resumed equals an uninterrupted one; designs are binary."""
     config = gradient_run.default_config(designs=2, steps=4, polish=1, scene={"steps": 1000, "record_start": 500})

@@ -90,7 +90,8 @@ def test_contact_model_comparison_evaluates_only_what_it_compares(tmp_path, monk
     compare = experiment_script("compare_contact_models")
     evaluated = []
 
-    def evaluate(genomes, scene):
+    def evaluate(genomes, scene, replicas):
+        assert replicas == 1  # both models on single trajectories
         evaluated.append(scene)
         ones = np.ones(len(genomes))
         return types.SimpleNamespace(andness=ones, xorness=ones, valid=ones > 0, exact_fallback=ones < 0)

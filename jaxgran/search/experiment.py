@@ -4,9 +4,10 @@ checkpointed every generation into a run folder of plain files, resumable bit fo
 Noise (docs/search.md, "Noise-aware search"): every driven case is chaotic for many materials, so one
 trajectory's objective is one draw from a distribution, and selection on single draws picks the lucky
 ones (the winner's curse). Here each new material is measured with `replicas` replicas; each material
-that survives a generation gets `replicas` more, up to `max_replicas` (dynamic resampling by age: the
-longer a material is trusted, the better it is measured), and its objectives are re-scored from all its
-replicas before the next selection. `objective="lcb"` selects on `mean - lcb_k * sem` instead of the
+that survives a generation on the first non-dominated front gets `replicas` more, up to `max_replicas`,
+unless its replicas already show it regular (dynamic resampling by rank and by noise, after Siegmund, Ng
+and Deb: the longer a material is trusted, the better it is measured, and only where noise can mislead
+selection), and its objectives are re-scored from all its replicas before the next selection. `objective="lcb"` selects on `mean - lcb_k * sem` instead of the
 mean. `replicas = max_replicas = 1` is the paper's protocol, the gecco2022 default. The cost unit is
 the replica-run: one material measured once (all its driven cases); `budget` stops a run at that many.
 
@@ -30,6 +31,7 @@ import numpy as np
 from tqdm import tqdm
 
 import jaxgran
+from jaxgran import measurement
 from jaxgran.search import nsga2, run_folder
 from jaxgran.search.hypervolume import hypervolume
 from jaxgran.search.objectives import Objective
@@ -117,16 +119,22 @@ class _Cache:
         return np.stack([self.scores[g.tobytes()][0] for g in genomes])
 
     def resample(self, genomes: np.ndarray, replicas: int, most: int) -> None:
-        """Give each sound genome of `genomes [n, L]` with fewer than `most` replicas `replicas` more
-        (capped at `most`), grouped by how many it gets."""
+        """Give each genome of `genomes [n, L]` that needs it `replicas` more replicas (capped at `most`),
+        grouped by how many it gets. A genome needs more while it is sound, has fewer than `most`, and
+        is either measured once (chaotic or not is unknown) or chaotic in a case (`measurement`'s
+        criterion): a regular material's replicas agree to ~1e-12, and more of them would buy nothing."""
         todo = {}
         for g in genomes:
             k = g.tobytes()
             n = len(self.values[k])
-            if self.sound[k] and n < most:
+            if self.sound[k] and n < most and (n < 2 or self._chaotic(k)):
                 todo.setdefault(min(replicas, most - n), {})[k] = g
         for extra, group in sorted(todo.items()):
             self.add(np.stack(list(group.values())), extra)
+
+    def _chaotic(self, key: bytes) -> bool:
+        floor = measurement.chaos_floor(self.scene, measurement.JITTER[self.scene.dtype])
+        return bool(measurement.replica_summary(self.values[key], 0, floor).chaotic.any())
 
     def arrays(self) -> dict:
         keys = list(self.values)
@@ -190,7 +198,8 @@ def _run(folder: run_folder.RunFolder) -> dict:
         f = cache.objectives(offspring.reshape(-1, length), r0)
         state = tell(keys, state, offspring, f.reshape(runs, mu, n_obj), params)
         population = np.asarray(state.population)
-        cache.resample(population.reshape(-1, length), r0, r_max)  # the survivors: more replicas, re-scored
+        front = np.asarray(jax.vmap(nsga2.non_dominated_rank)(state.objectives)) == 0
+        cache.resample(population[front], r0, r_max)  # the surviving front: more replicas, re-scored
         state = state._replace(objectives=jnp.asarray(
             cache.objectives(population.reshape(-1, length), r0).reshape(runs, mu, n_obj)))
         wall += time.perf_counter() - start
@@ -222,9 +231,9 @@ def _finish(out, config, genomes, objectives, simulated, cost, wall, cache) -> d
     names, labels = goal.names(sim), goal.labels(sim)
     valid = np.isfinite(objectives).all(-1)  # invalid individuals carry -inf objectives
     hv = np.array([[hypervolume(o, REFERENCE) for o in gen] for gen in objectives])
-    replicas = np.array([[[len(cache.values[g.tobytes()]) for g in run] for run in gen] for gen in genomes])
+    replicas = np.array([[len(cache.values[g.tobytes()]) for g in run] for run in genomes[-1]])  # [runs, mu]
     np.savez(out / "history.npz", genomes=genomes, objectives=objectives, valid=valid, hypervolume=hv,
-             simulated=simulated, replica_runs=cost, replicas=replicas)
+             simulated=simulated, replica_runs=cost, final_replicas=replicas)
     front = []
     for r in range(config["runs"]):
         f = objectives[-1, r]
@@ -234,10 +243,11 @@ def _finish(out, config, genomes, objectives, simulated, cost, wall, cache) -> d
             genome = "".join(map(str, genomes[-1, r, i]))
             if genome not in seen:
                 seen.add(genome)
-                _, sem = cache.scores[genomes[-1, r, i].tobytes()]
-                front.append({"run": r, "genome": genome, **{n: float(v) for n, v in zip(names, f[i])},
+                key = genomes[-1, r, i].tobytes()  # reported: the replica means (lcb selects on a bound)
+                mean, sem = (a[0] for a in goal.score(cache.values[key][None], np.array([cache.sound[key]])))
+                front.append({"run": r, "genome": genome, **{n: float(v) for n, v in zip(names, mean)},
                               **{f"{n}_sem": float(e) if np.isfinite(e) else None for n, e in zip(names, sem)},
-                              "replicas": int(replicas[-1, r, i])})
+                              "replicas": int(replicas[r, i])})
     (out / "front.json").write_text(json.dumps(front, indent=1, allow_nan=False))
     n_generations = len(genomes) - 1
     best = np.max(objectives[-1], axis=(0, 1))  # -inf: no valid individual

@@ -65,15 +65,15 @@ class Objective:
     def sample(self, genomes: np.ndarray, scene: Scene, replicas: int | None = None, first_replica=0,
                seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Replicas `first_replica, ...` of each genome `[G, N]`: `(values [G, R, F, K], sound [G])`, the
-        gains (`K = 3` driven cases) or the outputs (`K = 4` cases), and whether FIRE converged and every
-        run stayed finite. Samples of one genome from several calls may be pooled (`score`)."""
+        gains (`K = 3` driven cases) or the outputs (`K = 4` cases), and whether FIRE converged to a
+        stable minimum and every run stayed finite. Samples of one genome from several calls may be pooled (`score`)."""
         self.check(scene)
         settings = dict(replicas=replicas, seed=seed, first_replica=first_replica)
         if self.measure == "gain":
             out = evaluation.evaluate(genomes, scene, **settings)
-            return out.replica_gains, out.relaxation.converged & out.finite
+            return out.replica_gains, out.relaxation.converged & out.stable & out.finite
         out = multifunction.respond(genomes, scene, **settings)
-        return out.replica_outputs, out.converged & out.finite
+        return out.replica_outputs, out.valid
 
     def score(self, values: np.ndarray, sound: np.ndarray, k: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Objectives and their standard errors `[G, M]` from replica samples `values [G, R, F, K]`.

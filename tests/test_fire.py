@@ -1,0 +1,125 @@
+"""FIRE as an `(init_fn, step_fn)` pair: stepped by hand it is `relax_fn`, its defaults follow the
+stiffness, its minima are minima of the energy, and gecco2022's list is checked beyond the table."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxgran
+from jaxgran import physics, spectra
+from jaxgran.evaluation import relax
+
+ATOL = {"float64": 1e-13, "float32": 1e-5}  # of relaxed positions, in a differently compiled loop
+GENOMES = np.vstack([np.random.default_rng(7).integers(0, 2, (3, 30)), np.zeros(30, int), np.ones(30, int)])
+
+
+def assert_relaxations_equal(a: physics.Relaxation, b: physics.Relaxation):
+    for name in physics.Relaxation._fields:
+        np.testing.assert_array_equal(np.asarray(getattr(a, name)), np.asarray(getattr(b, name)), err_msg=name)
+
+
+@pytest.mark.parametrize("dtype", ["float64", "float32"])
+def test_stepping_by_hand_is_relax(dtype):
+    """`step_fn` in a Python loop for `n` steps is `relax_fn` capped at `n` steps, and to the end it is
+    `relax_fn`, bit for bit. In a `lax.scan` that records the residuals, past the end (stopped materials
+    stay put), it is `relax_fn` to rounding: XLA compiles a scan's body differently (measured: positions
+    apart by 1e-21 after one step, by up to ~1e-16 at the end)."""
+    scene = jaxgran.physical(dtype=dtype)
+    k = physics.stiffness(GENOMES.T.astype(dtype), scene)
+    init_fn, step_fn = physics.fire_fn(scene)
+    step = jax.jit(step_fn)
+    state = jax.jit(init_fn)(k)
+    assert state.position.dtype == dtype and state.position.shape == (30, 2, len(GENOMES))
+    n = 50  # fewer than any material needs (float32: 90-190 steps)
+    for _ in range(n):
+        state = step(state)
+    capped = jax.jit(physics.relax_fn(scene.replace(fire_max_steps=n)))(k)
+    assert (np.asarray(capped.steps) == n).all()
+    assert_relaxations_equal(physics.fire_relaxation(scene, state), capped)
+
+    while np.asarray(physics.fire_running(scene, state)).any():
+        state = step(state)
+    full = jax.jit(physics.relax_fn(scene))(k)
+    assert np.asarray(full.converged).all()
+    assert_relaxations_equal(physics.fire_relaxation(scene, state), full)
+
+    length = int(np.asarray(full.steps).max()) + 10
+    scan = jax.jit(lambda s: jax.lax.scan(lambda s, _: (step_fn(s), s.residual), s, length=length))
+    last, residuals = scan(init_fn(k))
+    assert residuals.shape == (length, len(GENOMES))
+    scanned = physics.fire_relaxation(scene, last)
+    assert np.asarray(scanned.converged).all()
+    np.testing.assert_allclose(np.asarray(scanned.position), np.asarray(full.position), rtol=0, atol=ATOL[dtype])
+    np.testing.assert_array_equal(np.asarray(residuals)[np.asarray(scanned.steps), range(len(GENOMES))],
+                                  np.asarray(scanned.residual))
+
+
+def stiffness_scene(ratio: float) -> jaxgran.Scene:
+    """k_soft = 1, k_stiff = `ratio`, default FIRE; the driven runs' dt scaled like FIRE's (`sqrt(10/ratio)`,
+    below the velocity-Verlet limit); at most 10^4 FIRE steps (all converge in ~300-5000)."""
+    dt = jaxgran.physical().time_step * min(1.0, np.sqrt(10 / ratio))
+    return jaxgran.physical(k_stiff=float(ratio), dt=dt, fire_max_steps=10_000)
+
+
+@pytest.fixture(scope="module")
+def paper_all_stiff_steps():
+    return relax(GENOMES[-1], jaxgran.physical())[0].steps[0]
+
+
+@pytest.mark.parametrize("ratio", [1, 10, 100, 1000])
+def test_default_fire_converges_to_minima_at_every_stiffness_ratio(ratio, paper_all_stiff_steps):
+    """The default `fire_dt0` (~1/sqrt(k_max)) and tolerance (~k_max) relax every genome to a minimum.
+
+    Measured: ~270-540 steps at ratios 1 and 10, ~300-1600 at 100, ~570-4900 at 1000. With the authors'
+    unscaled dt0 FIRE never converges at 100 (residuals 0.4-3.5 after 10^4 steps) and reaches NaN at 1000;
+    with the unscaled tolerance 1e-11 the float64 residual floor (all-stiff ~2.4e-11 at 100, mixed
+    ~1e-10 at 1000) stops it. The all-stiff material is the paper's all-stiff one with every stiffness
+    times `ratio/10`: with both scalings FIRE takes the same steps.
+    """
+    scene = stiffness_scene(ratio)
+    relaxed, frequencies = relax(GENOMES, scene)
+    assert relaxed.converged.all(), (relaxed.steps, relaxed.residual)
+    assert relaxed.steps[-1] == paper_all_stiff_steps
+    assert np.asarray(spectra.stable(frequencies)).all()
+    # the residual again, independently: -grad of the energy over every pair (jax-md soft_sphere)
+    k = physics.stiffness(GENOMES.T.astype(float), scene)
+    first = physics.Stiffness(jnp.moveaxis(k.pair, -1, 0), jnp.moveaxis(k.wall, -1, 0))
+    gradient = jax.jit(jax.vmap(jax.grad(physics.energy_fn(scene))))(jnp.asarray(relaxed.position), first)
+    residual = np.abs(np.asarray(gradient)).sum(axis=(1, 2))
+    np.testing.assert_allclose(residual, relaxed.residual, rtol=0.02)
+    assert (residual < 1.02 * scene.fire_tol).all(), residual
+
+
+def test_default_fire_step_is_the_authors_at_their_stiffnesses():
+    """dt0 = 0.01*D*sqrt(10/11) and tolerance 1e-11 exactly at k_soft = 1, k_stiff = 10; scaled with k_max."""
+    paper = jaxgran.physical()
+    assert paper.fire_dt_initial == 0.01 * paper.diameter * np.sqrt(10 / 11) and paper.fire_tol == 1e-11
+    stiff = stiffness_scene(1000)
+    np.testing.assert_allclose(stiff.fire_dt_initial, paper.fire_dt_initial / 10, rtol=1e-15)
+    np.testing.assert_allclose(stiff.fire_tol, 100 * paper.fire_tol, rtol=1e-15)
+    assert stiff.replace(fire_dt0=1e-3).fire_dt_initial == 1e-3
+
+
+def test_gecco2022_list_beyond_the_lattice_bonds_is_checked():
+    """With `verlet_cutoff*D` past the second neighbours (`sqrt(3)*d0`, cutoff 1.64), the authors' FIRE list
+    holds pairs outside the lattice bonds: FIRE over the bonds reports every material `unproven`, and
+    `relax` re-runs them with all pairs, so its result is the all-pairs emulation's, bit for bit. The two
+    genomes (found among 4000 random ones) are rearranged until second neighbours touch: without the
+    all-pairs re-run their relaxed positions would be off by ~0.1."""
+    genomes = np.array([[int(c) for c in g] for g in ("111011101101001101011111001111",
+                                                      "110010101111011111111111011001")])
+    genomes = np.vstack([genomes, GENOMES[:2]])
+    scene = jaxgran.gecco2022(verlet_cutoff=1.8)
+    checked = relax(genomes, scene)[0]
+    exact = relax(genomes, scene.replace(candidate_shells=None))[0]
+    assert checked.unproven.all() and not exact.unproven.any()
+    assert_relaxations_equal(checked._replace(unproven=exact.unproven), exact)
+    bonds_only = physics.relax_fn(scene)(physics.stiffness(genomes.T.astype(float), scene))
+    missed = np.abs(np.moveaxis(np.asarray(bonds_only.position), -1, 0) - exact.position).max(axis=(1, 2))
+    assert (missed[:2] > 0.05).all(), missed
+    # the check is that of the list's build: no pair outside the bonds is that close below 1.64
+    k = physics.stiffness(GENOMES.T.astype(float), scene)
+    for cutoff, outside in ((1.2, False), (1.6, False), (1.7, True)):
+        state = physics.fire_fn(scene.replace(verlet_cutoff=cutoff))[0](k)
+        assert (np.asarray(state.contacts.unproven) == outside).all(), cutoff
