@@ -77,6 +77,7 @@ def _records(result, scene: Scene) -> list[dict]:
                            "residual": float(result.relaxation.residual[i])},
             "stable": bool(result.stable[i]),
             "finite": bool(result.finite[i]),
+            "resolved": bool(result.resolved[i]),
             "exact_fallback": bool(result.exact_fallback[i]),
             "valid": bool(result.valid[i]),
         })

@@ -47,10 +47,12 @@ class Evaluation(NamedTuple):
       minimum (`spectra.stable`).
     relaxation: `physics.Relaxation` of the FIRE runs (positions `[G, N, 2]`, converged, steps, residual,
       unproven: a contact outside the lattice bonds may have formed, so FIRE was re-run with all pairs).
-    finite: bool `[G]`, every driven run stayed finite.
+    finite: bool `[G]`, every driven run stayed finite; resolved: bool `[G]`, the float type resolved the
+      output's motion in every run (float32 may not, for tiny motions: `physics.DriveResult`).
     exact_fallback: bool `[G]`, some driven run was re-run with all pairs (the lattice-shell shortcut unproven).
     rebuilds: int `[G, R, F, 3]`, Verlet-list rebuilds per run (gecco2022 model; 0 otherwise).
-    valid: bool `[G]`: relaxation converged to a stable minimum, runs finite, objectives finite and positive.
+    valid: bool `[G]`: relaxation converged to a stable minimum, runs finite and resolved, objectives finite
+      and positive.
     """
 
     genomes: np.ndarray
@@ -68,6 +70,7 @@ class Evaluation(NamedTuple):
     stable: np.ndarray
     relaxation: physics.Relaxation
     finite: np.ndarray
+    resolved: np.ndarray
     exact_fallback: np.ndarray
     rebuilds: np.ndarray
     valid: np.ndarray
@@ -134,12 +137,13 @@ def _materials(s, scene: Scene):
 def _runs(scene: Scene, s, r, w, amplitudes, bin0):
     """Driven runs, one per item: materials `s [M, N]`, starting positions `r [M, N, 2]`, tones and
     their DFT bins `w, bin0 [M, F]`, `amplitudes [M, 2]`. Returns complex bins `[M, F, 2]`, unproven
-    contacts, finite and list rebuilds `[M]`."""
+    contacts, finite, list rebuilds and resolved (the dtype resolved the output) `[M]`."""
     last = lambda a: jnp.moveaxis(a, 0, -1)
     out = physics.drive_fn(scene)(last(r), physics.stiffness(last(s), scene), last(w), last(amplitudes),
                                   last(bin0))
     first = lambda a: jnp.moveaxis(a, -1, 0)
-    return first(out.bins), first(out.contacts.unproven), first(out.finite), first(out.contacts.rebuilds)
+    return (first(out.bins), first(out.contacts.unproven), first(out.finite), first(out.contacts.rebuilds),
+            first(out.resolved))
 
 
 @functools.partial(jax.jit, static_argnums=(1, 2))
@@ -188,12 +192,14 @@ def relax(genomes, scene: Scene | None = None, n_devices: int | None = None):
 
 class Runs(NamedTuple):
     """Driven runs of `G` materials, `T` each: complex DFT bins `[G, T, F, 2]` (two per tone), finite,
-    exact_fallback (re-run with all pairs) `[G, T]`, Verlet-list rebuilds `[G, T]` (numpy)."""
+    exact_fallback (re-run with all pairs), Verlet-list rebuilds, resolved (the float type resolved the
+    output's motion, `physics.DriveResult`) `[G, T]` (numpy)."""
 
     bins: np.ndarray
     finite: np.ndarray
     exact_fallback: np.ndarray
     rebuilds: np.ndarray
+    resolved: np.ndarray
 
 
 def drive(bits: np.ndarray, positions: np.ndarray, plan: measurement.DrivePlan, scene: Scene,
@@ -213,13 +219,13 @@ def drive(bits: np.ndarray, positions: np.ndarray, plan: measurement.DrivePlan, 
     items = [np.repeat(np.asarray(bits).astype(scene.dtype), t, axis=0), positions.reshape(g * t, -1, 2),
              per_run(plan.w), per_run(plan.amplitudes), per_run(plan.bin0)]
     call = lambda sc: (lambda *a: _drive_batch(*a, sc, n_dev))
-    bins, unproven, finite, rebuilds = _blocks(call(scene), items, RUN_CHUNK, n_dev)
+    bins, unproven, finite, rebuilds, resolved = _blocks(call(scene), items, RUN_CHUNK, n_dev)
     if unproven.any():
         (ri,) = np.nonzero(unproven)
         exact = _blocks(call(scene.replace(candidate_shells=None)), [a[ri] for a in items], EXACT_RUN_CHUNK, n_dev)
-        bins[ri], finite[ri], rebuilds[ri] = exact[0], exact[2], exact[3]
+        bins[ri], finite[ri], rebuilds[ri], resolved[ri] = exact[0], exact[2], exact[3], exact[4]
     shaped = lambda a: a.reshape((g, t) + a.shape[1:])
-    return Runs(shaped(bins), shaped(finite), shaped(unproven), shaped(rebuilds))
+    return Runs(shaped(bins), shaped(finite), shaped(unproven), shaped(rebuilds), shaped(resolved))
 
 
 def replica_settings(scene: Scene, replicas: int | None = None, jitter: float | None = None) -> tuple[int, float]:
@@ -285,9 +291,10 @@ def evaluate(genomes, scene: Scene | None = None, n_devices: int | None = None, 
     finite = runs.finite.all(-1)
     objectives_ok = np.isfinite(and_) & np.isfinite(xor_) & (and_ > 0) & (xor_ > 0)
     stable = np.asarray(spectra.stable(freqs))
-    valid = np.asarray(relaxed.converged) & stable & finite & objectives_ok
+    resolved = runs.resolved.all(-1)
+    valid = np.asarray(relaxed.converged) & stable & finite & resolved & objectives_ok
     return Evaluation(bits, and_, xor_, measurement.gateness_sem(replica_gains[:, :, 0], "AND"),
                       measurement.gateness_sem(replica_gains[:, :, -1], "XOR"), stats.mean, stats.std,
-                      replica_gains, stats.chaotic, replicas, band, np.asarray(freqs), stable, relaxed, finite,
+                      replica_gains, stats.chaotic, replicas, band, np.asarray(freqs), stable, relaxed, finite, resolved,
                       runs.exact_fallback.any(-1), runs.rebuilds.reshape(g, replicas, f, len(measurement.DRIVEN)),
                       valid)

@@ -29,7 +29,7 @@ class Response(NamedTuple):
     """Outputs of `G` genomes at `F` tones, `R` replicas: `replica_outputs [G, R, F, 4]` (cases
     `CASES`), their mean `outputs` and sample std `outputs_std [G, F, 4]` (NaN for one replica); per
     genome `converged` (FIRE), `finite` (every run), `exact_fallback` (some run re-run with all pairs),
-    `valid` (converged to a stable minimum, every run and output finite). `frequencies [F]`, `drive` as asked."""
+    `valid` (converged to a stable minimum, every run finite and resolved, every output finite). `frequencies [F]`, `drive` as asked."""
 
     genomes: np.ndarray
     frequencies: np.ndarray
@@ -71,7 +71,8 @@ def respond(genomes, scene: Scene | None = None, frequencies=None, drive: str = 
     per_case = np.concatenate([np.zeros(driven.shape[:-1] + (1,)), driven], axis=-1)  # case 00 reads 0
     stats = measurement.replica_summary(per_case, 1, measurement.chaos_floor(scene, jitter))
     finite = runs.finite.all(-1)
-    valid = relaxed.converged & np.asarray(spectra.stable(freqs)) & finite & np.isfinite(per_case).all((1, 2, 3))
+    valid = (relaxed.converged & np.asarray(spectra.stable(freqs)) & finite & runs.resolved.all(-1)
+             & np.isfinite(per_case).all((1, 2, 3)))
     return Response(bits, np.array(scene.frequencies), drive, stats.mean, stats.std, per_case,
                     relaxed.converged, finite, runs.exact_fallback.any(-1), valid)
 

@@ -197,8 +197,8 @@ def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
 
     `-grad` of `energy_fn` restricted to the pairs of `table` (where `mask`), written out: each pair
     is computed once, and each disk sums its pairs through the static `table.incidence`.
-    `once`: make XLA keep to that on CPU (`_computed_once`; 2.4x faster forces, same values but for the
-    rounding of fused multiply-adds).
+    `once`: make XLA keep to that on CPU (`_computed_once`: the paper's sheet's forces 2.4x faster, the
+    same values but for the rounding of fused multiply-adds).
     `frame`: a `Frame` of the same batch: `R` are then offsets from its origin, and each pair's overlap is
     its exact rest overlap less the change `(2 d0.du + du.du) / ((|d0 + du| + |d0|) D)` of separation
     `d0 + du`, so its rounding is that of the offsets, not of the positions.
@@ -243,8 +243,9 @@ def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
 def _computed_once(a: Array, key: Array) -> Array:
     """`a`, computed once before its uses. XLA's CPU fusion copies an elementwise producer into each
     consumer that gathers from it, so `force_fn`'s incidence sum would compute every pair's force (a
-    square root and a division) once per disk and component that reads it, 4.6x the work
-    (benchmarks/profile_drive.py). Fusion does not cross a conditional; both branches return `a`, and
+    square root and a division) once per disk and component that reads it (on the paper's sheet 180
+    slots x 2 components for 78 pairs: 4.6x the work). Fusion does not cross a conditional; both
+    branches return `a`, and
     its predicate reads an element of `key`, an input already at hand (not of `a`, which would make its
     producers feed a second consumer)."""
     if a.size == 0 or key.size == 0:
@@ -333,10 +334,9 @@ def track(scene: Scene, c: Contacts, r: Array, table: PairTable, others: "Unlist
           frame: Optional[Frame] = None) -> Contacts:
     """Update the record after a move to `r` (offsets, in `frame`); the gecco2022 list rebuilds after a
     whole skin's move (computed only in the steps where some run of the batch rebuilds)."""
-    u = r - c.reference
+    move = jnp.linalg.norm(r - c.reference, axis=1)
     if scene.contact_model != "gecco2022":
-        return c._replace(max_move=jnp.maximum(c.max_move, jnp.linalg.norm(u, axis=1)))
-    move = jnp.linalg.norm(u, axis=1)
+        return c._replace(max_move=jnp.maximum(c.max_move, move))
     rebuild = jnp.max(move, axis=0) >= scene.verlet_skin * scene.diameter
 
     def rebuilt(c: Contacts) -> Contacts:
@@ -583,7 +583,7 @@ def relax_fn(scene: Scene) -> Callable[[Stiffness], Relaxation]:
 
 
 # ---- driven run ----------------------------------------------------------------------------------
-RESOLUTION = 10.0  # `DriveResult.resolved`: the output's amplitude spans this many roundings of a separation
+RESOLUTION = 10.0  # `DriveResult.resolved`: the output's spectrum spans this many roundings eps*D
 
 
 class DriveState(NamedTuple):
@@ -670,10 +670,14 @@ def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Opt
 class DriveResult(NamedTuple):
     """Driven runs: the two DFT bins around each drive frequency (complex `[F, 2, *B]`), the contact
     record (positions as `DriveState`'s), positions and velocities (`[N, 2, *B]`) at the end, whether
-    each run stayed finite and whether its dtype resolved its output (`[*B]`: the output's spectrum at
-    the larger bin is at least `RESOLUTION` roundings `eps*D` of a separation near contact; float32 at
-    drive amplitudes below about 1e-6 D), and the output disk's x over the recorded window
-    (`[window, *B]`, when asked for)."""
+    each run stayed finite and whether its dtype resolved its output (`[*B]`), and the output disk's x
+    over the recorded window (`[window, *B]`, when asked for).
+
+    Resolved: the output's spectrum at the larger bin is at least `RESOLUTION` roundings `eps*D` of a
+    separation near contact, 1.3e-7 in float32 (float64: any nonzero output). Measured on the paper's
+    sheet, float32 against float64 from the same rest state: gains within 1.5e-3 (worst) and 1e-4
+    (median) just above it, 3e-5 and 4e-6 ten to a hundred times above it; drives below about 1e-6 D leave
+    most float32 outputs unresolved, with errors of percent."""
 
     bins: Array
     contacts: Contacts
@@ -723,6 +727,7 @@ def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, di
         origin_out = jnp.asarray(r0, precise)[out, 0]
         w = jnp.asarray(w, precise)
         bins = jnp.stack([bin0, bin0 + 1], axis=1)  # [F, 2, *B]
+        batch = bins.shape[2:]
 
         def trig(n):
             """sin and cos of the tones' phases `[M, F, *B]` and cos and sin of the DFT's `[M, F, 2, *B]`
@@ -732,15 +737,14 @@ def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, di
             dft = dft.astype(precise)
             return jnp.sin(tone), jnp.cos(tone), jnp.cos(dft), jnp.sin(dft)
 
-        offset_in_segment = jnp.arange(seg)
-        table = trig(offset_in_segment)[:2] + trig(offset_in_segment + start)[2:]
+        in_segment = jnp.arange(seg)
+        table = None if direct_phases else trig(in_segment)[:2] + trig(in_segment + start)[2:]
 
         def phases(n0, length: int):
             """`(anchor, rows)`: the phases at step `n0` and of the segment's `length` steps from it."""
-            if direct_phases:
-                one, nil = jnp.ones_like(table[0][0]), jnp.zeros_like(table[0][0])
-                return (nil, one, jnp.ones_like(table[2][0]), jnp.zeros_like(table[2][0])), \
-                    trig(n0 + jnp.arange(length))
+            if direct_phases:  # anchors at phase zero, the rows every step's own
+                tone, dft = jnp.zeros(w.shape, precise), jnp.zeros(bins.shape, precise)
+                return (tone, tone + 1, dft + 1, dft), trig(n0 + jnp.arange(length))
             return tuple(a[0] for a in trig(n0[None])), tuple(a[:length] for a in table)
 
         def segment(carry, n0, length: int, recording: bool):
@@ -773,7 +777,7 @@ def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, di
             else:
                 group = jax.checkpoint(lambda cr, n0s: jax.lax.scan(body, cr, n0s))
                 carry, trace = jax.lax.scan(group, carry, starts.reshape(-1, remat // seg))
-            traces = [] if trace is None else [trace.reshape((-1,) + trace.shape[trace.ndim - len(bin0.shape[1:]):])]
+            traces = [] if trace is None else [trace.reshape((-1,) + batch)]
             if tail:
                 carry, last_trace = segment(carry, jnp.asarray(first + full * seg), tail, recording)
                 traces += [] if last_trace is None else [last_trace]

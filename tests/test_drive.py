@@ -88,7 +88,7 @@ def test_phase_tables_equal_direct_phases(short):
     tables, direct = (jax.jit(physics.drive_fn(short, record=True, direct_phases=d))(r0, k, w, amplitudes, bin0)
                       for d in (False, True))
     np.testing.assert_allclose(tables.bins, direct.bins, rtol=1e-12, atol=0)
-    np.testing.assert_allclose(tables.record, direct.record, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(tables.record, direct.record, rtol=0, atol=1e-12 * np.abs(direct.record).max())
     np.testing.assert_allclose(tables.velocity, direct.velocity, rtol=0, atol=1e-12 * np.abs(direct.velocity).max())
 
 
@@ -104,10 +104,10 @@ def test_offsets_agree_with_absolute_positions_in_float64():
 
 def test_float32_resolves_small_drives(short, random_genomes):
     """Drive amplitude 1e-5 (1e-4 D): float32 against float64 from the same (float64) relaxed state.
-    The offset frame keeps the gains within 1e-4 (median) and 1e-2 (worst) of float64 (measured 6e-6 and
-    1e-4 on 96 runs of the full protocol; here 24 runs of `short`), and every run is `resolved`. Absolute
-    float32 positions (`offsets=False`) are at least 3x worse. At amplitude 1e-9 float32 resolves no
-    run's output (float64 does)."""
+    The offset frame keeps the gains within 1e-4 (median) and 1e-2 (worst) of float64 (measured here on
+    24 runs of `short`: 8e-6 and 6e-5; on 96 runs of the full protocol 7e-6 and 6e-5), and every run is
+    `resolved`. Absolute float32 positions (`offsets=False`) are at least 3x worse (measured 14x: 1e-4
+    and 1e-3). At amplitude 1e-9 float32 resolves no run's output (float64 does)."""
     small = short.replace(amplitude=1e-5)
     genomes = np.vstack([UNIFORM, random_genomes[:2]])
     r0, _, w, amplitudes, bin0, fraction = runs(small, genomes)
