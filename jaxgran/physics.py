@@ -606,7 +606,7 @@ class DriveFns(NamedTuple):
 
 
 def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Optional[bool] = None) -> DriveFns:
-    """Driven velocity-Verlet runs (SPEC.md section 4) of materials `k` at rest at `r0 [N, 2, *B]`.
+    """Driven velocity-Verlet runs (docs/protocol.md, section 4) of materials `k` at rest at `r0 [N, 2, *B]`.
 
     jax-md style (`simulate.nve`): pure, jittable functions of a `DriveState`.
     - `init_fn(u0=None) -> DriveState`: at rest, displaced from `r0` by `u0 [N, 2, *B]` (default none;
@@ -690,7 +690,7 @@ class DriveResult(NamedTuple):
 
 def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, direct_phases: bool = False,
              offsets: Optional[bool] = None) -> Callable:
-    """Driven velocity-Verlet runs exactly as SPEC.md section 4, with `F` superposed tones: `drive`,
+    """Driven velocity-Verlet runs exactly as docs/protocol.md section 4, with `F` superposed tones: `drive`,
     stepped in `jax.lax.scan`.
 
     Returns `run(r0 [N,2,*B], k: Stiffness, w [F,*B], amplitudes [2,*B], bin0 [F,*B], u0=None) ->

@@ -2,7 +2,7 @@
 
 A `Scene` holds every constant of the simulated experiment (geometry, contact law, driven protocol,
 FIRE relaxation, contact model and float type). Its defaults are the values measured on the authors'
-simulator (`shared/SPEC.md`). Derived quantities (disk diameter, box, time step, DFT bins) are
+simulator (docs/protocol.md). Derived quantities (disk diameter, box, time step, DFT bins) are
 properties, so a Scene is fully described by its fields and is hashable: it is the static argument of
 every jitted function.
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran import evaluation, measurement
+from jaxgran import measurement
 
 # Measured on the authors' simulator (github AtoosaParsa/gecco-2022 at 342037e, folder AND-XOR), float64,
 # relaxed positions nudged by 1e-13 D: G11 and G01 at w = 10 of this genome move by percent, G10 by 1e-13.
