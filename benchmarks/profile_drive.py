@@ -32,11 +32,11 @@ import jaxgran
 
 jaxgran.configure()
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
+import jax
+import jax.numpy as jnp
 
-from jaxgran import measurement, physics  # noqa: E402
-from jaxgran.scene import sheet  # noqa: E402
+from jaxgran import measurement, physics
+from jaxgran.scene import sheet
 
 
 def batch(scene, runs: int, seed: int = 0):
@@ -74,8 +74,17 @@ def per_step_guard(scene):
     return run
 
 
+def used(run):
+    """`run` returning what `evaluate` reads (so that XLA keeps the contact proof)."""
+
+    def outputs(*args):
+        out = run(*args)
+        return out.bins, out.contacts.unproven
+
+    return outputs
+
+
 def variants(scene):
-    used = lambda fn: (lambda *a: (lambda out: (out.bins, out.contacts.unproven))(fn(*a)))
     other = scene.dtype == "float64"  # the force path the dtype does not take by default
     return {
         "default": used(physics.drive_fn(scene)),
@@ -156,7 +165,8 @@ def main():
     scene = jaxgran.physical(steps=args.steps, record_start=args.steps // 2, dtype=args.dtypes[0])
     ops, total, count = op_profile(scene, args.runs[0])
     print(f"\nXLA ops of the default ({args.dtypes[0]}, {args.runs[0]} runs): {total:.1f} us per step in "
-          f"{count:.1f} ops per step (profiled)\n\n| op | us / step |\n|---|---|")
+          f"{count:.1f} ops per step (profiled; each op of the unrecorded and the recorded loop runs in half "
+          f"the steps, its time averaged over all)\n\n| op | us / step |\n|---|---|")
     for name, us in ops:
         print(f"| {name} | {us:.2f} |")
     print("\nPhase drift over 5000 steps, largest |error| of sin(w*n*dt) (w = 10):\n\n"

@@ -3,8 +3,8 @@
     python benchmarks/scaling.py [--sizes 6x5 12x10 24x20] [--batches 1 8 64 500] [--repeats 1]
 
 Lattices larger than the paper's use `jaxgran.scene.sheet` (ports placed by the paper's rule). Each row
-times one `evaluate` call (one batch, `chunk=None`) after a compile of the same shape; "runs" = genomes x 6
-driven runs; the curve is why `evaluate` splits populations into chunks (`evaluation.CHUNK`). Prints a
+times one `evaluate` call (one replica; fixed per-device chunks, `evaluation.RUN_CHUNK`) after a compile of the same shape; "runs" = genomes x 6
+driven runs; the curve is how the cost grows with batch and sheet size. Prints a
 markdown table and writes `scaling.png` to --out.
 """
 
@@ -22,11 +22,11 @@ from jaxgran.scene import sheet  # noqa: E402
 
 
 def timed(genomes, scene, devices, repeats):
-    jaxgran.evaluate(genomes, scene, n_devices=devices, chunk=None)  # compile this shape
+    jaxgran.evaluate(genomes, scene, n_devices=devices, replicas=1)  # compile this shape
     best = np.inf
     for _ in range(repeats):
         start = time.perf_counter()
-        out = jaxgran.evaluate(genomes, scene, n_devices=devices, chunk=None)
+        out = jaxgran.evaluate(genomes, scene, n_devices=devices, replicas=1)
         best = min(best, time.perf_counter() - start)
     return best, out
 

@@ -252,8 +252,7 @@ def _computed_once(a: Array, key: Array) -> Array:
         return a
 
     def barrier(a):
-        first = key.reshape(-1)[0]
-        return jax.lax.cond(first == first, lambda a: a, lambda a: a + 0, a)
+        return jax.lax.cond(jnp.isnan(key.reshape(-1)[0]), lambda a: a + 0, lambda a: a, a)
 
     return jax.lax.platform_dependent(a, cpu=barrier, default=lambda a: a)
 
@@ -635,7 +634,8 @@ def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Opt
     dt, drag, mass = scene.time_step, scene.drag, scene.mass
     origin = jnp.asarray(r0, _precise(dtype))
     frame = offset_frame(scene, origin, table, others, dtype) if offsets else None
-    seen = (lambda u: u) if offsets else (lambda u, base=origin.astype(dtype): base + u)  # what forces see
+    base = None if offsets else origin.astype(dtype)
+    seen = (lambda u: u) if offsets else (lambda u: base + u)  # the positions the forces see
     is_input = np.zeros((scene.n_disks, 2) + (1,) * (origin.ndim - 2), bool)
     is_input[list(scene.input_disks)] = True
     amplitudes = jnp.asarray(amplitudes, dtype)

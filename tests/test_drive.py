@@ -70,8 +70,9 @@ def test_initial_offset(short):
     run = jax.jit(physics.drive_fn(scene))
     plain = run(r0, k, w, amplitudes, bin0)
     u0 = np.zeros_like(r0)
+    inputs_only = u0 + 1e-3 * np.isin(np.arange(30), scene.input_disks)[:, None, None]
     for name, result in (("zeros", run(r0, k, w, amplitudes, bin0, u0)),
-                         ("inputs only", run(r0, k, w, amplitudes, bin0, u0 + 1e-3 * np.isin(np.arange(30), scene.input_disks)[:, None, None]))):
+                         ("inputs only", run(r0, k, w, amplitudes, bin0, inputs_only))):
         for field in ("bins", "position", "velocity"):
             np.testing.assert_array_equal(getattr(result, field), getattr(plain, field), err_msg=f"{name}: {field}")
     moved = u0.copy()
@@ -114,7 +115,7 @@ def test_float32_resolves_small_drives(short, random_genomes):
     s = np.repeat(genomes.T, 6, axis=-1).astype(float)
     gains = {}
     for name, scene, kw in (("float64", small, {}), ("float32", small.replace(dtype="float32"), {}),
-                            ("plain float32", small.replace(dtype="float32"), dict(offsets=False))):
+                            ("plain float32", small.replace(dtype="float32"), {"offsets": False})):
         result = jax.jit(physics.drive_fn(scene, **kw))(r0, physics.stiffness(s.astype(scene.dtype), scene), w,
                                                        amplitudes, bin0)
         assert np.asarray(result.resolved).all() and np.asarray(result.finite).all(), name
@@ -154,8 +155,8 @@ def proofs(scene, r, max_move):
     (linear, exact)."""
     table = physics.candidate_pairs(scene)
     contacts = physics.contacts_at(scene, r, table)._replace(max_move=max_move)
-    return tuple(np.asarray(physics.close_segment(scene, physics.unlisted_pairs(scene, table, exact), contacts, r).unproven)
-                 for exact in (False, True))
+    others = (physics.unlisted_pairs(scene, table, exact) for exact in (False, True))
+    return tuple(np.asarray(physics.close_segment(scene, o, contacts, r).unproven) for o in others)
 
 
 def test_linear_proof_implies_the_exact_one():
@@ -187,13 +188,14 @@ def test_gecco2022_list_check_covers_the_exact_one():
     scene = jaxgran.gecco2022()
     table = physics.candidate_pairs(scene)
     rng = np.random.default_rng(1)
-    r = physics.lattice(scene)[..., None] + rng.normal(0, 1, (30, 2, 400)) * np.geomspace(1e-3, 0.3, 400) * scene.diameter
+    spread = np.geomspace(1e-3, 0.3, 400) * scene.diameter
+    r = physics.lattice(scene)[..., None] + rng.normal(0, 1, (30, 2, 400)) * spread
     linear, exact = (np.asarray(physics.contacts_at(scene, r, table, physics.unlisted_pairs(scene, table, e)).unproven)
                      for e in (False, True))
     assert not (exact & ~linear).any() and exact.any() and (~exact).any()
 
 
-@pytest.mark.parametrize("changes", [dict(dphi=0.2), dict(amplitude=0.03, guard_interval=500)],
+@pytest.mark.parametrize("changes", [{"dphi": 0.2}, {"amplitude": 0.03, "guard_interval": 500}],
                          ids=["FIRE rearranges", "coarse guard"])
 def test_unproven_runs_fall_back_to_all_pairs(short, random_genomes, changes):
     """Sheets where contacts beyond the lattice bonds form (dphi = 0.2: FIRE rearranges the disks,
