@@ -9,8 +9,9 @@ genomes independently, so results do not depend on the number of devices beyond 
 With `Scene.candidate_shells` set, each driven run computes the lattice-shell pairs only and proves as
 it goes that no other pair mattered: in the physical model that none came into contact
 (`physics.close_segment`), in gecco2022 that none entered the authors' Verlet list at any of its
-builds. The runs it cannot prove are run again with all pairs (a second jitted call over those runs
-only), and `Evaluation.exact_fallback` says which genomes needed it.
+builds. The runs it cannot prove are run again over one more lattice shell, with its own proof, and
+those still unproven with all pairs (`wider_tables`; calls over those runs only);
+`Evaluation.exact_fallback` says which genomes needed a re-run.
 """
 
 from __future__ import annotations
@@ -49,7 +50,8 @@ class Evaluation(NamedTuple):
       unproven: a contact outside the lattice bonds may have formed, so FIRE was re-run with all pairs).
     finite: bool `[G]`, every driven run stayed finite; resolved: bool `[G]`, the float type resolved the
       output's motion in every run (float32 may not, for tiny motions: `physics.DriveResult`).
-    exact_fallback: bool `[G]`, some driven run was re-run with all pairs (the lattice-shell shortcut unproven).
+    exact_fallback: bool `[G]`, some driven run was re-run over a wider table (the lattice-shell shortcut
+      unproven: one more shell, then all pairs, `wider_tables`).
     rebuilds: int `[G, R, F, 3]`, Verlet-list rebuilds per run (gecco2022 model; 0 otherwise).
     valid: bool `[G]`: relaxation converged to a stable minimum, runs finite and resolved, objectives finite
       and positive.
@@ -110,8 +112,8 @@ def _sharded(fn, n_args: int, n_devices: int):
 # so a genome's numbers do not depend on the batch it came in, nor on the number of devices
 # (tests/test_replicas.py). docs/performance.md measures the cost of each size.
 RELAX_CHUNK = 8  # materials per device per FIRE call
-RUN_CHUNK = 32  # driven runs per device per call
-EXACT_RUN_CHUNK = 4  # all-pairs re-runs per device per call (few runs need them)
+RUN_CHUNK = 64  # driven runs per device per call
+RETRY_RUN_CHUNKS = (4, 1, 1)  # re-runs per device per call over each of `wider_tables` (few runs need them)
 
 
 def _blocks(fn, arrays, per_device: int, n_devices: int):
@@ -183,7 +185,7 @@ def relax(genomes, scene: Scene | None = None, n_devices: int | None = None):
     relaxed, matrices = _blocks(call(scene), [bits], RELAX_CHUNK, n_dev)
     if relaxed.unproven.any():  # FIRE over the lattice bonds could not prove these: all pairs
         (gi,) = np.nonzero(relaxed.unproven)
-        exact, exact_matrices = _blocks(call(scene.replace(candidate_shells=None)), [bits[gi]], RELAX_CHUNK, n_dev)
+        exact, exact_matrices = _blocks(call(wider_tables(scene)[-1]), [bits[gi]], RELAX_CHUNK, n_dev)
         for name in ("position", "converged", "steps", "residual"):
             getattr(relaxed, name)[gi] = getattr(exact, name)
         matrices[gi] = exact_matrices
@@ -192,8 +194,8 @@ def relax(genomes, scene: Scene | None = None, n_devices: int | None = None):
 
 class Runs(NamedTuple):
     """Driven runs of `G` materials, `T` each: complex DFT bins `[G, T, F, 2]` (two per tone), finite,
-    exact_fallback (re-run with all pairs), Verlet-list rebuilds, resolved (the float type resolved the
-    output's motion, `physics.DriveResult`) `[G, T]` (numpy)."""
+    exact_fallback (re-run over a wider table), Verlet-list rebuilds, resolved (the float type resolved
+    the output's motion, `physics.DriveResult`) `[G, T]` (numpy)."""
 
     bins: np.ndarray
     finite: np.ndarray
@@ -202,13 +204,25 @@ class Runs(NamedTuple):
     resolved: np.ndarray
 
 
+def wider_tables(scene: Scene) -> list[Scene]:
+    """The scenes an unproven run is re-run in, in turn: one and two more lattice shells (each with its
+    own proof), then all pairs (`candidate_shells=None`, nothing to prove); none for a scene already
+    exact. On 64 random genomes of the paper's sheet, 22 of 384 runs were unproven over the lattice
+    bonds, 2 of them over two shells, none over three (docs/performance.md)."""
+    if scene.candidate_shells is None:
+        return []
+    shells = scene.candidate_shells
+    return [scene.replace(candidate_shells=shells + 1), scene.replace(candidate_shells=shells + 2),
+            scene.replace(candidate_shells=None)]
+
+
 def drive(bits: np.ndarray, positions: np.ndarray, plan: measurement.DrivePlan, scene: Scene,
           n_devices: int | None = None) -> Runs:
     """The runs of `plan` (`T` of them) for each of `G` materials, with the exact fallback.
 
     `bits [G, N]`; starting `positions [G, N, 2]`, or `[G, T, N, 2]` to start each run elsewhere (the
-    replicas). Runs the guarded search could not prove complete are run again with all pairs, in calls
-    over those runs only.
+    replicas). Runs the guarded search could not prove complete are run again over a wider table
+    (`wider_tables`), in calls over those runs only, until one is proven.
     """
     n_dev = _device_count(n_devices)
     g, t = len(bits), len(plan.w)
@@ -220,12 +234,17 @@ def drive(bits: np.ndarray, positions: np.ndarray, plan: measurement.DrivePlan, 
              per_run(plan.w), per_run(plan.amplitudes), per_run(plan.bin0)]
     call = lambda sc: (lambda *a: _drive_batch(*a, sc, n_dev))
     bins, unproven, finite, rebuilds, resolved = _blocks(call(scene), items, RUN_CHUNK, n_dev)
-    if unproven.any():
-        (ri,) = np.nonzero(unproven)
-        exact = _blocks(call(scene.replace(candidate_shells=None)), [a[ri] for a in items], EXACT_RUN_CHUNK, n_dev)
-        bins[ri], finite[ri], rebuilds[ri], resolved[ri] = exact[0], exact[2], exact[3], exact[4]
+    retried, pending = unproven.copy(), unproven
+    for wider, chunk in zip(wider_tables(scene), RETRY_RUN_CHUNKS):
+        (ri,) = np.nonzero(pending)
+        if not len(ri):
+            break
+        out = _blocks(call(wider), [a[ri] for a in items], chunk, n_dev)
+        bins[ri], finite[ri], rebuilds[ri], resolved[ri] = out[0], out[2], out[3], out[4]
+        pending = np.zeros_like(pending)
+        pending[ri] = out[1]
     shaped = lambda a: a.reshape((g, t) + a.shape[1:])
-    return Runs(shaped(bins), shaped(finite), shaped(unproven), shaped(rebuilds), shaped(resolved))
+    return Runs(shaped(bins), shaped(finite), shaped(retried), shaped(rebuilds), shaped(resolved))
 
 
 def replica_settings(scene: Scene, replicas: int | None = None, jitter: float | None = None) -> tuple[int, float]:

@@ -263,7 +263,8 @@ class Contacts(NamedTuple):
 
     mask: bool `[P, *B]`, the gecco2022 Verlet list over the candidate pairs (None: every candidate).
     reference: `[N, 2, *B]`, positions when the record was built (offsets, for a record in a `Frame`).
-    max_move: `[N, *B]`, the largest displacement of each disk since that build.
+    max_move2: `[N, *B]`, the square of each disk's largest displacement since that build (squares: no
+      square root per step; `sqrt(max(d^2))` is `max(|d|)` bit for bit).
     rebuilds: int `[*B]`, Verlet-list rebuilds (gecco2022).
     unproven: bool `[*B]`, a pair outside the candidate table may have touched (physical model) or
       entered the Verlet list (gecco2022).
@@ -271,7 +272,7 @@ class Contacts(NamedTuple):
 
     mask: Optional[Array]
     reference: Array
-    max_move: Array
+    max_move2: Array
     rebuilds: Array
     unproven: Array
 
@@ -333,15 +334,15 @@ def track(scene: Scene, c: Contacts, r: Array, table: PairTable, others: "Unlist
           frame: Optional[Frame] = None) -> Contacts:
     """Update the record after a move to `r` (offsets, in `frame`); the gecco2022 list rebuilds after a
     whole skin's move (computed only in the steps where some run of the batch rebuilds)."""
-    move = jnp.linalg.norm(r - c.reference, axis=1)
+    move2 = jnp.sum((r - c.reference) ** 2, axis=1)
     if scene.contact_model != "gecco2022":
-        return c._replace(max_move=jnp.maximum(c.max_move, move))
-    rebuild = jnp.max(move, axis=0) >= scene.verlet_skin * scene.diameter
+        return c._replace(max_move2=jnp.maximum(c.max_move2, move2))
+    rebuild = jnp.sqrt(jnp.max(move2, axis=0)) >= scene.verlet_skin * scene.diameter
 
     def rebuilt(c: Contacts) -> Contacts:
         fresh = contacts_at(scene, r, table, others, frame)
         return Contacts(jnp.where(rebuild, fresh.mask, c.mask), jnp.where(rebuild, r, c.reference),
-                        c.max_move, c.rebuilds + rebuild, c.unproven | (rebuild & fresh.unproven))
+                        c.max_move2, c.rebuilds + rebuild, c.unproven | (rebuild & fresh.unproven))
 
     return jax.lax.cond(jnp.any(rebuild), rebuilt, lambda c: c, c)
 
@@ -416,11 +417,11 @@ def close_segment(scene: Scene, others: Unlisted, c: Contacts, r: Array, frame: 
     With `u_i(t)` a disk's displacement since `c.reference`, `|r_ij(t)| >= |r_ij(ref)| - |u_i| - |u_j|`
     (triangle inequality), so a pair stayed apart if `|r_ij(ref)| - max_move_i - max_move_j > D`
     (`_apart`: the pairs beyond `others.reach` all at once).
-    Short segments (`Scene.guard_interval` steps) keep `max_move` small, so the proof rarely fails
+    Short segments (`Scene.guard_interval` steps) keep the moves small, so the proof rarely fails
     where no contact was missed.
     """
-    apart = _apart(scene, others, c.reference, c.max_move, scene.diameter * (1 + 1e-9), frame)
-    return Contacts(c.mask, r, jnp.zeros_like(c.max_move), c.rebuilds, c.unproven | ~apart)
+    apart = _apart(scene, others, c.reference, jnp.sqrt(c.max_move2), scene.diameter * (1 + 1e-9), frame)
+    return Contacts(c.mask, r, jnp.zeros_like(c.max_move2), c.rebuilds, c.unproven | ~apart)
 
 
 # ---- FIRE relaxation -----------------------------------------------------------------------------
@@ -437,7 +438,7 @@ class FireState(NamedTuple):
       and of each disk against the walls.
     contacts: the `Contacts` record built at the start (`reference`, `[N, 2, *B]`) and never rebuilt:
       in gecco2022 the authors' list (`mask`) and `unproven` where a pair outside the table is on it;
-      `max_move` `[N, *B]` is each disk's largest distance from `reference` so far.
+      `max_move2` `[N, *B]` is the square of each disk's largest distance from `reference` so far.
     """
 
     position: Array
@@ -531,7 +532,7 @@ def fire_fn(scene: Scene, table: Optional[PairTable] = None) -> tuple[Callable, 
         residual = l1(f)
         v = jnp.where(residual < tol, v, v + f * dt / 2)
         c = s.contacts
-        moved = c._replace(max_move=jnp.maximum(c.max_move, jnp.linalg.norm(x - c.reference, axis=1)))
+        moved = c._replace(max_move2=jnp.maximum(c.max_move2, jnp.sum((x - c.reference) ** 2, axis=1)))
         new = s._replace(position=x, velocity=v, force=f, dt=dt, alpha=alpha, positive_run=positive_run,
                          uphill_run=uphill_run, step=s.step + 1, residual=residual, contacts=moved)
         go = fire_running(scene, s)

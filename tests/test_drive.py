@@ -154,7 +154,7 @@ def proofs(scene, r, max_move):
     """`unproven [*B]` of `close_segment` from positions `r [N, 2, *B]` with moves `max_move [N, *B]`:
     (linear, exact)."""
     table = physics.candidate_pairs(scene)
-    contacts = physics.contacts_at(scene, r, table)._replace(max_move=max_move)
+    contacts = physics.contacts_at(scene, r, table)._replace(max_move2=max_move ** 2)
     others = (physics.unlisted_pairs(scene, table, exact) for exact in (False, True))
     return tuple(np.asarray(physics.close_segment(scene, o, contacts, r).unproven) for o in others)
 
