@@ -40,8 +40,10 @@ def lattice(scene: Scene) -> np.ndarray:
 
 
 def minimum_image(dx: Array, lx: float) -> Array:
-    """Periodic x separation, the authors' way: `dx - round(dx/lx)*lx`."""
-    return dx - jnp.round(dx / lx) * lx
+    """Periodic x separation, the authors' way: `dx - round(dx/lx)*lx` (`dx/lx` as `dx*(1/lx)`: a
+    multiplication, not a division; the rounded count differs only at an exact half box, where both
+    images are as far)."""
+    return dx - jnp.round(dx * (1 / lx)) * lx
 
 
 def periodic_x(lx: float) -> tuple[Callable, Callable]:
@@ -183,7 +185,7 @@ def _offset_x(scene: Scene, rest_x: Array, du_x: Array) -> tuple[Array, Array]:
     """`(dx, change)`: the minimum-image x separation `rest_x + du_x` and its change from `rest_x`, which is
     `du_x` itself (no rounding) unless the pair crosses half the box."""
     lx = scene.box[0]
-    change = du_x - jnp.round((rest_x + du_x) / lx) * lx
+    change = du_x - jnp.round((rest_x + du_x) * (1 / lx)) * lx
     return rest_x + change, change
 
 
@@ -204,17 +206,19 @@ def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
     `d0 + du`, so its rounding is that of the offsets, not of the positions.
     """
     ly, diameter = scene.box[1], scene.diameter
-    incidence, sign = table.incidence, table.sign
+    incidence = table.incidence
+    pick = np.where(incidence == len(table.i), 0, incidence)  # padding reads pair 0, weighted 0
+    weight = table.sign
 
     def forces(r, k_pairs, k_wall, mask=None, frame=None):
         if frame is None:
             dx, dy = _separations(scene, r, table)
             dist = jnp.sqrt(dx * dx + dy * dy)
-            overlap = 1 - dist / diameter
+            overlap = 1 - dist * (1 / diameter)
             touching = overlap > 0 if mask is None else (overlap > 0) & mask
             magnitude = jnp.where(touching, k_pairs * overlap / (diameter * dist), 0.0)
             y = r[:, 1]
-            bottom, top = 1 - 2 * y / diameter, 1 - 2 * (ly - y) / diameter
+            bottom, top = 1 - y * (2 / diameter), 1 - (ly - y) * (2 / diameter)
         else:  # overlap * (|d| + |d0|) * D, with |d| - |d0| = (2 d0.du + du.du) / (|d| + |d0|): one division
             du = r[table.i] - r[table.j]
             rest = frame.pairs  # [P, 4, *B]: x, y, distance, overlap at the origin
@@ -225,17 +229,18 @@ def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
             scaled = rest[:, 3] * diameter * both - (change_x * (rest[:, 0] + dx) + du[:, 1] * (rest[:, 1] + dy))
             touching = scaled > 0 if mask is None else (scaled > 0) & mask
             magnitude = jnp.where(touching, k_pairs * scaled / (diameter ** 2 * dist * both), 0.0)
-            uy = 2 * r[:, 1] / diameter
+            uy = r[:, 1] * (2 / diameter)
             bottom, top = frame.walls[:, 0] - uy, frame.walls[:, 1] + uy
         if once:  # the magnitude (a square root and a division) once per pair, not per component
             magnitude = _computed_once(magnitude, r)
         f = jnp.stack([magnitude * dx, magnitude * dy], axis=1)  # on i, from j: [P, 2, *B]
         f = _computed_once(f, r) if once else f
-        f = jnp.concatenate([f, jnp.zeros_like(f[:1])])
-        s = sign.reshape(sign.shape + (1,) * (f.ndim - 1)).astype(f.dtype)
-        total = jnp.sum(f[incidence] * s, axis=1)
-        wall = 2 * k_wall / diameter * (jnp.maximum(bottom, 0) - jnp.maximum(top, 0))
-        return total.at[:, 1].add(wall)
+        total = None
+        for slot in range(incidence.shape[1]):  # slot by slot: elementwise sums that XLA vectorises
+            term = f[pick[:, slot]] * weight[:, slot].reshape((-1, 1) + (1,) * (f.ndim - 2)).astype(f.dtype)
+            total = term if total is None else total + term
+        wall = k_wall * (2 / diameter) * (jnp.maximum(bottom, 0) - jnp.maximum(top, 0))
+        return jnp.stack([total[:, 0], total[:, 1] + wall], axis=1)
 
     return forces
 
