@@ -39,7 +39,8 @@ def main() -> int:
     parser.add_argument("--choose", default="product", choices=["product", "min"],
                         help="with --front: the largest product of the objectives, or the largest smallest one")
     parser.add_argument("--preset", default="physical", choices=sorted(jaxgran.PRESETS))
-    parser.add_argument("--dtype", default="float64", choices=["float64", "float32"])
+    parser.add_argument("--dtype", default=None, choices=["float64", "float32"],
+                        help="float type (default: the preset's, float32 in fast and float64 otherwise)")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE")
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/figures"))
     args = parser.parse_args()

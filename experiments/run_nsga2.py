@@ -1,7 +1,7 @@
 """The paper's NSGA-II experiment (docs/protocol.md, section 8), checkpointed and resumable.
 
     python experiments/run_nsga2.py [--population 50] [--generations 250] [--runs 5] [--seed 0]
-                                    [--preset physical|gecco2022] [--dtype float64|float32]
+                                    [--preset physical|gecco2022|fast] [--dtype float64|float32]
                                     [--crossover 0.2] [--bit-flip 0.05] [--distinct] [--set FIELD=VALUE ...]
                                     [--functions AND XOR] [--measure gain|contrast]
                                     [--replicas 1] [--max-replicas 8] [--objective mean|lcb] [--lcb-k 2]
@@ -40,7 +40,8 @@ def main() -> int:
     parser.add_argument("--runs", type=int, default=defaults["runs"])
     parser.add_argument("--seed", type=int, default=defaults["seed"])
     parser.add_argument("--preset", default=defaults["preset"], choices=sorted(jaxgran.PRESETS))
-    parser.add_argument("--dtype", default=defaults["dtype"], choices=["float64", "float32"])
+    parser.add_argument("--dtype", default=None, choices=["float64", "float32"],
+                        help="float type (default: the preset's, float32 in fast and float64 otherwise)")
     parser.add_argument("--crossover", type=float, default=defaults["crossover"])
     parser.add_argument("--bit-flip", type=float, default=defaults["bit_flip"])
     parser.add_argument("--distinct", action="store_true",

@@ -28,7 +28,8 @@ def main() -> int:
     parser.add_argument("--samples", type=int, default=5000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--preset", default="physical", choices=sorted(jaxgran.PRESETS))
-    parser.add_argument("--dtype", default="float64", choices=["float64", "float32"])
+    parser.add_argument("--dtype", default=None, choices=["float64", "float32"],
+                        help="float type (default: the preset's, float32 in fast and float64 otherwise)")
     parser.add_argument("--chunk", type=int, default=250)
     parser.add_argument("--replicas", type=int, default=None,
                         help="runs per driven case (default 4; 1 in gecco2022, the paper's protocol)")
@@ -51,7 +52,7 @@ def main() -> int:
     np.savez(out / "samples.npz", **result)
     valid = result["valid"]
     summary = {key: random_search.statistics(result[key], valid) for key in ("andness", "xorness", "xorness_w1")}
-    summary.update(samples=args.samples, invalid=int((~valid).sum()), preset=args.preset, dtype=args.dtype,
+    summary.update(samples=args.samples, invalid=int((~valid).sum()), preset=args.preset, dtype=scene.dtype,
                    seed=args.seed, replicas=replicas, wall_seconds=wall,
                    chaotic_share=random_search.chaotic_share(result, scene) if replicas > 1 else None,
                    paper={"andness": {"min": 0.026, "max": 7.88, "mean": 0.760},

@@ -130,7 +130,8 @@ def main(argv=None) -> int:
     for p in (ev, ha):
         p.add_argument("genomes", nargs="+", metavar="GENOME", help="bit strings, 1 = stiff disk")
         p.add_argument("--preset", default="physical", choices=sorted(PRESETS))
-        p.add_argument("--dtype", default="float64", choices=DTYPES)
+        p.add_argument("--dtype", default=None, choices=DTYPES,
+                       help="float type (default: the preset's, float32 in fast and float64 otherwise)")
         p.add_argument("--sheet", default=None, metavar="ROWSxCOLS",
                        help="a larger sheet, ports placed by the paper's rule (genomes of ROWS*COLS bits)")
         p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",

@@ -230,10 +230,12 @@ def fast(**changes) -> Scene:
 PRESETS = {"physical": physical, "gecco2022": gecco2022, "fast": fast}
 
 
-def preset(name: str, **changes) -> Scene:
+def preset(name: str, dtype: Optional[str] = None, **changes) -> Scene:
+    """The preset `name` with `changes`; `dtype` overrides the preset's float type only when given
+    (`fast` is float32, the others float64)."""
     if name not in PRESETS:
         raise ValueError(f"preset must be one of {sorted(PRESETS)}, got {name!r}")
-    return PRESETS[name](**changes)
+    return PRESETS[name](**changes, **({} if dtype is None else {"dtype": dtype}))
 
 
 def _assignment(scene: Scene, assignment: str):

@@ -2,18 +2,19 @@
 
 (Gains, the driven runs' measurement, are in `jaxgran.measurement`.) The vibrational spectrum is the
 signed square root `sign(eig) * sqrt(|eig|)` of the eigenvalues of the energy's Hessian (unit masses
-scaled by `Scene.mass`), taken by autodiff at the relaxed state: a negative frequency is a direction
+scaled by `Scene.mass`), assembled from pair blocks at the relaxed state: a negative frequency is a direction
 of negative curvature, so the state is a saddle, not a minimum (`stable`).
 """
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+from typing import Callable, NamedTuple, Optional
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
-from jaxgran.physics import Stiffness, energy_fn
+from jaxgran.physics import PairTable, Stiffness, candidate_pairs, minimum_image
 from jaxgran.scene import Scene
 
 Array = jax.Array
@@ -31,13 +32,41 @@ class BandGap(NamedTuple):
     width: Array
 
 
-def dynamical_matrix_fn(scene: Scene) -> Callable[[Array, Stiffness], Array]:
-    """`matrix(R [N, 2], Stiffness) -> [2N, 2N]`: the energy's Hessian over `Scene.mass`, by autodiff."""
-    total_energy = energy_fn(scene)
+def dynamical_matrix_fn(scene: Scene, table: Optional[PairTable] = None) -> Callable[[Array, Stiffness], Array]:
+    """`matrix(R [N, 2], Stiffness) -> [2N, 2N]`: the energy's Hessian over `Scene.mass`, assembled from
+    the 2x2 blocks of the touching pairs of `table` and the walls.
+
+    A pair at distance `r < D` along the unit vector `n` has the block `U'' n n^T + (U'/r)(1 - n n^T)`,
+    `U' = -k (1 - r/D)/D`, `U'' = k/D^2`, added to the blocks `(i, i)` and `(j, j)` and subtracted from
+    `(i, j)` and `(j, i)`; a wall a disk touches adds `4 k_i/D^2` to its `yy` term. `table` defaults to
+    `physics.candidate_pairs(scene)`: complete at a state where FIRE proved that no other pair touched
+    (`evaluation.relax` relaxes the others with all pairs, whose table is then all pairs). Work and
+    memory beyond the matrix grow with the pairs, not as autodiff of the all-pairs energy does (which
+    asked for 56 GB at 20x24); the tests compare it with `jax.hessian` of `physics.energy_fn`.
+    """
+    table = candidate_pairs(scene) if table is None else table
+    n, diameter, ly, lx = scene.n_disks, scene.diameter, scene.box[1], scene.box[0]
+    i, j, sites = table.i, table.j, np.arange(n)
 
     def matrix(r: Array, k: Stiffness) -> Array:
-        flat = lambda q: total_energy(q.reshape(r.shape), k)
-        return jax.hessian(flat)(r.reshape(-1)) / scene.mass
+        d = r[i] - r[j]
+        dx, dy = minimum_image(d[:, 0], lx), d[:, 1]
+        dist = jnp.hypot(dx, dy)
+        touching = dist < diameter
+        kp = k.pair[i, j]
+        curvature = kp / diameter ** 2  # U''
+        tension = -kp * (1 - dist / diameter) / (diameter * dist)  # U'/r
+        nx, ny = dx / dist, dy / dist
+        xx = curvature * nx * nx + tension * (1 - nx * nx)
+        xy = (curvature - tension) * nx * ny
+        yy = curvature * ny * ny + tension * (1 - ny * ny)
+        block = jnp.where(touching[:, None, None], jnp.stack([jnp.stack([xx, xy], -1), jnp.stack([xy, yy], -1)], -2), 0.0)
+        h = jnp.zeros((n, 2, n, 2), r.dtype)
+        h = h.at[i, :, i, :].add(block).at[j, :, j, :].add(block).at[i, :, j, :].add(-block).at[j, :, i, :].add(-block)
+        y = r[:, 1]
+        walls = 4 * k.wall / diameter ** 2 * ((2 * y < diameter).astype(r.dtype) + (2 * (ly - y) < diameter))
+        h = h.at[sites, 1, sites, 1].add(walls)
+        return h.reshape(2 * n, 2 * n) / scene.mass
 
     return matrix
 

@@ -173,3 +173,29 @@ def test_command_prints_the_summary_or_the_refusal(tmp_path, monkeypatch, capsys
     assert run_folder.command(run, refused, None, "nsga2-physical") == 2
     assert capsys.readouterr().err == "error: population must be an integer >= 1, got 0\n"
     assert len(seen) == 1
+
+
+def test_the_fast_preset_is_float32_unless_a_dtype_is_given(monkeypatch, capsys):
+    """`--preset fast` runs in float32 in Python, the experiments and the command line; `--dtype`
+    overrides a preset only when given."""
+    import jaxgran
+    import jaxgran.__main__ as cli
+    from jaxgran import evaluation
+
+    assert jaxgran.preset("fast").dtype == "float32" and jaxgran.preset("fast", dtype="float64").dtype == "float64"
+    assert jaxgran.preset("physical").dtype == "float64"
+    for dtype, expected in ((None, "float32"), ("float64", "float64")):
+        config = experiment.default_config(preset="fast", dtype=dtype)
+        assert config["dtype"] == expected and experiment.scene(config).dtype == expected
+    seen = []
+
+    def evaluate(genomes, scene, **settings):
+        seen.append(scene.dtype)
+        raise SystemExit(0)  # the scene is what this test reads: stop before simulating
+
+    monkeypatch.setattr(evaluation, "evaluate", evaluate)
+    for argv, expected in ((["--preset", "fast"], "float32"), (["--preset", "fast", "--dtype", "float64"], "float64"),
+                           ([], "float64")):
+        with pytest.raises(SystemExit):
+            cli.main(["evaluate", "0" * 30] + argv)
+        assert seen[-1] == expected, argv

@@ -105,6 +105,28 @@ def test_dynamical_matrix_equals_finite_differences_of_the_forces(short, random_
     np.testing.assert_allclose(hessian, hessian.T, atol=1e-12 * np.abs(hessian).max(), rtol=0)
 
 
+@pytest.mark.parametrize("dphi", [0.1, 0.2], ids=["paper", "FIRE rearranges"])
+def test_pair_block_hessian_equals_autodiff_of_the_energy(short, random_genomes, dphi):
+    """The dynamical matrix assembled from 2x2 pair blocks equals `jax.hessian` of the all-pairs jax-md
+    energy (`physics.energy_fn`) to 1e-10 of its largest entry, at FIRE's minima of the paper's sheet and
+    of a denser one (dphi = 0.2), where contacts beyond the lattice bonds form and FIRE falls back to all
+    pairs: its matrix then comes from the all-pairs table too (`evaluation.relax`)."""
+    scene = short.replace(dphi=dphi, mass=2.0)
+    relaxed, freqs = relax(random_genomes, scene)
+    assert relaxed.unproven.any() == (dphi == 0.2)
+    energy = physics.energy_fn(scene)
+    for g, r in zip(random_genomes, relaxed.position):
+        k = physics.stiffness(g.astype(float), scene)
+        flat = lambda q: energy(q.reshape(r.shape), k)
+        autodiff = np.asarray(jax.hessian(flat)(jnp.asarray(r).reshape(-1))) / scene.mass
+        table = physics.all_pairs(scene.n_disks) if dphi == 0.2 else None
+        blocks = np.asarray(jax.jit(spectra.dynamical_matrix_fn(scene, table))(jnp.asarray(r), k))
+        np.testing.assert_allclose(blocks, autodiff, atol=1e-10 * np.abs(autodiff).max(), rtol=0)
+    # and evaluate's spectra are those of the autodiff matrices (the all-pairs table where unproven)
+    expected = np.sort(np.linalg.eigvalsh(autodiff))
+    np.testing.assert_allclose(np.sign(freqs[-1]) * freqs[-1] ** 2, expected, atol=1e-9 * np.abs(expected).max())
+
+
 # ---- gecco2022 with Verlet-list rebuilds against NumPy ------------------------------------------
 def numpy_gains(r0, genome, scene, verlet_list):
     """Gains `[F, 3]` and rebuilds `[F, 3]` of one material from `numpy_reference` runs: the record's

@@ -42,13 +42,14 @@ REFERENCE = 0.0  # hypervolume reference point: every objective 0
 def default_config(**changes) -> dict:
     """The paper's experiment; `functions` (one gate per `Scene.frequencies` entry) and `measure`
     ("gain" or "contrast") say what is maximised (`jaxgran.search.objectives`)."""
-    config = dict(population=50, generations=250, runs=5, seed=0, preset="physical", dtype="float64",
+    config = dict(population=50, generations=250, runs=5, seed=0, preset="physical", dtype=None,
                   crossover=0.2, bit_flip=0.05, distinct=False, functions=["AND", "XOR"], measure="gain",
                   replicas=None, max_replicas=None, objective="mean", lcb_k=2.0, budget=None, scene={})
     unknown = set(changes) - set(config)
     if unknown:
         raise ValueError(f"unknown experiment settings {sorted(unknown)}")
     config.update(changes)
+    config["dtype"] = config["dtype"] or jaxgran.preset(config["preset"]).dtype  # given, else the preset's
     paper = config["preset"] == "gecco2022"
     config["replicas"] = 1 if config["replicas"] is None else config["replicas"]
     config["max_replicas"] = (1 if paper else 8) if config["max_replicas"] is None else config["max_replicas"]
