@@ -111,9 +111,16 @@ def _sharded(fn, n_args: int, n_devices: int):
 # Items per device in every call: each device always runs the same compiled program on the same shape,
 # so a genome's numbers do not depend on the batch it came in, nor on the number of devices
 # (tests/test_replicas.py). docs/performance.md measures the cost of each size.
+# Sizes on the paper's 30-disk sheet; a larger sheet takes proportionally fewer items (`per_device`), so
+# that a call holds about the same data, and one genome of a big sheet is not padded to many.
 RELAX_CHUNK = 8  # materials per device per FIRE call
 RUN_CHUNK = 64  # driven runs per device per call
 RETRY_RUN_CHUNKS = (4, 1, 1)  # re-runs per device per call over each of `wider_tables` (few runs need them)
+
+
+def per_device(items: int, scene: Scene) -> int:
+    """Items per device per call for `scene`: `items` (sized for 30 disks) scaled by 30 / its disks."""
+    return max(1, items * 30 // scene.n_disks)
 
 
 def _blocks(fn, arrays, per_device: int, n_devices: int):
@@ -182,10 +189,10 @@ def relax(genomes, scene: Scene | None = None, n_devices: int | None = None):
     bits = as_genomes(genomes, scene).astype(scene.dtype)
     n_dev = _device_count(n_devices)
     call = lambda sc: (lambda s: _relax_batch(s, sc, n_dev))
-    relaxed, matrices = _blocks(call(scene), [bits], RELAX_CHUNK, n_dev)
+    relaxed, matrices = _blocks(call(scene), [bits], per_device(RELAX_CHUNK, scene), n_dev)
     if relaxed.unproven.any():  # FIRE over the lattice bonds could not prove these: all pairs
         (gi,) = np.nonzero(relaxed.unproven)
-        exact, exact_matrices = _blocks(call(wider_tables(scene)[-1]), [bits[gi]], RELAX_CHUNK, n_dev)
+        exact, exact_matrices = _blocks(call(wider_tables(scene)[-1]), [bits[gi]], per_device(RELAX_CHUNK, scene), n_dev)
         for name in ("position", "converged", "steps", "residual"):
             getattr(relaxed, name)[gi] = getattr(exact, name)
         matrices[gi] = exact_matrices
@@ -233,13 +240,13 @@ def drive(bits: np.ndarray, positions: np.ndarray, plan: measurement.DrivePlan, 
     items = [np.repeat(np.asarray(bits).astype(scene.dtype), t, axis=0), positions.reshape(g * t, -1, 2),
              per_run(plan.w), per_run(plan.amplitudes), per_run(plan.bin0)]
     call = lambda sc: (lambda *a: _drive_batch(*a, sc, n_dev))
-    bins, unproven, finite, rebuilds, resolved = _blocks(call(scene), items, RUN_CHUNK, n_dev)
+    bins, unproven, finite, rebuilds, resolved = _blocks(call(scene), items, per_device(RUN_CHUNK, scene), n_dev)
     retried, pending = unproven.copy(), unproven
     for wider, chunk in zip(wider_tables(scene), RETRY_RUN_CHUNKS):
         (ri,) = np.nonzero(pending)
         if not len(ri):
             break
-        out = _blocks(call(wider), [a[ri] for a in items], chunk, n_dev)
+        out = _blocks(call(wider), [a[ri] for a in items], per_device(chunk, scene), n_dev)
         bins[ri], finite[ri], rebuilds[ri], resolved[ri] = out[0], out[2], out[3], out[4]
         pending = np.zeros_like(pending)
         pending[ri] = out[1]
