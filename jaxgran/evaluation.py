@@ -115,7 +115,7 @@ def _sharded(fn, n_args: int, n_devices: int):
 # that a call holds about the same data, and one genome of a big sheet is not padded to many.
 RELAX_CHUNK = 8  # materials per device per FIRE call
 RUN_CHUNK = 64  # driven runs per device per call
-RETRY_RUN_CHUNKS = (4, 1, 1)  # re-runs per device per call over each of `wider_tables` (few runs need them)
+RETRY_RUN_CHUNKS = (16, 2, 1)  # re-runs per device per call over each of `wider_tables` (few runs need them)
 
 
 def per_device(items: int, scene: Scene) -> int:
