@@ -310,8 +310,7 @@ def evaluate(genomes, scene: Scene | None = None, n_devices: int | None = None, 
     g, f = len(bits), len(scene.frequencies)
     replica_gains = measurement.gains(outputs.reshape(g, replicas, f, len(measurement.DRIVEN)), scene)
     stats = measurement.replica_summary(replica_gains, 1, measurement.chaos_floor(scene, jitter))
-    band = spectra.BandGap(*[np.asarray(x) for x in jax.vmap(spectra.band_gap, (0, None))(
-        freqs, scene.spectrum_cutoff)])
+    band = spectra.band_gap(freqs, scene.spectrum_cutoff)
     and_ = np.asarray(measurement.andness(stats.mean[:, 0]))
     xor_ = np.asarray(measurement.xorness(stats.mean[:, -1]))
     finite = runs.finite.all(-1)

@@ -52,6 +52,12 @@ TRUTH_TABLES = {
 }
 
 
+def array_module(*arrays):
+    """`jax.numpy` for JAX arrays (traced ones included: the gradient searches), `numpy` for anything else:
+    a host-side measurement of a population runs in numpy, with no compile for each population size."""
+    return jnp if any(isinstance(a, jax.Array) for a in arrays) else np
+
+
 # ---- truth tables --------------------------------------------------------------------------------
 def truth_table(gate) -> dict:
     """A truth table from a gate name (`TRUTH_TABLES`) or a dict `{"00": 0|1, "01": ..., ...}`."""
@@ -76,7 +82,8 @@ def _high(gate, cases) -> np.ndarray:
 def gateness(gains: Array, gate) -> Array:
     """How well gains `[..., 3]` (cases `DRIVEN`) realise `gate`: mean(1-cases) / mean(0-cases)."""
     high = _high(gate, DRIVEN)
-    mean = lambda m: jnp.sum(jnp.where(m, gains, 0.0), axis=-1) / np.sum(m)
+    xp = array_module(gains)
+    mean = lambda m: xp.sum(xp.where(m, gains, 0.0), axis=-1) / np.sum(m)
     return mean(high) / mean(~high)
 
 
@@ -114,7 +121,7 @@ def frequency_bins(scene: Scene, w: float) -> tuple[int, float]:
 
 def interpolate(bins: Array, fraction: Array, window: int) -> Array:
     """Spectrum magnitude at the drive frequency from the two complex bins `[..., 2]`."""
-    magnitude = jnp.abs(bins) / window
+    magnitude = array_module(bins).abs(bins) / window
     return magnitude[..., 0] + (magnitude[..., 1] - magnitude[..., 0]) * fraction
 
 

@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxgran.measurement import array_module
 from jaxgran.physics import PairTable, Stiffness, candidate_pairs, minimum_image
 from jaxgran.scene import Scene
 
@@ -71,19 +72,20 @@ def dynamical_matrix_fn(scene: Scene, table: Optional[PairTable] = None) -> Call
     return matrix
 
 
-@jax.jit
 def eigenfrequencies(matrices: Array) -> Array:
     """Frequencies (`signed_sqrt` of the eigenvalues), ascending, of symmetric matrices `[..., M, M]` -> `[..., M]`.
 
-    Run on one device: LAPACK's eigensolver inside a program split over CPU devices deadlocks in
-    jax 0.10.1 when there are as many devices as cores.
+    numpy arrays go to numpy's LAPACK on the host: no compile for each population size, and no LAPACK
+    inside a program split over CPU devices (that deadlocks in jax 0.10.1 with as many devices as
+    cores); JAX arrays to `jax.numpy` (`measurement.array_module`).
     """
-    return signed_sqrt(jnp.linalg.eigvalsh(matrices))  # ascending eigenvalues, ascending roots
+    return signed_sqrt(array_module(matrices).linalg.eigvalsh(matrices))  # ascending eigenvalues and roots
 
 
 def signed_sqrt(eigenvalues: Array) -> Array:
     """`sign(eig) * sqrt(|eig|)`: the frequencies of eigenvalues `[..., M]`, negative where unstable."""
-    return jnp.sign(eigenvalues) * jnp.sqrt(jnp.abs(eigenvalues))
+    xp = array_module(eigenvalues)
+    return xp.sign(eigenvalues) * xp.sqrt(xp.abs(eigenvalues))
 
 
 STABLE_EPS = 1000  # rounding allowance of `stable`, in machine epsilons of the largest |eigenvalue|
@@ -97,18 +99,22 @@ def stable(frequencies: Array) -> Array:
     round to within 1e-16 of the largest eigenvalue in float64 and 1e-7 in float32 (measured), a
     thousandth of the allowance; a relaxed state that is a saddle has a clearly negative one.
     """
-    f = jnp.asarray(frequencies)
-    lowest = f[..., 0] * jnp.abs(f[..., 0])
-    largest = jnp.maximum(f[..., 0] ** 2, f[..., -1] ** 2)
-    return lowest >= -STABLE_EPS * jnp.finfo(f.dtype).eps * largest
+    xp = array_module(frequencies)
+    f = xp.asarray(frequencies)
+    lowest = f[..., 0] * xp.abs(f[..., 0])
+    largest = xp.maximum(f[..., 0] ** 2, f[..., -1] ** 2)
+    return lowest >= -STABLE_EPS * np.finfo(f.dtype).eps * largest
 
 
 def band_gap(frequencies: Array, cutoff: float) -> BandGap:
-    """Largest gap between consecutive sorted frequencies `[M]` above `cutoff` (zero modes, and the
-    negative frequencies of unstable modes, dropped); `BandGap` says what no gap reads as."""
+    """Largest gap between consecutive sorted frequencies `[..., M]` above `cutoff` (zero modes, and the
+    negative frequencies of unstable modes, dropped), `BandGap` of `[...]`; it says what no gap reads as."""
+    xp = array_module(frequencies)
     valid = frequencies > cutoff
-    lower, upper = frequencies[:-1], frequencies[1:]
-    gaps = jnp.where(valid[:-1] & valid[1:], upper - lower, -jnp.inf)
-    i = jnp.argmax(gaps)
-    none = gaps[i] == -jnp.inf
-    return BandGap(jnp.where(none, jnp.nan, lower[i]), jnp.where(none, jnp.nan, upper[i]), gaps[i])
+    lower, upper = frequencies[..., :-1], frequencies[..., 1:]
+    gaps = xp.where(valid[..., :-1] & valid[..., 1:], upper - lower, -np.inf)
+    i = xp.argmax(gaps, axis=-1)[..., None]
+    at = lambda a: xp.take_along_axis(a, i, axis=-1)[..., 0]
+    width = at(gaps)
+    none = width == -np.inf
+    return BandGap(xp.where(none, np.nan, at(lower)), xp.where(none, np.nan, at(upper)), width)
