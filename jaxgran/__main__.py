@@ -145,9 +145,9 @@ def main(argv=None) -> int:
     try:
         args = parser.parse_args(argv)
         scene = _scene(args)
-        from jaxgran.evaluation import as_genomes, evaluate, replica_settings
+        from jaxgran.evaluation import as_genomes, check_memory, evaluate, replica_settings
 
-        as_genomes(args.genomes, scene)
+        check_memory(scene, len(as_genomes(args.genomes, scene)))
         replicas, jitter = replica_settings(scene, args.replicas, args.jitter)
         measured_with = dict(replicas=replicas, jitter=jitter, seed=args.seed)
         if args.command == "half-adder" and len(scene.frequencies) != 2:

@@ -17,6 +17,7 @@ those still unproven with all pairs (`wider_tables`; calls over those runs only)
 from __future__ import annotations
 
 import functools
+import os
 from typing import NamedTuple
 
 import jax
@@ -121,6 +122,36 @@ RETRY_RUN_CHUNKS = (16, 2, 1)  # re-runs per device per call over each of `wider
 def per_device(items: int, scene: Scene) -> int:
     """Items per device per call for `scene`: `items` (sized for 30 disks) scaled by 30 / its disks."""
     return max(1, items * 30 // scene.n_disks)
+
+
+BASELINE_MEMORY = 2 ** 30  # bytes a jaxgran process holds before its arrays (JAX, XLA, compiled programs)
+
+
+def memory_needed(scene: Scene, genomes: int, n_devices: int) -> int:
+    """Bytes that `evaluate` of `genomes` genomes of `scene` on `n_devices` devices needs at its peak, from
+    its largest arrays: the population's dynamical matrices (kept for the eigenvalues, and numpy's copy),
+    and on each device the larger of a FIRE call (stiffness tables `[N, N]` and matrices `[2N, 2N]`
+    per material, with the assembly's temporaries) and an all-pairs re-run (about 16 arrays over all
+    pairs per run live in a step), plus `BASELINE_MEMORY`. 20x24, one genome: 1.2 GB estimated, 0.76
+    GB measured (peak resident size)."""
+    n, item = scene.n_disks, np.dtype(scene.dtype).itemsize
+    matrices = 2 * genomes * (2 * n) ** 2 * item
+    fire = per_device(RELAX_CHUNK, scene) * (3 * n * n + 4 * (2 * n) ** 2) * item
+    rerun = per_device(RETRY_RUN_CHUNKS[-1], scene) * 16 * n * (n - 1) // 2 * item
+    return BASELINE_MEMORY + matrices + n_devices * max(fire, rerun)
+
+
+def check_memory(scene: Scene, genomes: int, n_devices: int | None = None) -> None:
+    """Refuse, before anything runs, an evaluation that `memory_needed` says this machine cannot hold."""
+    n_dev = _device_count(n_devices)
+    need = memory_needed(scene, genomes, n_dev)
+    have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    if need > have:
+        raise ValueError(
+            f"evaluating {genomes} genome(s) of a {scene.rows}x{scene.cols} sheet ({scene.n_disks} disks) on "
+            f"{n_dev} device(s) needs about {need / 2 ** 30:.1f} GiB, more than this machine's "
+            f"{have / 2 ** 30:.1f} GiB: evaluate fewer genomes per call, use fewer devices "
+            f"(JAXGRAN_CPU_DEVICES), or a smaller sheet")
 
 
 def _blocks(fn, arrays, per_device: int, n_devices: int):
@@ -303,6 +334,7 @@ def evaluate(genomes, scene: Scene | None = None, n_devices: int | None = None, 
     scene = Scene() if scene is None else scene
     bits = as_genomes(genomes, scene)
     replicas, jitter = replica_settings(scene, replicas, jitter)
+    check_memory(scene, len(bits), n_devices)
     relaxed, freqs = relax(bits, scene, n_devices)
     plan = measurement.drive_plan(scene)
     outputs, runs = replica_runs(bits, relaxed.position, plan, scene, replicas, jitter, seed, n_devices,

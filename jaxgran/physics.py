@@ -206,9 +206,7 @@ def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
     `d0 + du`, so its rounding is that of the offsets, not of the positions.
     """
     ly, diameter = scene.box[1], scene.diameter
-    incidence = table.incidence
-    pick = np.where(incidence == len(table.i), 0, incidence)  # padding reads pair 0, weighted 0
-    weight = table.sign
+    incidence, sign = table.incidence, table.sign
 
     def forces(r, k_pairs, k_wall, mask=None, frame=None):
         if frame is None:
@@ -235,12 +233,11 @@ def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
             magnitude = _computed_once(magnitude, r)
         f = jnp.stack([magnitude * dx, magnitude * dy], axis=1)  # on i, from j: [P, 2, *B]
         f = _computed_once(f, r) if once else f
-        total = None
-        for slot in range(incidence.shape[1]):  # slot by slot: elementwise sums that XLA vectorises
-            term = f[pick[:, slot]] * weight[:, slot].reshape((-1, 1) + (1,) * (f.ndim - 2)).astype(f.dtype)
-            total = term if total is None else total + term
+        f = jnp.concatenate([f, jnp.zeros_like(f[:1])])
+        s = sign.reshape(sign.shape + (1,) * (f.ndim - 1)).astype(f.dtype)
+        total = jnp.sum(f[incidence] * s, axis=1)
         wall = k_wall * (2 / diameter) * (jnp.maximum(bottom, 0) - jnp.maximum(top, 0))
-        return jnp.stack([total[:, 0], total[:, 1] + wall], axis=1)
+        return total.at[:, 1].add(wall)
 
     return forces
 

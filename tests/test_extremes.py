@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran import physics
+from jaxgran import evaluation, physics
 from jaxgran.evaluation import relax
 from jaxgran.search.objectives import Objective
 from numpy_reference import numpy_residual
@@ -325,3 +325,19 @@ def test_cli_json_of_an_invalid_genome_has_no_nan():
     assert valid["valid"] and valid["relaxation"]["converged"] and valid["andness"] > 0
     assert invalid["valid"] is False and invalid["finite"] is False
     assert invalid["relaxation"]["converged"] is False and invalid["andness"] is None
+
+
+def test_a_scene_that_cannot_fit_in_memory_is_refused_before_it_starts(capsys):
+    """A 400x400 sheet (160,000 disks) would hold its dynamical matrix alone in ~1.6 TB: `evaluate` and
+    the command line refuse it at once with one line giving the memory it needs and what to change."""
+    import jaxgran.__main__ as cli
+
+    scene = jaxgran.sheet(400, 400)
+    with pytest.raises(ValueError, match=r"needs about [0-9.]+ GiB, more than this machine's"):
+        jaxgran.evaluate(np.zeros((1, scene.n_disks), np.int8), scene, replicas=1)
+    assert cli.main(["evaluate", "--sheet", "400x400", "0" * scene.n_disks]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "GiB" in err and "smaller sheet" in err, err
+    # the paper's sheet and 20x24 are far from the limit (about 1 GiB of process baseline)
+    assert evaluation.memory_needed(jaxgran.physical(), 250, 2) < 2 * 2 ** 30
+    assert evaluation.memory_needed(jaxgran.sheet(20, 24), 1, 2) < 2 * 2 ** 30
