@@ -1,15 +1,23 @@
-"""One short script for an accelerator: the evaluation table, replicas, and the 20x24 sheet.
+"""One short script for a lent accelerator: evaluations per second on it beside its host's CPU, and
+whether the two compute the same numbers.
 
-    python benchmarks/gpu_check.py [--sizes 64 256 1024] [--replicas 1 4 8] [--sheet 20x24] [--quick]
+    python benchmarks/gpu_check.py [--sizes 50 500 5000] [--quick]
 
-Written to finish in under 5 minutes on one GPU (each row compiles once, then is timed once); `--quick`
-shrinks every size for a CPU dry run. Prints the platform, then ms per evaluation (FIRE, the driven runs
-of every replica, the spectrum) for each population size and replica count, float64 and float32, and the
-marginal cost per genome of the large sheet against the paper's 5x6. No GPU timing exists until this is
-run on one (docs/performance.md).
+The default platform of this process (the GPU, when there is one) and a child process on the CPU
+(`JAX_PLATFORMS=cpu`, every core a device) each evaluate the same random genomes of the paper's sheet
+(physical preset, float64, one replica) at each population size, compiled once and then timed once,
+and print evaluations per second. Then both evaluate the first 50 genomes with 2 replicas: every
+driven case that neither calls chaotic must give the same gains to 1e-10 (relative) on both, and the
+script exits with status 1 where one does not. `--quick` shrinks the sizes and the runs for a dry run
+on a CPU-only machine (then both sides are CPUs). Written to finish in well under 10 minutes on one
+GPU and 16 cores.
 """
 
 import argparse
+import json
+import os
+import subprocess
+import sys
 import time
 
 import jaxgran
@@ -19,42 +27,55 @@ jaxgran.configure()
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxgran.scene import sheet  # noqa: E402
+COMPARED = 50  # genomes whose gains are compared across the platforms
 
 
-def timed(genomes, scene, replicas) -> float:
-    jaxgran.evaluate(genomes, scene, replicas=replicas)  # compile this shape
-    start = time.perf_counter()
-    jaxgran.evaluate(genomes, scene, replicas=replicas)
-    return time.perf_counter() - start
+def measure(sizes, quick: bool) -> dict:
+    """Evaluations per second at each size, and the 2-replica gains and chaos flags of `COMPARED` genomes."""
+    scene = jaxgran.physical(**(dict(steps=2000, record_start=1000) if quick else {}))
+    genomes = np.random.default_rng(0).integers(0, 2, (max(sizes + [COMPARED]), scene.n_disks))
+    rates = {}
+    for size in sizes:
+        jaxgran.evaluate(genomes[:size], scene, replicas=1)  # compile this shape
+        start = time.perf_counter()
+        jaxgran.evaluate(genomes[:size], scene, replicas=1)
+        rates[size] = size / (time.perf_counter() - start)
+    check = jaxgran.evaluate(genomes[:COMPARED], scene, replicas=2)
+    return dict(platform=f"{jax.device_count()} x {jax.devices()[0].device_kind}", rates=rates,
+                gains=check.replica_gains[:, 0].tolist(), chaotic=check.chaotic.tolist())
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--sizes", type=int, nargs="+", default=[64, 256, 1024])
-    parser.add_argument("--replicas", type=int, nargs="+", default=[1, 4, 8])
-    parser.add_argument("--sheet", default="20x24")
-    parser.add_argument("--quick", action="store_true", help="tiny sizes and short runs, for a CPU dry run")
+    parser.add_argument("--sizes", type=int, nargs="+", default=[50, 500, 5000])
+    parser.add_argument("--quick", action="store_true", help="small sizes and short runs, for a CPU dry run")
+    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)  # the CPU side, JSON out
     args = parser.parse_args()
-    short = dict(steps=2000, record_start=1000) if args.quick else {}
-    sizes = [4] if args.quick else args.sizes
-    print(f"{time.strftime('%Y-%m-%d %H:%M')}: {jax.device_count()} x {jax.devices()[0].device_kind}, jax {jax.__version__}")
-    print(f"{'dtype':<8} {'genomes':>7} {'R':>3} {'ms/eval':>9}")
-    rng = np.random.default_rng(0)
-    for dtype in ("float64", "float32"):
-        scene = jaxgran.physical(dtype=dtype, **short)
-        for size in sizes:
-            genomes = rng.integers(0, 2, (size, scene.n_disks))
-            for r in args.replicas:
-                print(f"{dtype:<8} {size:>7} {r:>3} {1e3 * timed(genomes, scene, r) / size:9.2f}", flush=True)
-    rows, cols = (int(x) for x in args.sheet.lower().split("x"))
-    big, small = sheet(rows, cols, **short), jaxgran.physical(**short)
-    n = 2 if args.quick else 8
-    t_big = timed(rng.integers(0, 2, (n, big.n_disks)), big, 1) / n
-    t_small = timed(rng.integers(0, 2, (n, small.n_disks)), small, 1) / n
-    print(f"sheet {rows}x{cols}: {1e3 * t_big:.1f} ms/genome against {1e3 * t_small:.1f} for 5x6 "
-          f"({t_big / t_small:.1f}x for {big.n_disks / small.n_disks:.0f}x the disks), {n} genomes, R = 1")
+    sizes = [4, 8] if args.quick else args.sizes
+    if args.child:
+        print(json.dumps(measure(sizes, args.quick)))
+        return 0
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "JAXGRAN_CPU_DEVICES")}
+    command = [sys.executable, __file__, "--child", "--sizes", *map(str, args.sizes)] + (["--quick"] if args.quick else [])
+    child = subprocess.Popen(command, env=env | {"JAX_PLATFORMS": "cpu"}, stdout=subprocess.PIPE, text=True)
+    here = measure(sizes, args.quick)
+    out, _ = child.communicate()
+    if child.returncode:
+        raise SystemExit(f"the CPU side failed (exit {child.returncode})")
+    cpu = json.loads(out.strip().splitlines()[-1])
+    print(f"{time.strftime('%Y-%m-%d %H:%M')}, jax {jax.__version__}: {here['platform']} against {cpu['platform']}")
+    print(f"{'genomes':>7}  {'evaluations/s here':>18}  {'on the CPU':>10}  {'ratio':>6}")
+    for size in sizes:
+        a, b = here["rates"][size], cpu["rates"][str(size)]
+        print(f"{size:>7}  {a:>18.1f}  {b:>10.1f}  {a / b:>6.2f}")
+    regular = ~(np.array(here["chaotic"]) | np.array(cpu["chaotic"]))
+    here_g, cpu_g = np.array(here["gains"])[regular], np.array(cpu["gains"])[regular]
+    worst = float(np.max(np.abs(here_g - cpu_g) / np.abs(cpu_g))) if regular.any() else float("nan")
+    ok = bool(regular.any()) and worst <= 1e-10
+    print(f"regular driven cases of {COMPARED} genomes: {int(regular.sum())} of {regular.size}; largest relative "
+          f"difference of their gains {worst:.2e} ({'within' if ok else 'NOT within'} 1e-10)")
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

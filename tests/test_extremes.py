@@ -331,8 +331,9 @@ def test_a_scene_that_cannot_fit_in_memory_is_refused_before_it_starts(capsys):
     """A 400x400 sheet (160,000 disks) would hold its dynamical matrix alone in ~1.6 TB: `evaluate` and
     the command line refuse it at once with one line giving the memory it needs and what to change."""
     import jaxgran.__main__ as cli
+    from jaxgran.scene import sheet
 
-    scene = jaxgran.sheet(400, 400)
+    scene = sheet(400, 400)
     with pytest.raises(ValueError, match=r"needs about [0-9.]+ GiB, more than this machine's"):
         jaxgran.evaluate(np.zeros((1, scene.n_disks), np.int8), scene, replicas=1)
     assert cli.main(["evaluate", "--sheet", "400x400", "0" * scene.n_disks]) == 2
@@ -340,4 +341,4 @@ def test_a_scene_that_cannot_fit_in_memory_is_refused_before_it_starts(capsys):
     assert len(err.splitlines()) == 1 and "GiB" in err and "smaller sheet" in err, err
     # the paper's sheet and 20x24 are far from the limit (about 1 GiB of process baseline)
     assert evaluation.memory_needed(jaxgran.physical(), 250, 2) < 2 * 2 ** 30
-    assert evaluation.memory_needed(jaxgran.sheet(20, 24), 1, 2) < 2 * 2 ** 30
+    assert evaluation.memory_needed(sheet(20, 24), 1, 2) < 2 * 2 ** 30

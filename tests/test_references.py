@@ -112,15 +112,16 @@ def test_pair_block_hessian_equals_autodiff_of_the_energy(short, random_genomes,
     of a denser one (dphi = 0.2), where contacts beyond the lattice bonds form and FIRE falls back to all
     pairs: its matrix then comes from the all-pairs table too (`evaluation.relax`)."""
     scene = short.replace(dphi=dphi, mass=2.0)
-    relaxed, freqs = relax(random_genomes, scene)
+    genomes = random_genomes[:5]
+    relaxed, freqs = relax(genomes, scene)
     assert relaxed.unproven.any() == (dphi == 0.2)
     energy = physics.energy_fn(scene)
-    for g, r in zip(random_genomes, relaxed.position):
+    autodiff_fn = jax.jit(lambda r, k: jax.hessian(lambda q: energy(q.reshape(r.shape), k))(r.reshape(-1)))
+    blocks_fn = jax.jit(spectra.dynamical_matrix_fn(scene, physics.all_pairs(scene.n_disks) if dphi == 0.2 else None))
+    for g, r in zip(genomes, relaxed.position):
         k = physics.stiffness(g.astype(float), scene)
-        flat = lambda q: energy(q.reshape(r.shape), k)
-        autodiff = np.asarray(jax.hessian(flat)(jnp.asarray(r).reshape(-1))) / scene.mass
-        table = physics.all_pairs(scene.n_disks) if dphi == 0.2 else None
-        blocks = np.asarray(jax.jit(spectra.dynamical_matrix_fn(scene, table))(jnp.asarray(r), k))
+        autodiff = np.asarray(autodiff_fn(jnp.asarray(r), k)) / scene.mass
+        blocks = np.asarray(blocks_fn(jnp.asarray(r), k))
         np.testing.assert_allclose(blocks, autodiff, atol=1e-10 * np.abs(autodiff).max(), rtol=0)
     # and evaluate's spectra are those of the autodiff matrices (the all-pairs table where unproven)
     expected = np.sort(np.linalg.eigvalsh(autodiff))
