@@ -40,10 +40,8 @@ def lattice(scene: Scene) -> np.ndarray:
 
 
 def minimum_image(dx: Array, lx: float) -> Array:
-    """Periodic x separation, the authors' way: `dx - round(dx/lx)*lx` (`dx/lx` as `dx*(1/lx)`: a
-    multiplication, not a division; the rounded count differs only at an exact half box, where both
-    images are as far)."""
-    return dx - jnp.round(dx * (1 / lx)) * lx
+    """Periodic x separation, the authors' way: `dx - round(dx/lx)*lx`."""
+    return dx - jnp.round(dx / lx) * lx
 
 
 def periodic_x(lx: float) -> tuple[Callable, Callable]:
@@ -185,7 +183,7 @@ def _offset_x(scene: Scene, rest_x: Array, du_x: Array) -> tuple[Array, Array]:
     """`(dx, change)`: the minimum-image x separation `rest_x + du_x` and its change from `rest_x`, which is
     `du_x` itself (no rounding) unless the pair crosses half the box."""
     lx = scene.box[0]
-    change = du_x - jnp.round((rest_x + du_x) * (1 / lx)) * lx
+    change = du_x - jnp.round((rest_x + du_x) / lx) * lx
     return rest_x + change, change
 
 
@@ -212,11 +210,11 @@ def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
         if frame is None:
             dx, dy = _separations(scene, r, table)
             dist = jnp.sqrt(dx * dx + dy * dy)
-            overlap = 1 - dist * (1 / diameter)
+            overlap = 1 - dist / diameter
             touching = overlap > 0 if mask is None else (overlap > 0) & mask
             magnitude = jnp.where(touching, k_pairs * overlap / (diameter * dist), 0.0)
             y = r[:, 1]
-            bottom, top = 1 - y * (2 / diameter), 1 - (ly - y) * (2 / diameter)
+            bottom, top = 1 - 2 * y / diameter, 1 - 2 * (ly - y) / diameter
         else:  # overlap * (|d| + |d0|) * D, with |d| - |d0| = (2 d0.du + du.du) / (|d| + |d0|): one division
             du = r[table.i] - r[table.j]
             rest = frame.pairs  # [P, 4, *B]: x, y, distance, overlap at the origin
@@ -227,7 +225,7 @@ def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
             scaled = rest[:, 3] * diameter * both - (change_x * (rest[:, 0] + dx) + du[:, 1] * (rest[:, 1] + dy))
             touching = scaled > 0 if mask is None else (scaled > 0) & mask
             magnitude = jnp.where(touching, k_pairs * scaled / (diameter ** 2 * dist * both), 0.0)
-            uy = r[:, 1] * (2 / diameter)
+            uy = 2 * r[:, 1] / diameter
             bottom, top = frame.walls[:, 0] - uy, frame.walls[:, 1] + uy
         if once:  # the magnitude (a square root and a division) once per pair, not per component
             magnitude = _computed_once(magnitude, r)
@@ -236,7 +234,7 @@ def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
         f = jnp.concatenate([f, jnp.zeros_like(f[:1])])
         s = sign.reshape(sign.shape + (1,) * (f.ndim - 1)).astype(f.dtype)
         total = jnp.sum(f[incidence] * s, axis=1)
-        wall = k_wall * (2 / diameter) * (jnp.maximum(bottom, 0) - jnp.maximum(top, 0))
+        wall = 2 * k_wall / diameter * (jnp.maximum(bottom, 0) - jnp.maximum(top, 0))
         return total.at[:, 1].add(wall)
 
     return forces
