@@ -9,8 +9,8 @@ genomes independently, so results do not depend on the number of devices beyond 
 With `Scene.candidate_shells` set, each driven run computes the lattice-shell pairs only and proves as
 it goes that no other pair mattered: in the physical model that none came into contact
 (`physics.close_segment`), in gecco2022 that none entered the authors' Verlet list at any of its
-builds. The runs it cannot prove are run again over one more lattice shell, with its own proof, and
-those still unproven with all pairs (`wider_tables`; calls over those runs only);
+builds. The runs it cannot prove are run again over two, then three lattice shells, each with its own
+proof, and those still unproven with all pairs (`wider_tables`; calls over those runs only);
 `Evaluation.exact_fallback` says which genomes needed a re-run.
 """
 
@@ -52,7 +52,7 @@ class Evaluation(NamedTuple):
     finite: bool `[G]`, every driven run stayed finite; resolved: bool `[G]`, the float type resolved the
       output's motion in every run (float32 may not, for tiny motions: `physics.DriveResult`).
     exact_fallback: bool `[G]`, some driven run was re-run over a wider table (the lattice-shell shortcut
-      unproven: one more shell, then all pairs, `wider_tables`).
+      unproven: more shells, then all pairs, `wider_tables`).
     rebuilds: int `[G, R, F, 3]`, Verlet-list rebuilds per run (gecco2022 model; 0 otherwise).
     valid: bool `[G]`: relaxation converged to a stable minimum, runs finite and resolved, objectives finite
       and positive.
