@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxgran.measurement import array_module
-from jaxgran.physics import PairTable, Stiffness, candidate_pairs, minimum_image
+from jaxgran.physics import PairTable, Stiffness, all_pairs, candidate_pairs, minimum_image
 from jaxgran.scene import Scene
 
 Array = jax.Array
@@ -40,12 +40,15 @@ def dynamical_matrix_fn(scene: Scene, table: Optional[PairTable] = None) -> Call
     A pair at distance `r < D` along the unit vector `n` has the block `U'' n n^T + (U'/r)(1 - n n^T)`,
     `U' = -k (1 - r/D)/D`, `U'' = k/D^2`, added to the blocks `(i, i)` and `(j, j)` and subtracted from
     `(i, j)` and `(j, i)`; a wall a disk touches adds `4 k_i/D^2` to its `yy` term. `table` defaults to
-    `physics.candidate_pairs(scene)`: complete at a state where FIRE proved that no other pair touched
-    (`evaluation.relax` relaxes the others with all pairs, whose table is then all pairs). Work and
+    `physics.candidate_pairs(scene)` in the physical model: complete at a state where FIRE proved that
+    no other pair touched (`evaluation.relax` relaxes the others with all pairs, whose table is then all
+    pairs); in gecco2022 to all pairs, the total potential's, since the authors' FIRE minimises over its
+    list only and an unlisted pair may overlap at its end. Work and
     memory beyond the matrix grow with the pairs, not as autodiff of the all-pairs energy does (which
     asked for 56 GB at 20x24); the tests compare it with `jax.hessian` of `physics.energy_fn`.
     """
-    table = candidate_pairs(scene) if table is None else table
+    if table is None:
+        table = all_pairs(scene.n_disks) if scene.contact_model == "gecco2022" else candidate_pairs(scene)
     n, diameter, ly, lx = scene.n_disks, scene.diameter, scene.box[1], scene.box[0]
     i, j, sites = table.i, table.j, np.arange(n)
 

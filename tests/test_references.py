@@ -105,13 +105,15 @@ def test_dynamical_matrix_equals_finite_differences_of_the_forces(short, random_
     np.testing.assert_allclose(hessian, hessian.T, atol=1e-12 * np.abs(hessian).max(), rtol=0)
 
 
-@pytest.mark.parametrize("dphi", [0.1, 0.2], ids=["paper", "FIRE rearranges"])
-def test_pair_block_hessian_equals_autodiff_of_the_energy(short, random_genomes, dphi):
+@pytest.mark.parametrize("dphi, model", [(0.1, "physical"), (0.2, "physical"), (0.1, "gecco2022")],
+                         ids=["paper", "FIRE rearranges", "gecco2022"])
+def test_pair_block_hessian_equals_autodiff_of_the_energy(short, random_genomes, dphi, model):
     """The dynamical matrix assembled from 2x2 pair blocks equals `jax.hessian` of the all-pairs jax-md
     energy (`physics.energy_fn`) to 1e-10 of its largest entry, at FIRE's minima of the paper's sheet and
     of a denser one (dphi = 0.2), where contacts beyond the lattice bonds form and FIRE falls back to all
-    pairs: its matrix then comes from the all-pairs table too (`evaluation.relax`)."""
-    scene = short.replace(dphi=dphi, mass=2.0)
+    pairs: its matrix then comes from the all-pairs table too (`evaluation.relax`); and in gecco2022,
+    whose matrix is always over all pairs."""
+    scene = short.replace(dphi=dphi, mass=2.0, contact_model=model)
     genomes = random_genomes[:5]
     relaxed, freqs = relax(genomes, scene)
     assert relaxed.unproven.any() == (dphi == 0.2)
