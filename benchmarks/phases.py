@@ -2,12 +2,12 @@
 
     python benchmarks/phases.py [--genomes 64] [--repeats 2] [--preset physical]
 
-1. One `evaluate` call (`replicas=1`) taken apart into the calls it makes, each timed on its own after a
-   compile of the same shape (best of `--repeats`, wall and CPU ms per evaluation, all devices):
-   FIRE with the dynamical matrices (`evaluation._relax_batch`), the eigenvalues (`spectra.eigenfrequencies`),
-   the driven runs over the lattice bonds, the retries of the unproven runs over each wider table
-   (`evaluation.wider_tables`), and the whole `evaluate`; "host" is the whole less the phases (Python,
-   transfers, padding, gains and statistics).
+1. One `evaluate` call (`replicas=1`, after one that compiles) taken apart into the calls it makes, each
+   timed as it runs (best of `--repeats` evaluations, wall and CPU ms per evaluation, all devices): FIRE
+   with the dynamical matrices (`evaluation._relax_batch`), the eigenvalues (`spectra.eigenfrequencies`),
+   the driven runs over the lattice bonds and the retries of the unproven runs over each wider table
+   (`evaluation._drive_batch`, labelled by the table); "host" is the whole less the phases (Python,
+   transfers, gains and statistics).
 2. A micro-benchmark of this CPU through XLA: ns per element of an elementwise multiply-add chain, a
    square root and a division over `[78, 2, 64]` float64 arrays in a `lax.scan` (one device), the
    throughput the driven step's fusions can reach.
@@ -27,7 +27,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from jaxgran import evaluation as ev  # noqa: E402
-from jaxgran import measurement, physics, spectra  # noqa: E402
+from jaxgran import physics, spectra  # noqa: E402
 
 
 def best(fn, repeats):
@@ -42,44 +42,56 @@ def best(fn, repeats):
     return min(wall), min(cpu), out
 
 
+def _label(scene, name: str) -> str:
+    tables = "all pairs" if scene.candidate_shells is None else f"{scene.candidate_shells} shell(s)"
+    return f"{name} over {tables}"
+
+
 def phases(scene, genomes, repeats):
-    n_dev = jax.local_device_count()
-    bits = genomes.astype(scene.dtype)
+    """Time the calls one `evaluate` makes (its jitted FIRE and drive calls, labelled by their force
+    table, and the eigenvalues), by timing `evaluation`'s own functions during the best of `repeats`
+    evaluations; returns CPU ns per run-step of the lattice-bond drive."""
     g = len(genomes)
-    rows = []
-    w, c, (relaxed, matrices) = best(lambda: ev._blocks(lambda s: ev._relax_batch(s, scene, n_dev), [bits],
-                                                         ev.per_device(ev.RELAX_CHUNK, scene), n_dev), repeats)
-    rows.append(("FIRE + dynamical matrices", w, c, f"{int(relaxed.unproven.sum())} of {g} re-relaxed"))
-    w, c, _ = best(lambda: np.asarray(spectra.eigenfrequencies(matrices)), repeats)
-    rows.append(("eigenvalues (eigvalsh)", w, c, ""))
-    plan = measurement.drive_plan(scene)
-    t = len(plan.w)
-    start = np.repeat(np.asarray(relaxed.position, np.float64)[:, None], t, axis=1).reshape(g * t, -1, 2)
-    per_run = lambda a: np.broadcast_to(a, (g,) + a.shape).reshape((g * t,) + a.shape[1:])
-    items = [np.repeat(bits, t, axis=0), start, per_run(plan.w), per_run(plan.amplitudes), per_run(plan.bin0)]
-    call = lambda sc: (lambda *a: ev._drive_batch(*a, sc, n_dev))
-    w, c, out = best(lambda: ev._blocks(call(scene), items, ev.per_device(ev.RUN_CHUNK, scene), n_dev), repeats)
-    drive_cpu = c
-    rows.append((f"driven runs ({g * t}), lattice bonds", w, c, f"{int(out[1].sum())} unproven"))
-    pending = out[1]
-    for wider, chunk in zip(ev.wider_tables(scene), ev.RETRY_RUN_CHUNKS):
-        (ri,) = np.nonzero(pending)
-        if not len(ri):
-            break
-        w, c, retry = best(lambda: ev._blocks(call(wider), [a[ri] for a in items], ev.per_device(chunk, scene), n_dev), repeats)
-        name = "all pairs" if wider.candidate_shells is None else f"{wider.candidate_shells} shells"
-        rows.append((f"retry over {name} ({len(ri)} runs)", w, c, f"{int(retry[1].sum())} still unproven"))
-        pending = np.zeros_like(pending)
-        pending[ri] = retry[1]
-    w, c, _ = best(lambda: jaxgran.evaluate(genomes, scene, replicas=1), repeats)
-    parts_w, parts_c = sum(r[1] for r in rows), sum(r[2] for r in rows)
-    rows.append(("host (whole less the phases)", w - parts_w, c - parts_c, ""))
-    rows.append(("whole evaluate", w, c, ""))
-    print(f"{scene.contact_model} preset, {scene.dtype}, {g} genomes, {n_dev} devices: ms per evaluation "
-          f"(best of {repeats})\n\n| phase | wall | CPU | note |\n|---|---|---|---|")
-    for name, w, c, note in rows:
-        print(f"| {name} | {1e3 * w / g:.2f} | {1e3 * c / g:.2f} | {note} |")
-    return 1e9 * drive_cpu / (g * t * scene.steps)
+    spent = {}
+    n_items = {}
+
+    def timed(fn, label):
+        def wrapper(*args):
+            w, c = time.perf_counter(), time.process_time()
+            out = jax.block_until_ready(fn(*args))
+            key = label(*args)
+            times = spent.setdefault(key, [0.0, 0.0])
+            times[0] += time.perf_counter() - w
+            times[1] += time.process_time() - c
+            n_items[key] = n_items.get(key, 0) + len(args[0])
+            return out
+        return wrapper
+
+    originals = ev._relax_batch, ev._drive_batch, spectra.eigenfrequencies
+    ev._relax_batch = timed(originals[0], lambda s, sc, n: _label(sc, "FIRE + dynamical matrices"))
+    ev._drive_batch = timed(originals[1], lambda *a: _label(a[5], "driven runs"))
+    spectra.eigenfrequencies = timed(originals[2], lambda m: "eigenvalues (eigvalsh)")
+    try:
+        rounds = []
+        for _ in range(repeats + 1):  # the first compiles
+            spent.clear()
+            n_items.clear()
+            w, c = time.perf_counter(), time.process_time()
+            jaxgran.evaluate(genomes, scene, replicas=1)
+            rounds.append((time.perf_counter() - w, time.process_time() - c, dict(spent), dict(n_items)))
+    finally:
+        ev._relax_batch, ev._drive_batch, spectra.eigenfrequencies = originals
+    w, c, parts, items = min(rounds[1:], key=lambda r: r[0])
+    print(f"{scene.contact_model} preset, {scene.dtype}, {g} genomes, {jax.local_device_count()} devices: ms per "
+          f"evaluation (the best of {repeats} evaluations; items: materials or runs, padding included)\n\n"
+          f"| phase | items | wall | CPU |\n|---|---|---|---|")
+    for key, (pw, pc) in parts.items():
+        print(f"| {key} | {items[key]} | {1e3 * pw / g:.2f} | {1e3 * pc / g:.2f} |")
+    host_w, host_c = w - sum(p[0] for p in parts.values()), c - sum(p[1] for p in parts.values())
+    print(f"| host (the whole less the phases) | | {1e3 * host_w / g:.2f} | {1e3 * host_c / g:.2f} |")
+    print(f"| whole evaluate | | {1e3 * w / g:.2f} | {1e3 * c / g:.2f} |")
+    key = _label(scene, "driven runs")
+    return 1e9 * parts[key][1] / (items[key] * scene.steps)
 
 
 def micro(repeats):

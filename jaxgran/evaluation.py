@@ -223,7 +223,8 @@ def relax(genomes, scene: Scene | None = None, n_devices: int | None = None):
     relaxed, matrices = _blocks(call(scene), [bits], per_device(RELAX_CHUNK, scene), n_dev)
     if relaxed.unproven.any():  # FIRE over the lattice bonds could not prove these: all pairs
         (gi,) = np.nonzero(relaxed.unproven)
-        exact, exact_matrices = _blocks(call(wider_tables(scene)[-1]), [bits[gi]], per_device(RELAX_CHUNK, scene), n_dev)
+        exact, exact_matrices = _blocks(call(scene.replace(candidate_shells=None)), [bits[gi]],
+                                        per_device(RELAX_CHUNK, scene), n_dev)
         for name in ("position", "converged", "steps", "residual"):
             getattr(relaxed, name)[gi] = getattr(exact, name)
         matrices[gi] = exact_matrices
