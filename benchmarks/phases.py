@@ -27,7 +27,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from jaxgran import evaluation as ev  # noqa: E402
-from jaxgran import physics, spectra  # noqa: E402
+from jaxgran import contacts, spectra  # noqa: E402
 
 
 def best(fn, repeats):
@@ -123,7 +123,7 @@ def main():
     print("\nXLA elementwise throughput, one device, float64 [78, 2, 64] in a scan: ns per element\n")
     for name, v in ns.items():
         print(f"- {name}: {v:.3f} ns per operation")
-    pairs = len(physics.candidate_pairs(scene).i)
+    pairs = len(contacts.candidate_pairs(scene).i)
     limit = pairs * (ns["square root"] + ns["division"] + 25 * ns["multiply-add (x8 chain)"]) \
         + scene.n_disks * 2 * 10 * ns["multiply-add (x8 chain)"]
     print(f"\nDriven run-step ({pairs} pairs, {scene.n_disks} disks): limit ~{limit:.0f} ns of CPU at these rates "

@@ -1,24 +1,30 @@
-"""The paper's NSGA-II experiment (docs/protocol.md, section 8), checkpointed and resumable.
+"""The paper's NSGA-II experiment (docs/protocol.md, section 8), checkpointed, resumable, and confirmed.
 
     python experiments/run_nsga2.py [--population 50] [--generations 250] [--runs 5] [--seed 0]
                                     [--preset physical|gecco2022|fast] [--dtype float64|float32]
                                     [--crossover 0.2] [--bit-flip 0.05] [--distinct] [--set FIELD=VALUE ...]
                                     [--functions AND XOR] [--measure gain|contrast]
-                                    [--replicas 1] [--max-replicas 8] [--objective mean|lcb] [--lcb-k 2]
-                                    [--budget REPLICA_RUNS] [--out runs/nsga2-...]
+                                    [--replicas 1] [--max-replicas 1] [--objective mean|lcb] [--lcb-level 0.975]
+                                    [--budget REPLICA_RUNS] [--confirm 16] [--confirm-seed S]
+                                    [--out runs/nsga2-...]
 
 --functions names one gate per drive frequency (`--set frequencies=7,10,13` for three);
 --measure gain is the paper's gain ratio (one tone at a time), contrast the output contrast under the
 superposed drive (the half adder: `--functions AND XOR --measure contrast`).
 
-Noise-aware (docs/search.md): each new material is measured with --replicas replicas, and each material
-that survives a generation gets --replicas more, up to --max-replicas (default 8; 1 in gecco2022, the
-paper's protocol), re-scored from all of them. --objective lcb selects on mean - k*sem. --budget stops
-at that many replica-runs (one replica-run: one material measured once), so that protocols compare at
-equal simulation cost.
+The search (docs/search.md): each new material is measured with --replicas replicas (default 1, the
+paper's protocol). With --max-replicas above --replicas, survival is guarded: an entrant about to
+demote a member of the first front is measured again (its replicas doubled, up to --max-replicas) while
+it is measured once or chaotic, and the selection is made again. --objective lcb selects on the lower
+confidence bound at --lcb-level. --budget stops at that many replica-runs (one replica-run: one material
+measured once), so that protocols compare at equal simulation cost.
+
+At the end every final-front material is measured again with --confirm fresh replicas (seed
+--confirm-seed, default seed + 10000; replica 0 excluded): `front.json` gives both values, and
+`summary.json` both hypervolumes.
 
 Re-running the same command on the same --out resumes; a larger --generations or --budget extends a
-finished run. A replica already simulated in the run is never simulated again (all are cached).
+finished run. A replica already simulated in the run is never simulated again (all are logged).
 """
 
 import argparse
@@ -53,17 +59,21 @@ def main() -> int:
     parser.add_argument("--measure", default=defaults["measure"], choices=["gain", "contrast"])
     parser.add_argument("--replicas", type=int, default=1, help="replicas of a new material (default 1)")
     parser.add_argument("--max-replicas", type=int, default=None,
-                        help="replicas a surviving material accumulates (default 8; 1 in gecco2022)")
+                        help="replicas a guarded entrant may accumulate (default: --replicas, no guard)")
     parser.add_argument("--objective", default=defaults["objective"], choices=["mean", "lcb"])
-    parser.add_argument("--lcb-k", type=float, default=defaults["lcb_k"])
+    parser.add_argument("--lcb-level", type=float, default=defaults["lcb_level"])
     parser.add_argument("--budget", type=int, default=None, help="stop after this many replica-runs")
+    parser.add_argument("--confirm", type=int, default=defaults["confirm"],
+                        help="fresh replicas that re-measure the final fronts (default 16)")
+    parser.add_argument("--confirm-seed", type=int, default=None, help="their seed (default: --seed + 10000)")
     parser.add_argument("--out", type=pathlib.Path, default=None)
     args = parser.parse_args()
     configure = lambda: experiment.default_config(
         population=args.population, generations=args.generations, runs=args.runs, seed=args.seed,
         preset=args.preset, dtype=args.dtype, crossover=args.crossover, bit_flip=args.bit_flip,
         distinct=args.distinct, functions=args.functions, measure=args.measure, replicas=args.replicas,
-        max_replicas=args.max_replicas, objective=args.objective, lcb_k=args.lcb_k, budget=args.budget,
+        max_replicas=args.max_replicas, objective=args.objective, lcb_level=args.lcb_level, budget=args.budget,
+        confirm=args.confirm, confirm_seed=args.confirm_seed,
         scene=parse_assignments(jaxgran.preset(args.preset), args.set))
     return run_folder.command(experiment.run, configure, args.out, f"nsga2-{args.preset}")
 

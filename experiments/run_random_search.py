@@ -2,11 +2,14 @@
 
     python experiments/run_random_search.py [--samples 5000] [--seed 0] [--preset physical|gecco2022]
                                             [--dtype float64|float32] [--chunk 250] [--replicas R]
-                                            [--out runs/random-...]
+                                            [--confirm 16] [--out runs/random-...]
 
 Objectives are replica means (`--replicas`, default 4; 1 in gecco2022, the paper's protocol). Writes
 `samples.npz` (genomes, objectives and their standard errors, chaos flags), `summary.json` (statistics of
-the replica means beside the paper's, and the chaotic share of each case) and `histograms.png` (Fig. 3c).
+the replica means beside the paper's, the chaotic share of each case, and the hypervolume of the samples'
+front, as sampled and as confirmed), `front.json` (the non-dominated materials in AND-ness and XOR-ness,
+each with its `confirmed` record: `--confirm` fresh replicas, seed + 10000, `jaxgran.search.confirm`) and
+`histograms.png` (Fig. 3c).
 """
 
 import argparse
@@ -20,7 +23,9 @@ import jaxgran
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
 import numpy as np  # noqa: E402
 from jaxgran import evaluation, plot  # noqa: E402
-from jaxgran.search import random_search  # noqa: E402
+from jaxgran.search import confirm, nsga2, random_search  # noqa: E402
+from jaxgran.search.hypervolume import hypervolume  # noqa: E402
+from jaxgran.search.objectives import Objective  # noqa: E402
 
 
 def main() -> int:
@@ -33,6 +38,8 @@ def main() -> int:
     parser.add_argument("--chunk", type=int, default=250)
     parser.add_argument("--replicas", type=int, default=None,
                         help="runs per driven case (default 4; 1 in gecco2022, the paper's protocol)")
+    parser.add_argument("--confirm", type=int, default=confirm.REPLICAS,
+                        help="fresh replicas that re-measure the samples' front (default 16)")
     parser.add_argument("--out", type=pathlib.Path, default=None)
     args = parser.parse_args()
     if args.samples < 1 or args.chunk < 1:
@@ -49,12 +56,24 @@ def main() -> int:
         return 2
     result = random_search.sample(args.samples, args.seed, scene, args.chunk, replicas)
     wall = time.perf_counter() - start
+    f = np.where(result["valid"][:, None], np.stack([result["andness"], result["xorness"]], -1), -np.inf)
+    on_front = np.flatnonzero(result["valid"])[np.asarray(nsga2.non_dominated_rank(f[result["valid"]])) == 0]
+    confirmed = confirm.confirm(result["genomes"][on_front], scene, Objective(), args.confirm,
+                                args.seed + confirm.SEED_OFFSET)
+    front = [{"sample": int(i), "genome": "".join(map(str, result["genomes"][i])), "andness": float(f[i, 0]),
+              "xorness": float(f[i, 1]), "confirmed": c} for i, c in zip(on_front, confirmed)]
+    (out / "front.json").write_text(json.dumps(front, indent=1, allow_nan=False))
     np.savez(out / "samples.npz", **result)
     valid = result["valid"]
     summary = {key: random_search.statistics(result[key], valid) for key in ("andness", "xorness", "xorness_w1")}
     summary.update(samples=args.samples, invalid=int((~valid).sum()), preset=args.preset, dtype=scene.dtype,
                    seed=args.seed, replicas=replicas, wall_seconds=wall,
                    chaotic_share=random_search.chaotic_share(result, scene) if replicas > 1 else None,
+                   front_hypervolume=hypervolume(f[on_front]),
+                   confirmed_front_hypervolume=confirm.hypervolumes(confirmed, np.zeros(len(on_front)), 1,
+                                                                   ["andness", "xorness"])[0],
+                   confirmation={"replicas": args.confirm, "seed": args.seed + confirm.SEED_OFFSET,
+                                 "materials": len(on_front)},
                    paper={"andness": {"min": 0.026, "max": 7.88, "mean": 0.760},
                           "xorness_w1": {"min": 0.21, "max": 60.24, "mean": 1.622}})
     (out / "summary.json").write_text(json.dumps(summary, indent=1))

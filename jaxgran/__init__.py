@@ -10,9 +10,15 @@ backend, so `configure()` and `jaxgran.cluster.initialize` have to come before t
 """
 
 import importlib
+import importlib.metadata
 
 from jaxgran.config import configure, require_dtype
 from jaxgran.scene import PRESETS, Scene, fast, gecco2022, physical, preset
+
+try:
+    __version__ = importlib.metadata.version("jaxgran")  # pyproject.toml's, as installed
+except importlib.metadata.PackageNotFoundError:  # run from a checkout that is not installed
+    __version__ = "unknown"
 
 __all__ = ["Evaluation", "PRESETS", "Scene", "configure", "evaluate", "fast", "gecco2022", "physical",
            "preset", "require_dtype"]

@@ -8,7 +8,7 @@ genomes independently, so results do not depend on the number of devices beyond 
 
 With `Scene.candidate_shells` set, each driven run computes the lattice-shell pairs only and proves as
 it goes that no other pair mattered: in the physical model that none came into contact
-(`physics.close_segment`), in gecco2022 that none entered the authors' Verlet list at any of its
+(`contacts.close_segment`), in gecco2022 that none entered the authors' Verlet list at any of its
 builds. The runs it cannot prove are run again over two, then three lattice shells, each with its own
 proof, and those still unproven with all pairs (`wider_tables`; calls over those runs only);
 `Evaluation.exact_fallback` says which genomes needed a re-run.
@@ -21,7 +21,6 @@ import os
 from typing import NamedTuple
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, PartitionSpec
 
@@ -166,11 +165,9 @@ def _blocks(fn, arrays, per_device: int, n_devices: int):
 
 def _materials(s, scene: Scene):
     """FIRE and dynamical matrices of materials `s [G, N]` (stiffness fractions), batch-first out."""
-    k = physics.stiffness(s.T, scene)
-    relaxed = physics.relax_fn(scene)(k)
-    relaxed = relaxed._replace(position=jnp.moveaxis(relaxed.position, -1, 0))
-    k_first = jax.tree.map(lambda a: jnp.moveaxis(a, -1, 0), k)
-    matrices = jax.vmap(spectra.dynamical_matrix_fn(scene))(relaxed.position, k_first)
+    k = physics.stiffness(physics.batch_last(s), scene)
+    relaxed = physics.batch_first(physics.relax_fn(scene)(k))
+    matrices = jax.vmap(spectra.dynamical_matrix_fn(scene))(relaxed.position, physics.batch_first(k))
     return relaxed, matrices
 
 
@@ -178,12 +175,9 @@ def _runs(scene: Scene, s, r, w, amplitudes, bin0):
     """Driven runs, one per item: materials `s [M, N]`, starting positions `r [M, N, 2]`, tones and
     their DFT bins `w, bin0 [M, F]`, `amplitudes [M, 2]`. Returns complex bins `[M, F, 2]`, unproven
     contacts, finite, list rebuilds and resolved (the dtype resolved the output) `[M]`."""
-    last = lambda a: jnp.moveaxis(a, 0, -1)
-    out = physics.drive_fn(scene)(last(r), physics.stiffness(last(s), scene), last(w), last(amplitudes),
-                                  last(bin0))
-    first = lambda a: jnp.moveaxis(a, -1, 0)
-    return (first(out.bins), first(out.contacts.unproven), first(out.finite), first(out.contacts.rebuilds),
-            first(out.resolved))
+    r, s, w, amplitudes, bin0 = physics.batch_last((r, s, w, amplitudes, bin0))
+    out = physics.drive_fn(scene)(r, physics.stiffness(s, scene), w, amplitudes, bin0)
+    return physics.batch_first((out.bins, out.contacts.unproven, out.finite, out.contacts.rebuilds, out.resolved))
 
 
 @functools.partial(jax.jit, static_argnums=(1, 2))

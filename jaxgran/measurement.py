@@ -209,11 +209,10 @@ def chaos_floor(scene: Scene, size: float) -> float:
 
 class ReplicaSummary(NamedTuple):
     """Replica statistics of values `[..., R, *S]` (over the replica axis): `mean`, `std` (sample std,
-    NaN for one replica), `sem` (`std/sqrt(R)`) and `chaotic` (bool, or None for one replica) `[..., *S]`."""
+    NaN for one replica) and `chaotic` (bool, or None for one replica) `[..., *S]`."""
 
     mean: np.ndarray
     std: np.ndarray
-    sem: np.ndarray
     chaotic: np.ndarray | None
 
 
@@ -224,12 +223,11 @@ def replica_summary(values: np.ndarray, axis: int, floor: float) -> ReplicaSumma
     r = values.shape[axis]
     mean = values.mean(axis)
     if r == 1:
-        nan = np.full(mean.shape, np.nan)
-        return ReplicaSummary(mean, nan, nan, None)
+        return ReplicaSummary(mean, np.full(mean.shape, np.nan), None)
     std = values.std(axis, ddof=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         chaotic = ~(std <= CHAOS_FACTOR * floor * np.abs(mean))  # NaN (a blow-up) counts as chaotic
-    return ReplicaSummary(mean, std, std / math.sqrt(r), chaotic)
+    return ReplicaSummary(mean, std, chaotic)
 
 
 def gateness_sem(replica_gains: np.ndarray, gate) -> np.ndarray:

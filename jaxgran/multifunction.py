@@ -67,7 +67,8 @@ def respond(genomes, scene: Scene | None = None, frequencies=None, drive: str = 
     out, runs = evaluation.replica_runs(bits, relaxed.position, plan, scene, replicas, jitter, seed, n_devices,
                                         first_replica)
     g, f = len(bits), len(scene.frequencies)
-    driven = np.moveaxis(out, 2, 3) if drive == "superposed" else out.reshape(g, replicas, f, len(DRIVEN))
+    # superposed: one run per case, read at every tone, [G, R, case, tone]; sequential: runs (tone, case)
+    driven = out.swapaxes(2, 3) if drive == "superposed" else out.reshape(g, replicas, f, len(DRIVEN))
     per_case = np.concatenate([np.zeros(driven.shape[:-1] + (1,)), driven], axis=-1)  # case 00 reads 0
     stats = measurement.replica_summary(per_case, 1, measurement.chaos_floor(scene, jitter))
     finite = runs.finite.all(-1)
@@ -118,6 +119,6 @@ def traces(genome, scene: Scene | None = None, frequencies=None, drive: str = "s
     r0 = np.repeat(relaxed.position[0][..., None], n_runs, -1)
     k = physics.stiffness(np.repeat(bits[:, None], n_runs, -1).astype(scene.dtype), scene)
     out = physics.drive_fn(scene.replace(candidate_shells=None), record=True)(
-        r0, k, plan.w.T, plan.amplitudes.T, plan.bin0.T)
+        r0, k, *physics.batch_last((plan.w, plan.amplitudes, plan.bin0)))
     record = np.asarray(out.record) - relaxed.position[0][scene.output_disk, 0]  # [window, R]
-    return record.T.reshape(-1, len(CASES), scene.window)
+    return physics.batch_first(record).reshape(-1, len(CASES), scene.window)

@@ -1,18 +1,21 @@
-"""The soft-disk sheet: lattice, space, energy, contacts, FIRE relaxation and the driven run.
+"""The soft-disk sheet's dynamics: space, stiffness, energy and forces, FIRE relaxation and the driven run.
 
 Every builder here takes a static `Scene` and returns pure functions over arrays, the way jax-md builds
 physics from a space: `periodic_x` returns `(displacement_fn, shift_fn)`, `energy_fn` turns
 stiffnesses into the total energy (jax-md's `soft_sphere`, alpha 2, walls as mirror images),
 `force_fn` gives its forces over a static `PairTable`, `fire_fn` returns FIRE as jax-md's
 `(init_fn, step_fn)` pair and `relax_fn` runs it to the end (`jax.lax.while_loop`), `drive` returns
-the driven velocity-Verlet run as `(init_fn, step_fn, close_fn)` and `drive_fn` scans it. A force table
-short of all pairs comes with proofs that no other pair touched (`close_segment`), linear in the disks.
+the driven velocity-Verlet run as `(init_fn, step_fn, close_fn)` and `drive_fn` scans it. Which pairs
+are computed, the contact records and the proofs that no other pair touched (`close_segment`, linear in
+the disks) are `jaxgran.contacts`'s.
 
 Layout: the simulation functions take any number of trailing batch axes `*B` (one per material or
 run), positions `[N, 2, *B]`, per-pair values `[P, *B]`. With the batch innermost, every operation of a
 step is vectorised over the whole population, and pairs are gathered with static indices:
 this is several times faster on a CPU than `vmap` over batch-first arrays. `energy_fn` works on one
-material `[N, 2]` (it is differentiated, not stepped).
+material `[N, 2]` (it is differentiated, not stepped). A population held batch-first, one row per
+material (`[G, N, 2]`: `evaluation`, the searches), enters and leaves through `batch_last` and
+`batch_first`, the one place the two layouts meet.
 """
 
 from __future__ import annotations
@@ -25,23 +28,24 @@ import jax.numpy as jnp
 import numpy as np
 from jax_md import energy, space
 
+from jaxgran.contacts import (Contacts, PairTable, all_pairs, candidate_pairs, close_segment, contacts_at, lattice,
+                              minimum_image, offset_frame, offset_x, pair_separations, precise_dtype, track,
+                              unlisted_pairs)
 from jaxgran.scene import Scene
 
 Array = jax.Array
 
 
-# ---- lattice and space ---------------------------------------------------------------------------
-def lattice(scene: Scene) -> np.ndarray:
-    """Ideal hexagonal lattice, float64 `[N, 2]`; disk `i = row*cols + col`, row 0 at the bottom."""
-    rows, cols = np.divmod(np.arange(scene.n_disks), scene.cols)
-    x = cols * scene.d0 + np.where(rows % 2 == 1, scene.d0 / 2, 0.0)
-    y = rows * math.sqrt(3) / 2 * scene.d0 + scene.d0 / 2
-    return np.stack([x, y], axis=-1)
+# ---- layout and space ----------------------------------------------------------------------------
+def batch_last(tree):
+    """Every array of `tree` from batch-first `[B, ...]` (a population) to the simulation's `[..., B]`:
+    a transpose, numpy or JAX as given."""
+    return jax.tree.map(lambda a: a.transpose(tuple(range(1, a.ndim)) + (0,)), tree)
 
 
-def minimum_image(dx: Array, lx: float) -> Array:
-    """Periodic x separation, the authors' way: `dx - round(dx/lx)*lx`."""
-    return dx - jnp.round(dx / lx) * lx
+def batch_first(tree):
+    """Every array of `tree` from the simulation's `[..., B]` to batch-first `[B, ...]` (`batch_last`'s inverse)."""
+    return jax.tree.map(lambda a: a.transpose((a.ndim - 1,) + tuple(range(a.ndim - 1))), tree)
 
 
 def periodic_x(lx: float) -> tuple[Callable, Callable]:
@@ -81,66 +85,6 @@ def stiffness(s: Array, scene: Scene) -> Stiffness:
     return Stiffness(pair, scene.k_soft * soft + scene.k_stiff * s)
 
 
-# ---- pair tables ---------------------------------------------------------------------------------
-class PairTable(NamedTuple):
-    """A static set of `P` disk pairs and, for each disk, the pairs it belongs to.
-
-    i, j: int `[P]`, the two disks of each pair (`i < j`).
-    incidence: int `[N, M]`, the pairs of each disk (padded with `P`, a pair that feels nothing).
-    sign: `[N, M]`, +1 where the disk is the pair's `i`, -1 where it is `j`, 0 for padding.
-    """
-
-    i: np.ndarray
-    j: np.ndarray
-    incidence: np.ndarray
-    sign: np.ndarray
-
-
-def pair_table(pairs: np.ndarray, n: int) -> PairTable:
-    """The `PairTable` of pairs `[P, 2]` among `n` disks (each disk lists the pairs where it is `i`,
-    then those where it is `j`, in pair order)."""
-    pairs = np.sort(np.asarray(pairs, dtype=int).reshape(-1, 2), axis=1)
-    p = len(pairs)
-    disk = np.concatenate([pairs[:, 0], pairs[:, 1]])
-    order = np.argsort(disk, kind="stable")
-    counts = np.bincount(disk, minlength=n)
-    slot = np.arange(2 * p) - (np.cumsum(counts) - counts)[disk[order]]
-    incidence = np.full((n, max(1, counts.max(initial=0))), p)
-    sign = np.zeros(incidence.shape)
-    incidence[disk[order], slot] = np.tile(np.arange(p), 2)[order]
-    sign[disk[order], slot] = np.repeat([1.0, -1.0], p)[order]
-    return PairTable(pairs[:, 0], pairs[:, 1], incidence, sign)
-
-
-def all_pairs(n: int) -> PairTable:
-    """Every pair of `n` disks."""
-    return pair_table(np.stack(np.triu_indices(n, 1), axis=1), n)
-
-
-def lattice_shells(scene: Scene, shells: int) -> np.ndarray:
-    """Pairs `[P, 2]` of lattice sites at most `shells` neighbour shells apart (1: the 78 contacts
-    of the ideal lattice; 2: also the second neighbours, at `sqrt(3)*d0`)."""
-    r = lattice(scene)
-    i, j = np.triu_indices(scene.n_disks, 1)
-    d = r[i] - r[j]
-    d[:, 0] -= np.round(d[:, 0] / scene.box[0]) * scene.box[0]
-    dist = np.round(np.hypot(d[:, 0], d[:, 1]) / scene.d0, 6)
-    radius = np.unique(dist)[min(shells, len(np.unique(dist))) - 1]
-    return np.stack([i, j], axis=1)[dist <= radius]
-
-
-def candidate_pairs(scene: Scene) -> PairTable:
-    """The pairs whose forces the driven runs compute.
-
-    `candidate_shells=None`: every pair. Otherwise the lattice pairs within `candidate_shells`
-    neighbour shells, a shortcut proven complete during every run: in the physical model by
-    `close_segment`, in gecco2022 at every build of the authors' list (no other pair was listed).
-    """
-    if scene.candidate_shells is None:
-        return all_pairs(scene.n_disks)
-    return pair_table(lattice_shells(scene, scene.candidate_shells), scene.n_disks)
-
-
 def pair_stiffness(k: Stiffness, table: PairTable) -> Array:
     """Stiffness of each pair of `table`, `[P, *B]`."""
     return k.pair[table.i, table.j]
@@ -170,28 +114,6 @@ def energy_fn(scene: Scene) -> Callable[[Array, Stiffness], Array]:
     return total_energy
 
 
-def _separations(scene: Scene, r: Array, table: PairTable, rest: Optional[Array] = None) -> tuple[Array, Array]:
-    """`(dx, dy)` `[P, *B]` from each pair's `j` to its `i`: of positions `r [N, 2, *B]`, or, given the
-    pairs' separations `rest [P, >=2, *B]` at an origin, of offsets `r` from that origin."""
-    d = r[table.i] - r[table.j]
-    if rest is None:
-        return minimum_image(d[:, 0], scene.box[0]), d[:, 1]
-    return _offset_x(scene, rest[:, 0], d[:, 0])[0], rest[:, 1] + d[:, 1]
-
-
-def _offset_x(scene: Scene, rest_x: Array, du_x: Array) -> tuple[Array, Array]:
-    """`(dx, change)`: the minimum-image x separation `rest_x + du_x` and its change from `rest_x`, which is
-    `du_x` itself (no rounding) unless the pair crosses half the box."""
-    lx = scene.box[0]
-    change = du_x - jnp.round((rest_x + du_x) / lx) * lx
-    return rest_x + change, change
-
-
-def pair_distances(scene: Scene, r: Array, table: PairTable) -> Array:
-    """Minimum-image distance of each pair of `table`, `[P, *B]`, positions `r [N, 2, *B]`."""
-    return jnp.hypot(*_separations(scene, r, table))
-
-
 def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
     """Forces `F(R [N,2,*B], k_pairs [P,*B], k_wall [N,*B], mask [P,*B]|None, frame=None) -> [N,2,*B]`.
 
@@ -199,7 +121,7 @@ def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
     is computed once, and each disk sums its pairs through the static `table.incidence`.
     `once`: make XLA keep to that on CPU (`_computed_once`: the paper's sheet's forces 2.4x faster, the
     same values but for the rounding of fused multiply-adds).
-    `frame`: a `Frame` of the same batch: `R` are then offsets from its origin, and each pair's overlap is
+    `frame`: a `contacts.Frame` of the same batch: `R` are then offsets from its origin, and each pair's overlap is
     its exact rest overlap less the change `(2 d0.du + du.du) / ((|d0 + du| + |d0|) D)` of separation
     `d0 + du`, so its rounding is that of the offsets, not of the positions.
     """
@@ -208,7 +130,7 @@ def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
 
     def forces(r, k_pairs, k_wall, mask=None, frame=None):
         if frame is None:
-            dx, dy = _separations(scene, r, table)
+            dx, dy = pair_separations(scene, r, table)
             dist = jnp.sqrt(dx * dx + dy * dy)
             overlap = 1 - dist / diameter
             touching = overlap > 0 if mask is None else (overlap > 0) & mask
@@ -218,7 +140,7 @@ def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
         else:  # overlap * (|d| + |d0|) * D, with |d| - |d0| = (2 d0.du + du.du) / (|d| + |d0|): one division
             du = r[table.i] - r[table.j]
             rest = frame.pairs  # [P, 4, *B]: x, y, distance, overlap at the origin
-            dx, change_x = _offset_x(scene, rest[:, 0], du[:, 0])
+            dx, change_x = offset_x(scene, rest[:, 0], du[:, 0])
             dy = rest[:, 1] + du[:, 1]
             dist = jnp.sqrt(dx * dx + dy * dy)
             both = dist + rest[:, 2]
@@ -255,173 +177,6 @@ def _computed_once(a: Array, key: Array) -> Array:
         return jax.lax.cond(jnp.isnan(key.reshape(-1)[0]), lambda a: a + 0, lambda a: a, a)
 
     return jax.lax.platform_dependent(a, cpu=barrier, default=lambda a: a)
-
-
-# ---- contact records -----------------------------------------------------------------------------
-class Contacts(NamedTuple):
-    """Which candidate pairs feel forces, and what proves the others stayed apart.
-
-    mask: bool `[P, *B]`, the gecco2022 Verlet list over the candidate pairs (None: every candidate).
-    reference: `[N, 2, *B]`, positions when the record was built (offsets, for a record in a `Frame`).
-    max_move2: `[N, *B]`, the square of each disk's largest displacement since that build (squares: no
-      square root per step; `sqrt(max(d^2))` is `max(|d|)` bit for bit).
-    rebuilds: int `[*B]`, Verlet-list rebuilds (gecco2022).
-    unproven: bool `[*B]`, a pair outside the candidate table may have touched (physical model) or
-      entered the Verlet list (gecco2022).
-    """
-
-    mask: Optional[Array]
-    reference: Array
-    max_move2: Array
-    rebuilds: Array
-    unproven: Array
-
-
-class Frame(NamedTuple):
-    """Positions of a batch stored as offsets `u = r - origin` (`offset_frame`), with what depends on the
-    origin alone computed in float64 and then cast to the working dtype, so that float32 resolves offsets
-    far below its resolution of the positions.
-
-    pairs: `[P, 4, *B]`, for each pair of the force table its separation x, y (from `j` to `i`, minimum
-      image), distance and overlap `1 - distance/D` at the origin.
-    unlisted: `[Q, 2, *B]`, the separations at the origin of the pairs `Unlisted` checks one by one.
-    walls: `[N, 2, *B]`, each disk's overlap with the bottom and the top wall at the origin.
-    lattice: `[N, 2, *B]`, the origin less the lattice sites.
-    """
-
-    pairs: Array
-    unlisted: Array
-    walls: Array
-    lattice: Array
-
-
-def offset_frame(scene: Scene, origin: Array, table: PairTable, others: "Unlisted", dtype) -> Frame:
-    """The `Frame` of offsets from `origin [N, 2, *B]` (float64 where enabled) in `dtype`, for the force
-    table `table` and the unlisted pairs `others`."""
-    diameter, ly = scene.diameter, scene.box[1]
-    origin = jnp.asarray(origin, _precise(dtype))
-    dx, dy = _separations(scene, origin, table)
-    distance = jnp.hypot(dx, dy)
-    pairs = jnp.stack([dx, dy, distance, 1 - distance / diameter], axis=1)
-    unlisted = jnp.stack(_separations(scene, origin, others), axis=1)
-    y = origin[:, 1]
-    walls = jnp.stack([1 - 2 * y / diameter, 1 - 2 * (ly - y) / diameter], axis=1)
-    sites = np.asarray(others.lattice).reshape(others.lattice.shape + (1,) * (origin.ndim - 2))
-    return Frame(*(a.astype(dtype) for a in (pairs, unlisted, walls, origin - sites)))
-
-
-def _precise(dtype) -> np.dtype:
-    """float64 where JAX has it enabled, else `dtype`: the type exact references are computed in."""
-    return jnp.promote_types(dtype, jax.dtypes.canonicalize_dtype(jnp.float64))
-
-
-def contacts_at(scene: Scene, r: Array, table: PairTable, others: Optional["Unlisted"] = None,
-                frame: Optional[Frame] = None) -> Contacts:
-    """A fresh record at `r [N, 2, *B]` (offsets, in `frame`) for the pairs of `table`: in gecco2022 the
-    authors' list (pairs closer than `verlet_cutoff*D`), and `unproven` where a pair of `others` (outside
-    `table`) may be that close too; every pair of `table` in the physical model."""
-    batch = r.shape[2:]
-    mask, unproven = None, jnp.zeros(batch, bool)
-    if scene.contact_model == "gecco2022":
-        cutoff = scene.verlet_cutoff * scene.diameter
-        mask = jnp.hypot(*_separations(scene, r, table, None if frame is None else frame.pairs)) < cutoff
-        if others is not None and len(others.i):
-            unproven = ~_apart(scene, others, r, jnp.zeros(r.shape[:1] + batch, r.dtype), cutoff, frame)
-    return Contacts(mask, r, jnp.zeros(r.shape[:1] + batch, r.dtype), jnp.zeros(batch, jnp.int32), unproven)
-
-
-def track(scene: Scene, c: Contacts, r: Array, table: PairTable, others: "Unlisted",
-          frame: Optional[Frame] = None) -> Contacts:
-    """Update the record after a move to `r` (offsets, in `frame`); the gecco2022 list rebuilds after a
-    whole skin's move (computed only in the steps where some run of the batch rebuilds)."""
-    move2 = jnp.sum((r - c.reference) ** 2, axis=1)
-    if scene.contact_model != "gecco2022":
-        return c._replace(max_move2=jnp.maximum(c.max_move2, move2))
-    rebuild = jnp.sqrt(jnp.max(move2, axis=0)) >= scene.verlet_skin * scene.diameter
-
-    def rebuilt(c: Contacts) -> Contacts:
-        fresh = contacts_at(scene, r, table, others, frame)
-        return Contacts(jnp.where(rebuild, fresh.mask, c.mask), jnp.where(rebuild, r, c.reference),
-                        c.max_move2, c.rebuilds + rebuild, c.unproven | (rebuild & fresh.unproven))
-
-    return jax.lax.cond(jnp.any(rebuild), rebuilt, lambda c: c, c)
-
-
-PROOF_RADIUS = 2.0  # unlisted pairs of lattice sites closer than this many diameters are checked one by one
-
-
-class Unlisted(NamedTuple):
-    """The pairs a force table leaves out, as `close_segment` proves them apart (`unlisted_pairs`).
-
-    i, j: int `[Q]`, the pairs checked one by one (`i < j`).
-    lattice: `[N, 2]`, the lattice sites.
-    reach: every other unlisted pair is at least this far apart on the lattice (`inf`: there is none).
-    """
-
-    i: np.ndarray
-    j: np.ndarray
-    lattice: np.ndarray
-    reach: float
-
-
-def unlisted_pairs(scene: Scene, table: PairTable, exact: bool = False) -> Unlisted:
-    """The pairs that `table` leaves out, for the proofs of `close_segment` and gecco2022's list checks.
-
-    The unlisted pairs of lattice sites within `PROOF_RADIUS` diameters (at least the nearest of them)
-    are listed; all farther pairs are proven together from each disk's distance from its lattice site
-    (`reach`), so a proof costs O(N), not O(N^2). `exact=True` lists every unlisted pair instead.
-    """
-    sites = lattice(scene)
-    i, j = np.triu_indices(scene.n_disks, 1)
-    d = sites[i] - sites[j]
-    d[:, 0] -= np.round(d[:, 0] / scene.box[0]) * scene.box[0]
-    distance = np.hypot(d[:, 0], d[:, 1])
-    listed = np.zeros((scene.n_disks,) * 2, bool)
-    listed[table.i, table.j] = True
-    unlisted = ~listed[i, j]
-    near = unlisted
-    if not exact and unlisted.any():
-        radius = max(PROOF_RADIUS * scene.diameter, distance[unlisted].min())
-        near = unlisted & (distance <= radius * (1 + 1e-9))
-    far = distance[unlisted & ~near]
-    return Unlisted(i[near], j[near], sites, float(far.min()) if len(far) else math.inf)
-
-
-def _apart(scene: Scene, others: Unlisted, r: Array, max_move: Array, distance: float,
-           frame: Optional[Frame] = None) -> Array:
-    """bool `[*B]`: every pair of `others` stays farther apart than `distance` while each disk stays within
-    `max_move [N, *B]` of `r [N, 2, *B]` (`r` offsets, in `frame`).
-
-    A listed pair by its distance at `r` less both moves (triangle inequality). Any other pair is at
-    least `others.reach` apart on the lattice, and `|r_ij| >= reach - |w_i| - |w_j|` with `w_i` a disk's
-    displacement from its site less the mean one (no distance depends on a common translation): every
-    such pair stays apart if the two largest `|w_i| + max_move_i` sum to less than `reach - distance`.
-    """
-    dx, dy = _separations(scene, r, others, None if frame is None else frame.unlisted)
-    apart = jnp.all(dx * dx + dy * dy > (distance + max_move[others.i] + max_move[others.j]) ** 2, axis=0)
-    if math.isinf(others.reach):
-        return apart
-    sites = np.asarray(others.lattice).reshape(others.lattice.shape + (1,) * (r.ndim - 2))
-    w = r - sites if frame is None else frame.lattice + r
-    bound = jnp.linalg.norm(w - jnp.mean(w, axis=0), axis=1) + max_move
-    first = jnp.max(bound, axis=0)
-    tied = jnp.sum(bound == first, axis=0) > 1
-    second = jnp.where(tied, first, jnp.max(jnp.where(bound == first, -jnp.inf, bound), axis=0))
-    return apart & (others.reach - first - second > distance)
-
-
-def close_segment(scene: Scene, others: Unlisted, c: Contacts, r: Array, frame: Optional[Frame] = None) -> Contacts:
-    """End a guard segment at positions `r` (offsets, in `frame`): prove that no pair of `others` (those
-    the force computation leaves out) touched since `c.reference`, and start the next segment at `r`.
-
-    With `u_i(t)` a disk's displacement since `c.reference`, `|r_ij(t)| >= |r_ij(ref)| - |u_i| - |u_j|`
-    (triangle inequality), so a pair stayed apart if `|r_ij(ref)| - max_move_i - max_move_j > D`
-    (`_apart`: the pairs beyond `others.reach` all at once).
-    Short segments (`Scene.guard_interval` steps) keep the moves small, so the proof rarely fails
-    where no contact was missed.
-    """
-    apart = _apart(scene, others, c.reference, jnp.sqrt(c.max_move2), scene.diameter * (1 + 1e-9), frame)
-    return Contacts(c.mask, r, jnp.zeros_like(c.max_move2), c.rebuilds, c.unproven | ~apart)
 
 
 # ---- FIRE relaxation -----------------------------------------------------------------------------
@@ -633,7 +388,7 @@ def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Opt
     forces = force_fn(scene, table, once=True)
     guarded = len(others.i) > 0 and scene.contact_model != "gecco2022"
     dt, drag, mass = scene.time_step, scene.drag, scene.mass
-    origin = jnp.asarray(r0, _precise(dtype))
+    origin = jnp.asarray(r0, precise_dtype(dtype))
     frame = offset_frame(scene, origin, table, others, dtype) if offsets else None
     base = None if offsets else origin.astype(dtype)
     seen = (lambda u: u) if offsets else (lambda u: base + u)  # the positions the forces see
@@ -720,7 +475,7 @@ def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, di
         raise ValueError(f"remat must be a positive divisor of record_start ({scene.record_start}) and of the "
                          f"window ({scene.window}), and a multiple of guard_interval ({seg}), got {remat!r}")
     dtype = jnp.dtype(scene.dtype)
-    precise = _precise(dtype)
+    precise = precise_dtype(dtype)
     dt, out, window, start = scene.time_step, scene.output_disk, scene.window, scene.record_start
 
     def run(r0, k: Stiffness, w, amplitudes, bin0, u0=None) -> DriveResult:

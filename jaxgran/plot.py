@@ -5,7 +5,7 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
-from jaxgran import physics
+from jaxgran import contacts
 from jaxgran.scene import Scene
 
 
@@ -47,9 +47,41 @@ def fronts(objectives: np.ndarray, labels, path) -> None:
     plt.close(fig)
 
 
+def confirmed_front(front: list, names, labels, path) -> None:
+    """Each run's final front in its first two objectives: the search's own value of each material
+    (open marker) joined to its confirmed mean with its standard error (`confirm`: fresh replicas)."""
+    fig, ax = plt.subplots(figsize=(5.4, 4.4), constrained_layout=True)
+    runs = sorted({p["run"] for p in front})
+    invalid = 0
+    for r, color in zip(runs, plt.cm.tab10(np.linspace(0, 1, 10))[np.arange(len(runs)) % 10]):
+        points = [p for p in front if p["run"] == r]
+        ok = [p for p in points if p["confirmed"]["valid"]]
+        invalid += len(points) - len(ok)
+        ax.scatter([p[names[0]] for p in points], [p[names[1]] for p in points], facecolors="none",
+                   edgecolors=[color], s=22)
+        for p in ok:
+            c = p["confirmed"]
+            ax.plot([p[names[0]], c[names[0]]], [p[names[1]], c[names[1]]], color=color, lw=0.5, alpha=0.6)
+        ax.errorbar([p["confirmed"][names[0]] for p in ok], [p["confirmed"][names[1]] for p in ok],
+                    xerr=[p["confirmed"][f"{names[0]}_sem"] or 0 for p in ok],
+                    yerr=[p["confirmed"][f"{names[1]}_sem"] or 0 for p in ok],
+                    fmt="o", ms=3, color=color, capsize=2, label=f"run {r}")
+    replicas = front[0]["confirmed"]["replicas"] if front else 0
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_title(f"final fronts: search value (open) and confirmed mean ± sem ({replicas} fresh replicas)"
+                 + (f"; {invalid} invalid when confirmed" if invalid else ""), fontsize=8)
+    if runs:
+        ax.legend(fontsize=7)
+    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1)
+    plt.close(fig)
+
+
 def draw_material(ax, genome: str, scene: Scene, title: str = "") -> None:
     """A material as disks: stiff dark, soft light; inputs and output outlined and labelled."""
-    r = physics.lattice(scene)
+    r = contacts.lattice(scene)
     for i, (x, y) in enumerate(r):
         stiff = genome[i] == "1"
         edge = "red" if i in scene.input_disks else "blue" if i == scene.output_disk else "black"
@@ -67,8 +99,9 @@ def draw_material(ax, genome: str, scene: Scene, title: str = "") -> None:
 
 
 def pareto_configs(front: list, names, scene: Scene, path, limit: int = 12) -> None:
-    """Fig. 4: the final front's materials (records with `run`, `genome` and the objectives `names`),
-    at most `limit` of them, evenly spread along the first objective."""
+    """Fig. 4: the final front's materials (records with `run`, `genome` and the objectives `names`,
+    and their `confirmed` record where there is one, whose values are shown), at most `limit` of them,
+    evenly spread along the first objective."""
     front = sorted(front, key=lambda d: d[names[0]])
     front = [front[i] for i in np.unique(np.linspace(0, len(front) - 1, min(limit, len(front))).round().astype(int))]
     cols = min(4, max(1, len(front)))
@@ -78,8 +111,9 @@ def pareto_configs(front: list, names, scene: Scene, path, limit: int = 12) -> N
         ax.axis("off")
     for ax, item in zip(axes.ravel(), front):
         ax.axis("on")
+        shown = item.get("confirmed", item)  # the confirmed values where a search confirmed its front
         values = ", ".join(f"{n.split('@')[0].replace('ness', '').replace('_contrast', '').upper()} "
-                           f"{item[n]:.2f}" for n in names)
+                           + (f"{shown[n]:.2f}" if shown.get(n) is not None else "invalid") for n in names)
         draw_material(ax, item["genome"], scene, f"run {item['run']}: {values}")
     fig.suptitle("final Pareto front (dark = stiff, red = inputs, blue = output)", fontsize=9)
     fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1)  # nothing cut at the edges

@@ -219,9 +219,23 @@ def fast(**changes) -> Scene:
     """The paper's scene for searches that need rankings, not digits: float32, `dt` twice the default
     (D/20) over the same simulated time (5000 steps, record from 2500), the contact guard every 5 steps
     (the same simulated time between proofs as the default's 10). Measured against `physical()` by
-    `benchmarks/speed_accuracy.py` (README, "Performance and accuracy"). float32 cannot resolve the
-    displacements of soft materials or tiny drives (`tests/test_extremes.py`): for those scenes use
-    float64 (`fast(dtype="float64")`)."""
+    `benchmarks/speed_accuracy.py` (docs/performance.md, "Speed against accuracy").
+
+    float32 resolves the paper's motion: the driven runs compute forces from offsets and exact rest
+    separations (`contacts.Frame`). Measured 2026-12-16 (docs/performance.md, "float32 against
+    float64"): `evaluate(genomes, fast())` against `evaluate(genomes, preset("fast", dtype="float64"))`,
+    `genomes = np.random.default_rng(16).integers(0, 2, (50, 30))`, 4 replicas. Every run resolved and
+    every genome valid in both. The unperturbed gains of the 181 regular cases (of 300) agree to 2.8e-5
+    (median; 72 % within 1e-4, worst 1.1e-2), AND-ness and XOR-ness where all their cases are regular
+    to 5.5e-5 and 3.7e-5 (median; worst 1.2e-2). Most of that is FIRE's tolerance, which follows the
+    float type (5.4e-3 here, 1e-11 in float64): at float32's tolerance, float64 agrees with float32 to
+    7e-6 (87 % within 1e-4, worst 3.6e-3). Chaotic cases differ by percent (2.1 %, median).
+
+    Where float32 does not resolve the output, `Evaluation.resolved` and `valid` are False: at amplitude
+    1e-7 (1e-6 D) for all of 20 genomes, at `k_soft=1e-3, k_stiff=1e-2` for 17 of 20, and the 3 it
+    resolved there still differ by up to 11 % (flagged valid): for soft materials use
+    `fast(dtype="float64")`. Small drives down to amplitude 1e-5 (1e-4 D) are resolved (19 of 20
+    genomes, gains within 3.4e-4 of float64)."""
     base = Scene()
     return base.replace(dtype="float32", dt=2 * base.time_step, steps=5000, record_start=2500,
                         guard_interval=5).replace(**changes)

@@ -15,7 +15,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxgran.measurement import array_module
-from jaxgran.physics import PairTable, Stiffness, all_pairs, candidate_pairs, minimum_image
+from jaxgran.contacts import PairTable, all_pairs, candidate_pairs, minimum_image
+from jaxgran.physics import Stiffness
 from jaxgran.scene import Scene
 
 Array = jax.Array
@@ -40,7 +41,7 @@ def dynamical_matrix_fn(scene: Scene, table: Optional[PairTable] = None) -> Call
     A pair at distance `r < D` along the unit vector `n` has the block `U'' n n^T + (U'/r)(1 - n n^T)`,
     `U' = -k (1 - r/D)/D`, `U'' = k/D^2`, added to the blocks `(i, i)` and `(j, j)` and subtracted from
     `(i, j)` and `(j, i)`; a wall a disk touches adds `4 k_i/D^2` to its `yy` term. `table` defaults to
-    `physics.candidate_pairs(scene)` in the physical model: complete at a state where FIRE proved that
+    `contacts.candidate_pairs(scene)` in the physical model: complete at a state where FIRE proved that
     no other pair touched (`evaluation.relax` relaxes the others with all pairs, whose table is then all
     pairs); in gecco2022 to all pairs, the total potential's, since the authors' FIRE minimises over its
     list only and an unlisted pair may overlap at its end. Work and

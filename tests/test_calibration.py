@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran import physics
+from jaxgran import contacts, physics
 from jaxgran.evaluation import relax
 
 # genome -> AND-ness, XOR-ness, gains at w=7 (cases 01/10/11), gains at w=10, band gap start, end
@@ -39,16 +39,25 @@ def test_calibration_values(calibrated):
     assert calibrated.relaxation.converged.all() and calibrated.valid.all() and calibrated.replicas == 1
 
 
+@pytest.mark.slow  # the paper's full protocol (10000 steps)
+def test_the_search_objective_is_the_papers():
+    """What NSGA-II maximises in gecco2022 is the authors' AND-ness and XOR-ness."""
+    from jaxgran.search.objectives import Objective
+
+    f = Objective()(list(CALIBRATION), jaxgran.gecco2022())
+    np.testing.assert_allclose(f, [v[:2] for v in CALIBRATION.values()], atol=1e-6)
+
+
 def test_all_soft_fire_state():
     scene = jaxgran.gecco2022()
     r = relax("0" * 30, scene)[0].position[0]  # FIRE only: no driven run needed
     k = physics.stiffness(np.zeros(30), scene)
     np.testing.assert_allclose(physics.energy_fn(scene)(r, k), 0.1233583, atol=1e-7)
-    everyone = physics.all_pairs(30)
-    disk_contacts = int((physics.pair_distances(scene, r[..., None], everyone) < scene.diameter).sum())
+    everyone = contacts.all_pairs(30)
+    disk_contacts = int((contacts.pair_distances(scene, r[..., None], everyone) < scene.diameter).sum())
     wall_contacts = int(((r[:, 1] < scene.diameter / 2) | (scene.box[1] - r[:, 1] < scene.diameter / 2)).sum())
     assert (disk_contacts, wall_contacts) == (78, 12)
-    np.testing.assert_allclose(np.abs(r - physics.lattice(scene)).max(), 3.129e-4, atol=1e-6)
+    np.testing.assert_allclose(np.abs(r - contacts.lattice(scene)).max(), 3.129e-4, atol=1e-6)
 
 
 @pytest.mark.slow  # the paper's full protocol (10000 steps)

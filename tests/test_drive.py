@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran import evaluation, measurement, physics
+from jaxgran import contacts, evaluation, measurement, physics
 from jaxgran.scene import sheet
 
 UNIFORM = np.array([[0] * 30, [1] * 30])
@@ -26,7 +26,7 @@ def runs(scene, genomes, relaxed_in=None):
     relaxed, _ = evaluation.relax(genomes, relaxed_in or scene)
     plan = measurement.drive_plan(scene)
     t = len(plan.w)
-    r0 = np.repeat(np.moveaxis(relaxed.position, 0, -1), t, axis=-1)
+    r0 = np.repeat(physics.batch_last(relaxed.position), t, axis=-1)
     k = physics.stiffness(np.repeat(np.asarray(genomes).T, t, axis=-1).astype(scene.dtype), scene)
     tile = lambda a: np.tile(a.T, (1, len(genomes)))
     return r0, k, tile(plan.w), tile(plan.amplitudes), tile(plan.bin0), tile(plan.fraction)
@@ -139,13 +139,13 @@ def test_unlisted_pairs_are_linear_in_the_disks(rows, cols):
     every unlisted pair. Every unlisted pair beyond the listed ones is at least `reach` apart on the
     lattice, and the bound leaves each disk at least D/2 to move."""
     scene = sheet(rows, cols)
-    table = physics.candidate_pairs(scene)
+    table = contacts.candidate_pairs(scene)
     n = scene.n_disks
-    linear, exact = physics.unlisted_pairs(scene, table), physics.unlisted_pairs(scene, table, exact=True)
+    linear, exact = contacts.unlisted_pairs(scene, table), contacts.unlisted_pairs(scene, table, exact=True)
     assert len(linear.i) <= 6 * n and len(exact.i) == n * (n - 1) // 2 - len(table.i) and exact.reach == np.inf
     listed = {*zip(table.i.tolist(), table.j.tolist()), *zip(linear.i.tolist(), linear.j.tolist())}
     far = np.array([(a, b) for a, b in zip(exact.i.tolist(), exact.j.tolist()) if (a, b) not in listed])
-    distance = physics.pair_distances(scene, physics.lattice(scene)[..., None], physics.pair_table(far, n))
+    distance = contacts.pair_distances(scene, contacts.lattice(scene)[..., None], contacts.pair_table(far, n))
     np.testing.assert_allclose(np.min(distance), linear.reach)
     assert (linear.reach - scene.diameter) / 2 >= scene.diameter / 2
 
@@ -153,10 +153,10 @@ def test_unlisted_pairs_are_linear_in_the_disks(rows, cols):
 def proofs(scene, r, max_move):
     """`unproven [*B]` of `close_segment` from positions `r [N, 2, *B]` with moves `max_move [N, *B]`:
     (linear, exact)."""
-    table = physics.candidate_pairs(scene)
-    contacts = physics.contacts_at(scene, r, table)._replace(max_move2=max_move ** 2)
-    others = (physics.unlisted_pairs(scene, table, exact) for exact in (False, True))
-    return tuple(np.asarray(physics.close_segment(scene, o, contacts, r).unproven) for o in others)
+    table = contacts.candidate_pairs(scene)
+    record = contacts.contacts_at(scene, r, table)._replace(max_move2=max_move ** 2)
+    others = (contacts.unlisted_pairs(scene, table, exact) for exact in (False, True))
+    return tuple(np.asarray(contacts.close_segment(scene, o, record, r).unproven) for o in others)
 
 
 def test_linear_proof_implies_the_exact_one():
@@ -166,11 +166,11 @@ def test_linear_proof_implies_the_exact_one():
     scene = jaxgran.physical()
     rng = np.random.default_rng(0)
     spread = np.geomspace(1e-3, 0.3, 400) * scene.diameter
-    r = physics.lattice(scene)[..., None] + rng.normal(0, 1, (30, 2, 400)) * spread
+    r = contacts.lattice(scene)[..., None] + rng.normal(0, 1, (30, 2, 400)) * spread
     max_move = rng.uniform(0, 0.1, (30, 400)) * scene.diameter
     linear, exact = proofs(scene, r, max_move)
     assert not (exact & ~linear).any() and exact.any() and (~linear).any()
-    sites = physics.lattice(scene)
+    sites = contacts.lattice(scene)
     near, far = sites.copy(), sites.copy()
     near[7] = sites[0] + [0.0, 0.9 * scene.diameter]  # disks 0 and 7 are second neighbours
     far[14] = sites[0] + [0.0, 0.9 * scene.diameter]  # disks 0 and 14 are farther apart on the lattice
@@ -186,11 +186,11 @@ def test_gecco2022_list_check_covers_the_exact_one():
     """gecco2022: a pair outside the table on the authors' list (closer than 1.2 D) is flagged by the
     linear check wherever the all-pairs check flags it."""
     scene = jaxgran.gecco2022()
-    table = physics.candidate_pairs(scene)
+    table = contacts.candidate_pairs(scene)
     rng = np.random.default_rng(1)
     spread = np.geomspace(1e-3, 0.3, 400) * scene.diameter
-    r = physics.lattice(scene)[..., None] + rng.normal(0, 1, (30, 2, 400)) * spread
-    linear, exact = (np.asarray(physics.contacts_at(scene, r, table, physics.unlisted_pairs(scene, table, e)).unproven)
+    r = contacts.lattice(scene)[..., None] + rng.normal(0, 1, (30, 2, 400)) * spread
+    linear, exact = (np.asarray(contacts.contacts_at(scene, r, table, contacts.unlisted_pairs(scene, table, e)).unproven)
                      for e in (False, True))
     assert not (exact & ~linear).any() and exact.any() and (~exact).any()
 

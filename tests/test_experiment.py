@@ -12,9 +12,12 @@ import subprocess
 import sys
 import time
 
+import jax
 import numpy as np
 import pytest
 
+import jaxgran
+from jaxgran.scene import sheet_fields
 from jaxgran.search import experiment, gradient_run, run_folder
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -30,10 +33,7 @@ def nsga2(out, generations, *extra, wait=True):
 
 
 def generations_saved(out):
-    try:
-        return len(np.load(out / "checkpoint.npz")["genomes"]) - 1
-    except (OSError, KeyError, ValueError):
-        return -1
+    return len(list((out / run_folder.LOG).glob("*.npz"))) - 1
 
 
 @pytest.mark.slow
@@ -62,11 +62,20 @@ def test_kill_resume_and_extend_are_bit_identical(tmp_path):
             np.testing.assert_array_equal(again[name], reference[name])
 
     summary = json.loads((tmp_path / "whole" / "summary.json").read_text())
-    assert summary["generations"] == 6 and summary["evaluations"] == 2 * 6 * 7
-    assert 0 < summary["distinct_materials_simulated"] <= 2 * 6 * 7
+    # the paper's protocol: one replica-run per distinct material, duplicates cached
+    assert summary["generations"] == 6 and 0 < summary["replica_runs"] == summary["distinct_materials_simulated"] <= 2 * 6 * 7
     front = json.loads((tmp_path / "whole" / "front.json").read_text())
-    assert front and set(front[0]) == {"run", "genome", "andness", "xorness", "andness_sem", "xorness_sem", "replicas"}
-    for png in ("progress.png", "fronts.png", "pareto_configs.png"):
+    assert front and set(front[0]) == {"run", "genome", "andness", "xorness", "andness_sem", "xorness_sem", "replicas",
+                                       "confirmed"}
+    config = json.loads((tmp_path / "whole" / "config.json").read_text())
+    scene = experiment.scene(config)
+    point = front[0]["confirmed"]  # the front's record, reproduced by evaluate alone, bit for bit
+    alone = jaxgran.evaluate(front[0]["genome"], scene, replicas=point["replicas"], seed=point["seed"], first_replica=1)
+    assert point["replicas"] == 16 and point["seed"] == 10_000 and point["valid"] == bool(alone.valid[0])
+    assert (point["andness"], point["xorness"]) == (alone.andness[0], alone.xorness[0])
+    assert (point["andness_sem"], point["xorness_sem"]) == (alone.andness_sem[0], alone.xorness_sem[0])
+    assert set(summary["confirmed_hypervolume"]) == {"per_run", "mean", "std"} and len(summary["confirmed_hypervolume"]["per_run"]) == 2
+    for png in ("progress.png", "fronts.png", "confirmed_front.png", "pareto_configs.png"):
         assert (tmp_path / "whole" / png).stat().st_size > 10_000
 
     distinct = nsga2(tmp_path / "distinct", 2, "--distinct")
@@ -105,23 +114,36 @@ def test_a_folder_holding_other_settings_is_refused(tmp_path):
         pass
     with run_folder.hold(tmp_path, {"seed": 0, "generations": 3}, may_change=("generations",)):
         pass
-    assert json.loads((tmp_path / run_folder.CONFIG).read_text()) == {"seed": 0, "generations": 3}
+    written = json.loads((tmp_path / run_folder.CONFIG).read_text())
+    sessions = written.pop(run_folder.PROVENANCE)
+    assert written == {"seed": 0, "generations": 3} and len(sessions) == 2  # one provenance record per session
+    assert sessions[-1]["jax"] == jax.__version__ and sessions[-1]["devices"] == len(jax.devices())
+    assert sessions[-1]["jaxgran"] == jaxgran.__version__ and sessions[-1]["command"][0] == sys.executable
+    assert sessions[-1]["commit"] == subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True,
+                                                    text=True).stdout.strip()
     for other in ({"seed": 1, "generations": 3}, {"seed": 0}, {"seed": 0, "generations": 4}):
         with pytest.raises(ValueError, match="holds a run with other settings"):
             with run_folder.hold(tmp_path, other):
                 pass
 
 
-def test_a_damaged_checkpoint_or_config_is_refused_with_what_to_do(tmp_path):
+def test_a_damaged_checkpoint_log_or_config_is_refused_with_what_to_do(tmp_path):
     config = experiment.default_config(population=2, generations=1, runs=1)
     with run_folder.hold(tmp_path, config) as folder:
         folder.save(genomes=np.zeros((1, 1, 2, 30), np.int8), wall_seconds=0.0)
-    path = tmp_path / run_folder.CHECKPOINT
-    whole = path.read_bytes()
-    for damaged in (whole[: len(whole) // 2], b"not a checkpoint"):
-        path.write_bytes(damaged)
-        with pytest.raises(ValueError, match="is damaged .*delete it to restart .*or restore"):
-            experiment.run(tmp_path, config)
+        folder.append(0, population=np.zeros((1, 2, 30), np.int8))
+    for path, advice in ((tmp_path / run_folder.CHECKPOINT, "delete it to restart .*or restore"),
+                         (tmp_path / run_folder.LOG / "000000.npz", "delete it and the entries after it .*or restore")):
+        whole = path.read_bytes()
+        for damaged in (whole[: len(whole) // 2], b"not a checkpoint"):
+            path.write_bytes(damaged)
+            with pytest.raises(ValueError, match=f"is damaged .*{advice}"):
+                with run_folder.hold(tmp_path, config) as folder:
+                    folder.load() if path.name == run_folder.CHECKPOINT else folder.log()
+        path.write_bytes(whole)
+    (tmp_path / run_folder.LOG / "000002.npz").write_bytes(whole)
+    with pytest.raises(ValueError, match="is not a complete log"):
+        experiment.run(tmp_path, config)
     (tmp_path / run_folder.CONFIG).write_text('{"population": 2,')
     with pytest.raises(ValueError, match="config.json is damaged"):
         experiment.run(tmp_path, config)
@@ -199,3 +221,26 @@ def test_the_fast_preset_is_float32_unless_a_dtype_is_given(monkeypatch, capsys)
         with pytest.raises(SystemExit):
             cli.main(["evaluate", "0" * 30] + argv)
         assert seen[-1] == expected, argv
+
+
+TINY = dict(sheet_fields(3, 4), steps=1000, record_start=500)  # a 3 x 4 sheet, a short record: sizes only
+
+
+def test_resume_extend_and_budget_in_process(tmp_path):
+    """The fast subset's resume: a guarded search run for 2 generations and extended to 3 equals one
+    run for 3, bit for bit; a budget stops at the first generation that reaches it, and the summary
+    counts every replica-run the search simulated."""
+    settings = dict(population=4, runs=2, max_replicas=4, confirm=2, scene=TINY)
+    experiment.run(tmp_path / "whole", experiment.default_config(generations=3, **settings))
+    experiment.run(tmp_path / "extended", experiment.default_config(generations=2, **settings))
+    extended = experiment.run(tmp_path / "extended", experiment.default_config(generations=3, **settings))
+    whole = np.load(tmp_path / "whole" / "history.npz")
+    again = np.load(tmp_path / "extended" / "history.npz")
+    for name in ("genomes", "objectives", "replica_runs", "final_replicas"):
+        np.testing.assert_array_equal(again[name], whole[name])
+    fronts = [json.loads((tmp_path / d / "front.json").read_text()) for d in ("whole", "extended")]
+    assert fronts[0] == fronts[1]
+    assert extended["replica_runs"] == whole["replica_runs"][-1] >= extended["distinct_materials_simulated"]
+    budget = int(whole["replica_runs"][1]) + 1
+    stopped = experiment.run(tmp_path / "budget", experiment.default_config(generations=50, budget=budget, **settings))
+    assert stopped["generations"] == 2 and stopped["replica_runs"] >= budget

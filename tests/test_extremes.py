@@ -267,7 +267,7 @@ def test_diverging_run_is_caught_per_run():
     """Through the physics API, one run of a batch gets 1e4x the stiffness its scene's dt was validated
     for: velocity Verlet diverges there (non-finite), and its neighbour is untouched, bit for bit."""
     s = scene()
-    r = np.moveaxis(relax(GENOMES[:2], s)[0].position, 0, -1)  # [N, 2, 2]
+    r = physics.batch_last(relax(GENOMES[:2], s)[0].position)  # [N, 2, 2]
     k = physics.stiffness(GENOMES[:2].T.astype(float), s)
     unstable = physics.Stiffness(k.pair * np.array([1.0, 1e4]), k.wall * np.array([1.0, 1e4]))
     args = (np.array([[7.0, 7.0]]), np.full((2, 2), s.amplitude), np.array([[22, 22]]))

@@ -84,7 +84,7 @@ def test_default_fire_converges_to_minima_at_every_stiffness_ratio(ratio, paper_
     assert np.asarray(spectra.stable(frequencies)).all()
     # the residual again, independently: -grad of the energy over every pair (jax-md soft_sphere)
     k = physics.stiffness(GENOMES.T.astype(float), scene)
-    first = physics.Stiffness(jnp.moveaxis(k.pair, -1, 0), jnp.moveaxis(k.wall, -1, 0))
+    first = physics.batch_first(k)
     gradient = jax.jit(jax.vmap(jax.grad(physics.energy_fn(scene))))(jnp.asarray(relaxed.position), first)
     residual = np.abs(np.asarray(gradient)).sum(axis=(1, 2))
     np.testing.assert_allclose(residual, relaxed.residual, rtol=0.02)
@@ -116,7 +116,7 @@ def test_gecco2022_list_beyond_the_lattice_bonds_is_checked():
     assert checked.unproven.all() and not exact.unproven.any()
     assert_relaxations_equal(checked._replace(unproven=exact.unproven), exact)
     bonds_only = physics.relax_fn(scene)(physics.stiffness(genomes.T.astype(float), scene))
-    missed = np.abs(np.moveaxis(np.asarray(bonds_only.position), -1, 0) - exact.position).max(axis=(1, 2))
+    missed = np.abs(physics.batch_first(np.asarray(bonds_only.position)) - exact.position).max(axis=(1, 2))
     assert (missed[:2] > 0.05).all(), missed
     # the check is that of the list's build: no pair outside the bonds is that close below 1.64
     k = physics.stiffness(GENOMES.T.astype(float), scene)

@@ -92,21 +92,18 @@ def test_bad_input(short):
         Objective(("AND", "XOR", "AND")).check(short)
 
 
-def test_objectives(short, random_genomes):
-    """The default objective is the paper's AND-ness `G11/((G01+G10)/2)` at w1 and XOR-ness
-    `((G01+G10)/2)/G11` at w2, written out here from `evaluate`'s gains; the contrast objective is the
-    worst-replica contrast, written out from `respond`'s replica outputs (carry: the lowest 11 over the
-    highest 00/01/10; sum: the lowest 01/10 over the highest 00/11)."""
-    genomes = random_genomes[:2]
-    g = jaxgran.evaluate(genomes, short).gains  # [G, F, 3], cases 01, 10, 11
-    paper = np.stack([g[:, 0, 2] / ((g[:, 0, 0] + g[:, 0, 1]) / 2), ((g[:, 1, 0] + g[:, 1, 1]) / 2) / g[:, 1, 2]], -1)
-    np.testing.assert_allclose(Objective()(genomes, short), paper, rtol=1e-12)
-    reps = multifunction.respond(genomes, short).replica_outputs  # [G, R, F, 4], cases 00, 01, 10, 11
-    carry = reps[:, :, 0, 3].min(1) / reps[:, :, 0, :3].max((1, 2))
-    total = reps[:, :, 1, 1:3].min((1, 2)) / reps[:, :, 1, [0, 3]].max((1, 2))
-    np.testing.assert_allclose(Objective(("AND", "XOR"), "contrast")(genomes, short), np.stack([carry, total], -1),
-                               rtol=1e-12)
-    three = short.replace(frequencies=(7.0, 10.0, 13.0))
+def test_objectives():
+    """The contrast objective on a worked example of replica outputs (2 replicas; cases 00, 01, 10, 11):
+    carry (AND at w1) is the lowest 11 over the highest 00/01/10 of any replica, sum (XOR at w2) the
+    lowest 01/10 over the highest 00/11. The gain objective is checked against the authors' simulator
+    (test_calibration.py). Names repeat a gate's frequency only where the gate repeats."""
+    outputs = np.array([[[0.0, 1.0, 1.5, 6.0], [0.0, 4.0, 5.0, 1.0]],
+                        [[0.0, 2.0, 1.0, 8.0], [0.0, 6.0, 4.0, 2.0]]])  # [R, F, 4]
+    f = Objective(("AND", "XOR"), "contrast").score(outputs[None], np.array([True]))[0]
+    np.testing.assert_allclose(f, [[6.0 / 2.0, 4.0 / 2.0]], rtol=1e-15)
+    unsound = Objective(("AND", "XOR"), "contrast").score(outputs[None], np.array([False]))[0]
+    assert np.isneginf(unsound).all()
+    three = jaxgran.physical(frequencies=(7.0, 10.0, 13.0))
     assert Objective(("AND", "XOR", "XOR"), "gain").names(three) == ["andness", "xorness@10", "xorness@13"]
 
 

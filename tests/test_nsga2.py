@@ -80,12 +80,12 @@ def test_invalid_individuals_rank_last():
 def test_variation_statistics():
     key = jax.random.PRNGKey(0)
     zeros = np.zeros((50, 30), np.int8)
-    state = nsga2.start(zeros, np.zeros((50, 2)))
+    state = nsga2.State(zeros, np.zeros((50, 2)), 0)
     ask = jax.jit(lambda k, s, p: jax.vmap(lambda kk: nsga2.ask(kk, s, p))(jax.random.split(k, 400)))
     mutants = np.asarray(ask(key, state, nsga2.Params(crossover=0.0, bit_flip=0.05)))
     assert abs(mutants.mean() - 0.05) < 0.003  # 600000 bits: binomial std 2.8e-4, so ~11 sigma
     half = np.concatenate([zeros[:25], 1 - zeros[25:]])
-    children = np.asarray(ask(key, nsga2.start(half, np.zeros((50, 2))), nsga2.Params(0.2, 0.0)))
+    children = np.asarray(ask(key, nsga2.State(half, np.zeros((50, 2)), 0), nsga2.Params(0.2, 0.0)))
     mixed = (children.min(-1) != children.max(-1)).mean()  # only a crossover of unlike parents mixes
     # crossover 0.2 x unlike parents 0.5, over 20000 children: binomial std 2.1e-3, so ~5 sigma
     assert abs(mixed - 0.2 * 0.5) < 0.01
@@ -111,10 +111,23 @@ def test_hypervolume_equals_pymoo(m):
 def test_distinct_offspring():
     population = np.array(nsga2.init(jax.random.PRNGKey(1), 50, 30))
     population[25:] = population[:25]  # a population full of duplicates, as the paper's loop makes
-    state = nsga2.start(population, np.zeros((50, 2)))
+    state = nsga2.State(population, np.zeros((50, 2)), 0)
     plain = np.asarray(nsga2.ask(jax.random.PRNGKey(2), state, nsga2.Params()))
     distinct = np.asarray(jax.jit(nsga2.ask_distinct)(jax.random.PRNGKey(2), state, nsga2.Params()))
     known = {g.tobytes() for g in population}
     assert len({g.tobytes() for g in distinct}) == 50
     assert not known & {g.tobytes() for g in distinct}
     assert len({g.tobytes() for g in plain} - known) < 50  # plain variation repeats parents
+
+
+def test_tell_keeps_the_best_of_parents_and_offspring():
+    """`tell(key, offspring, objectives, state, params)`, evosax's order, vmapped over runs as the
+    experiment does: (mu + lambda) survival."""
+    parents = np.array([[[0.0, 3.0], [1.0, 1.0], [3.0, 0.0]]])
+    state = nsga2.State(np.zeros((1, 3, 4), np.int8), parents, np.zeros(1, np.int32))
+    offspring = np.ones((1, 3, 4), np.int8)
+    f = np.array([[[2.0, 2.0], [0.5, 0.5], [0.0, 0.0]]])  # the first dominates parent 1, the others are dominated
+    tell = jax.jit(jax.vmap(nsga2.tell, (0, 0, 0, 0, None)))
+    state = tell(jax.random.split(jax.random.PRNGKey(0), 1), offspring, f, state, nsga2.Params())
+    assert {tuple(o) for o in np.asarray(state.objectives[0]).tolist()} == {(0.0, 3.0), (3.0, 0.0), (2.0, 2.0)}
+    assert int(state.generation[0]) == 1

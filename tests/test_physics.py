@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran import measurement, physics, spectra
+from jaxgran import contacts, measurement, physics, spectra
 from jaxgran.evaluation import relax
 from numpy_reference import numpy_driven_run
 
@@ -25,8 +25,8 @@ def test_forces_are_minus_energy_gradient(random_genomes):
     scene = jaxgran.physical()
     s = random_genomes[0].astype(float)
     k = physics.stiffness(s, scene)
-    r = physics.lattice(scene) + np.random.default_rng(0).normal(0, 0.01, (30, 2))  # 0.1 D: contacts open and close
-    table = physics.all_pairs(30)
+    r = contacts.lattice(scene) + np.random.default_rng(0).normal(0, 0.01, (30, 2))  # 0.1 D: contacts open and close
+    table = contacts.all_pairs(30)
     f = physics.force_fn(scene, table)(r, physics.pair_stiffness(k, table), k.wall)
     np.testing.assert_allclose(f, -jax.grad(physics.energy_fn(scene))(jnp.asarray(r), k), atol=1e-12)
 

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran import measurement, physics, spectra
+from jaxgran import contacts, measurement, physics, spectra
 from jaxgran.evaluation import relax
 from numpy_reference import numpy_driven_run, numpy_residual
 
@@ -87,16 +87,16 @@ def test_dynamical_matrix_equals_finite_differences_of_the_forces(short, random_
     r = relax(genome, short)[0].position[0]  # FIRE's minimum does not depend on the mass
     scene = short.replace(mass=2.0)
     k = physics.stiffness(genome.astype(float), scene)
-    table = physics.all_pairs(scene.n_disks)
+    table = contacts.all_pairs(scene.n_disks)
     # central differences straddle no contact edge (the force is only C0 there): the closest pair is
     # measured 1.3e-3 D from touching, the closest wall 7e-3 D, both >> h
-    d = np.asarray(physics.pair_distances(scene, r[..., None], table))[:, 0]
+    d = np.asarray(contacts.pair_distances(scene, r[..., None], table))[:, 0]
     h = 1e-6
     assert np.abs(d - scene.diameter).min() > 100 * h and np.abs(2 * r[:, 1] - scene.diameter).min() > 100 * h
     forces = physics.force_fn(scene, table)
     kp, kw = physics.pair_stiffness(k, table), k.wall
     steps = h * np.eye(2 * scene.n_disks)
-    batch = lambda q: jnp.moveaxis(jnp.asarray(q).reshape(-1, scene.n_disks, 2), 0, -1)  # [N, 2, B]
+    batch = lambda q: physics.batch_last(jnp.asarray(q).reshape(-1, scene.n_disks, 2))  # [N, 2, B]
     f = lambda q: np.asarray(forces(batch(q), kp[:, None], kw[:, None])).reshape(2 * scene.n_disks, -1)
     flat = r.reshape(-1)
     fd = -(f(flat + steps) - f(flat - steps)) / (2 * h) / scene.mass  # column j: d/dx_j
@@ -119,7 +119,7 @@ def test_pair_block_hessian_equals_autodiff_of_the_energy(short, random_genomes,
     assert relaxed.unproven.any() == (dphi == 0.2)
     energy = physics.energy_fn(scene)
     autodiff_fn = jax.jit(lambda r, k: jax.hessian(lambda q: energy(q.reshape(r.shape), k))(r.reshape(-1)))
-    blocks_fn = jax.jit(spectra.dynamical_matrix_fn(scene, physics.all_pairs(scene.n_disks) if dphi == 0.2 else None))
+    blocks_fn = jax.jit(spectra.dynamical_matrix_fn(scene, contacts.all_pairs(scene.n_disks) if dphi == 0.2 else None))
     for g, r in zip(genomes, relaxed.position):
         k = physics.stiffness(g.astype(float), scene)
         autodiff = np.asarray(autodiff_fn(jnp.asarray(r), k)) / scene.mass
@@ -175,7 +175,7 @@ def remat_case(random_genomes):
     record's lowest bin, 11.9), one input and both inputs."""
     scene = jaxgran.physical(steps=400, record_start=200, frequencies=(20.0,))
     genomes = random_genomes[:2]
-    r0 = np.moveaxis(relax(genomes, scene)[0].position, 0, -1)  # [N, 2, 2]
+    r0 = physics.batch_last(relax(genomes, scene)[0].position)  # [N, 2, 2]
     args = (np.full((1, 2), 20.0), np.array([[scene.amplitude, 0.0], [scene.amplitude, scene.amplitude]]),
             np.full((1, 2), measurement.frequency_bins(scene, 20.0)[0]))
     return scene, genomes, r0, args
@@ -235,14 +235,14 @@ def test_fire_fallback_equals_the_all_pairs_relaxation(random_genomes):
     # other pairs (measured 3e-14 apart; bound 1e-12, 1e-11 D)
     np.testing.assert_allclose(fallback.position[~redone], exact.position[~redone], atol=1e-12, rtol=0)
 
-    lattice = physics.pair_table(physics.lattice_shells(scene, 1), scene.n_disks)
-    others = physics.unlisted_pairs(scene, lattice)
-    closest = lambda r: np.asarray(physics.pair_distances(scene, np.moveaxis(r, 0, -1), others)).min(0) / scene.diameter
+    lattice = contacts.pair_table(contacts.lattice_shells(scene, 1), scene.n_disks)
+    others = contacts.unlisted_pairs(scene, lattice)
+    closest = lambda r: np.asarray(contacts.pair_distances(scene, physics.batch_last(r), others)).min(0) / scene.diameter
     touching = closest(fallback.position) < 1
     assert touching.tolist() == [False, False, False, True, True, False, True, False], closest(fallback.position)
     # FIRE over the lattice bonds alone (what the fallback replaced) lets non-neighbours overlap
     k = physics.stiffness(genomes.T.astype(float), scene)
-    bonds_only = np.moveaxis(np.asarray(physics.relax_fn(scene)(k).position), -1, 0)
+    bonds_only = physics.batch_first(np.asarray(physics.relax_fn(scene)(k).position))
     assert (closest(bonds_only)[touching] < 1).all(), closest(bonds_only)
 
     residual = numpy_residual(fallback.position, genomes, scene)

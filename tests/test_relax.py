@@ -9,13 +9,14 @@ are arbitrary and fixed."""
 import json
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import jaxgran
 from jaxgran import physics
 from jaxgran.scene import sheet
-from jaxgran.search import gradient, gradient_run
+from jaxgran.search import gradient, gradient_run, run_folder
 from jaxgran.search.objectives import Objective
 
 
@@ -52,7 +53,8 @@ def test_gradient_equals_finite_differences_full_protocol(objective):
 @pytest.mark.slow
 def test_relaxed_design_run_resumes(tmp_path, monkeypatch):
     """A run stopped after two Adam steps and resumed equals an uninterrupted one; designs are binary."""
-    config = gradient_run.default_config(designs=2, steps=4, polish=1, scene={"steps": 1000, "record_start": 500})
+    config = gradient_run.default_config(designs=2, steps=4, polish=1, confirm=2,
+                                         scene={"steps": 1000, "record_start": 500})
     whole = gradient_run.run(tmp_path / "whole", config)
     step, calls = gradient.design_step, []
 
@@ -71,6 +73,7 @@ def test_relaxed_design_run_resumes(tmp_path, monkeypatch):
     np.testing.assert_array_equal(a["objectives"], b["objectives"])
     np.testing.assert_array_equal(a["genomes"], b["genomes"])
     assert whole["hypervolume"] == resumed["hypervolume"] > 0
+    assert whole["confirmed_hypervolume"] == resumed["confirmed_hypervolume"]
     assert set(np.unique(a["genomes"])) <= {0, 1}
     with pytest.raises(ValueError, match="other settings"):
         gradient_run.run(tmp_path / "part", dict(config, steps=5))
@@ -96,6 +99,36 @@ def test_unproven_relaxation_is_unsound(short, random_genomes, monkeypatch):
     assert np.asarray(out.ok).tolist() == [False, True]
 
 
+def test_frozen_designs_keep_their_adam_state():
+    """A design that does not move in a step (unsound runs, or a gradient that is not finite) keeps its
+    logits and its Adam state (count, both moments) bit for bit; every design's Adam is its own, so a
+    design stepped in a batch is the design stepped alone."""
+    params = gradient.DesignParams(steps=4)
+    first = gradient.design_init(jax.random.PRNGKey(0), 3, jaxgran.physical(), params)
+    weights = jnp.asarray([[0.2, 0.8], [0.5, 0.5], [1.0, 0.0]])
+
+    def grad_fn(ok, broken):
+        def fn(s, w):
+            grad = jnp.sin(7 * s) * w[:, :1]
+            return (gradient.RelaxedObjectives(jnp.log(s[:, :2]), jnp.asarray(ok)),
+                    grad.at[broken].set(jnp.nan) if broken is not None else grad)
+
+        return fn
+
+    warm, _, moved = gradient.design_step(first, grad_fn([True] * 3, None), weights, params)
+    assert np.asarray(moved).all()
+    state, _, moved = gradient.design_step(warm, grad_fn([True, False, True], 2), weights, params)
+    assert np.asarray(moved).tolist() == [True, False, False]
+    for before, after in zip(jax.tree.leaves(warm), jax.tree.leaves(state)):
+        if np.ndim(after):  # theta, Adam's count and moments, per design
+            np.testing.assert_array_equal(np.asarray(after)[1:], np.asarray(before)[1:])
+    assert np.asarray(state.opt_state[1][0].count).tolist() == [2, 1, 1]  # chain(clip, adam)
+    assert not np.array_equal(state.theta[0], warm.theta[0])
+    alone = jax.tree.map(lambda a: a[:1] if np.ndim(a) else a, first)
+    for _ in range(2):
+        alone, _, _ = gradient.design_step(alone, grad_fn([True], None), weights[:1], params)
+    np.testing.assert_array_equal(alone.theta[0], state.theta[0])
+
 
 def test_polish_reaches_a_local_optimum_of_the_exact_objectives():
     """On a 3 x 4 sheet, polished designs are local optima of `w . log f` under single bit flips,
@@ -105,8 +138,8 @@ def test_polish_reaches_a_local_optimum_of_the_exact_objectives():
     start = np.random.default_rng(3).integers(0, 2, (2, scene.n_disks))
     weights = np.array([[0.7, 0.3], [0.2, 0.8]])
     genomes, f, used = gradient.polish(start, weights, scene, passes=12)
-    b, n = genomes.shape
-    assert used < b + 12 * b * n and (used - b) % (b * n) == 0
+    b, n = genomes.shape  # replica-runs: 4 replicas (the physical default) per exact evaluation
+    assert used < 4 * (b + 12 * b * n) and (used - 4 * b) % (4 * b * n) == 0
     polished = jaxgran.evaluate(genomes, scene)
     assert polished.valid.all()
     np.testing.assert_allclose(f, np.stack([polished.andness, polished.xorness], -1), rtol=1e-12)
@@ -124,26 +157,32 @@ def test_polish_keeps_invalid_designs_invalid(monkeypatch):
     (1, 0). A design with a valid neighbour moves to it and climbs to the optimum; one whose
     neighbours are all invalid too stays, with -inf objectives (not a clipped 1e-300)."""
 
-    def objective(self, genomes, scene):
+    def objective(self, genomes, scene, replicas=None):
         ones = genomes.sum(-1, keepdims=True).astype(float)
         f = np.concatenate([1 + ones, 1 + genomes.shape[1] - ones], -1)
         return np.where((genomes[:, :2] == 1).any(-1, keepdims=True), -np.inf, f)
 
     monkeypatch.setattr(Objective, "__call__", objective)
     start = np.array([[1, 0, 0, 0, 0], [1, 1, 0, 0, 0]], np.int8)
-    genomes, f, _ = gradient.polish(start, np.array([[1.0, 0.0], [1.0, 0.0]]), None, passes=10)
+    genomes, f, used = gradient.polish(start, np.array([[1.0, 0.0], [1.0, 0.0]]), jaxgran.physical(), passes=10,
+                                       replicas=3)
+    assert used % 3 == 0  # replica-runs: 3 per exact evaluation
     np.testing.assert_array_equal(genomes, [[0, 0, 1, 1, 1], [1, 1, 0, 0, 0]])
     np.testing.assert_array_equal(f, [[4.0, 3.0], [-np.inf, -np.inf]])
 
 
 def test_invalid_designs_are_reported_invalid_in_strict_json(tmp_path):
     """designs.json and summary.json of a sweep where one polished design is invalid: `valid` false
-    and null objectives for it (strict JSON, no -Infinity), the best and the hypervolume of the rest."""
+    and null objectives for it (strict JSON, no -Infinity), the best and the hypervolume of the rest, as
+    confirmed."""
     f = np.array([[2.0, 3.0], [-np.inf, -np.inf]])
     genomes = np.array([[0, 1] * 15, [1, 0] * 15], np.int8)
     history = np.ones((3, 2, 2))
-    summary = gradient_run._finish(tmp_path, {"designs": 2}, gradient_run.weights(2), genomes, genomes, f,
-                                   history, np.ones((3, 2), bool), 62, 1.0)
+    confirmed = [{"andness": 2.0, "xorness": 2.5, "andness_sem": 0.1, "xorness_sem": 0.2, "valid": True},
+                 {"andness": None, "xorness": None, "andness_sem": None, "xorness_sem": None, "valid": False}]
+    summary = gradient_run._finish(run_folder.RunFolder(tmp_path, {}), {"designs": 2, "confirm": 2, "confirm_seed": 7},
+                                   gradient_run.weights(2), genomes, genomes, f, confirmed, history,
+                                   np.ones((3, 2), bool), 62, 1.0)
 
     def strict(name):
         return json.loads((tmp_path / name).read_text(), parse_constant=lambda c: pytest.fail(f"{name}: {c}"))
@@ -151,5 +190,5 @@ def test_invalid_designs_are_reported_invalid_in_strict_json(tmp_path):
     designs = strict("designs.json")
     assert [(d["valid"], d["andness"], d["xorness"]) for d in designs] == [(True, 2.0, 3.0), (False, None, None)]
     assert strict("summary.json") == summary
-    assert (summary["best_andness"], summary["best_xorness"], summary["valid_designs"]) == (2.0, 3.0, 1)
-    assert summary["hypervolume"] == 6.0
+    assert (summary["best_andness"], summary["best_xorness"], summary["valid_designs"]) == (2.0, 2.5, 1)
+    assert summary["hypervolume"] == 6.0 and summary["confirmed_hypervolume"] == 5.0

@@ -95,10 +95,11 @@ import json, sys
 import jaxgran
 jaxgran.configure()
 import numpy as np
+*sizes, batch = json.loads(sys.argv[1])
 scene = jaxgran.physical(steps=1000, record_start=500)
-genomes = np.random.default_rng(11).integers(0, 2, (250, 30))
+genomes = np.random.default_rng(11).integers(0, 2, (batch, 30))
 whole = jaxgran.evaluate(genomes, scene, replicas=2)
-for size in (1, 7, 37):
+for size in sizes:
     part = jaxgran.evaluate(genomes[:size], scene, replicas=2)
     for name in ("replica_gains", "eigenfrequencies"):
         assert np.array_equal(getattr(part, name), getattr(whole, name)[:size]), (size, name)
@@ -108,16 +109,28 @@ print(json.dumps({"gains": whole.replica_gains.tolist(), "fallback": whole.exact
 """
 
 
+def invariance(devices, sizes):
+    """Each device count's numbers of the last batch in `sizes`, checked against every smaller one."""
+    results = {}
+    for n in devices:
+        env = dict(os.environ, JAXGRAN_CPU_DEVICES=str(n))
+        env.pop("XLA_FLAGS", None)
+        done = subprocess.run([sys.executable, "-c", _INVARIANCE, json.dumps(sizes)], capture_output=True, text=True,
+                              env=env, timeout=900)
+        assert done.returncode == 0, done.stderr[-3000:]
+        results[n] = json.loads(done.stdout.strip().splitlines()[-1])
+    return results
+
+
+def test_alone_and_in_a_batch_on_one_and_three_devices():
+    """The fast subset's check: alone and in a batch of 5, on 1 and 3 devices."""
+    results = invariance((1, 3), [1, 5])
+    assert results[1] == results[3]
+
+
 @pytest.mark.slow
 def test_alone_and_in_any_batch_on_one_two_and_three_devices():
     """A genome's numbers are bit-identical alone and in batches of 7, 37 and 250, on 1, 2 and 3 devices,
     and across those device counts (every device runs the same program on the same shape)."""
-    results = {}
-    for devices in (1, 2, 3):
-        env = dict(os.environ, JAXGRAN_CPU_DEVICES=str(devices))
-        env.pop("XLA_FLAGS", None)
-        done = subprocess.run([sys.executable, "-c", _INVARIANCE], capture_output=True, text=True, env=env,
-                              timeout=900)
-        assert done.returncode == 0, done.stderr[-3000:]
-        results[devices] = json.loads(done.stdout.strip().splitlines()[-1])
+    results = invariance((1, 2, 3), [1, 7, 37, 250])
     assert results[1] == results[2] == results[3]

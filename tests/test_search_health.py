@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran import measurement, spectra
+from jaxgran import spectra
 from jaxgran.scene import sheet
 from jaxgran.search import cmaes, gradient, random_search
 from jaxgran.search.objectives import Objective
@@ -74,16 +74,18 @@ def test_compare_search_keeps_invalid_polished_designs_out_of_the_front(tiny, mo
     compare = experiment_script("compare_search")
     start = np.array([[0] * 12, [1] * 12], np.int8)
 
-    def objective(self, genomes, scene):  # design 1 and its neighbours (>= 11 ones) are invalid
+    def objective(self, genomes, scene, replicas=None):  # design 1 and its neighbours (>= 11 ones) are invalid
         ones = genomes.sum(-1, keepdims=True).astype(float)
         return np.where(ones >= 11, -np.inf, np.concatenate([1 + ones, 13 - ones], -1))
 
     monkeypatch.setattr(Objective, "__call__", objective)
     monkeypatch.setattr(cmaes, "search", lambda key, scene, w, generations, population: (start, None, 10))
-    f, used = compare.run_cmaes(0, 100, tiny, designs=2)
+    genomes, f, used = compare.run_cmaes(0, 100, tiny, designs=2)
     assert np.isneginf(f[1]).all() and np.isfinite(f[0]).all()
-    assert used == 10 + 2 + 2 * 12
-    np.testing.assert_array_equal(compare.front_of(f), f[:1])
+    assert used == 10 + 2 + 2 * 12  # the polish's single-trajectory replica-runs counted
+    front_genomes, front = compare.front_of(genomes, f)
+    np.testing.assert_array_equal(front, f[:1])
+    np.testing.assert_array_equal(front_genomes, genomes[:1])
 
 
 def test_contact_model_comparison_evaluates_only_what_it_compares(tmp_path, monkeypatch):
@@ -128,8 +130,8 @@ def test_cmaes_finds_the_optimum_of_a_known_relaxed_objective(tiny, monkeypatch)
 
 
 def test_random_search_scores_what_evaluate_scores(tiny):
-    """Chunked (2 + 1) scores equal one `evaluate` of the same uniform genomes; `xorness_w1` is
-    `mean(G01, G10) / G11` at the first frequency; statistics skip invalid samples."""
+    """Chunked (2 + 1) scores equal one `evaluate` of the same uniform genomes; statistics skip invalid
+    samples."""
     out = random_search.sample(3, 5, tiny, chunk=2)
     genomes = np.random.default_rng(5).integers(0, 2, (3, tiny.n_disks))
     np.testing.assert_array_equal(out["genomes"], genomes)
@@ -137,8 +139,6 @@ def test_random_search_scores_what_evaluate_scores(tiny):
     np.testing.assert_array_equal(out["valid"], e.valid)
     for name in ("andness", "xorness"):
         np.testing.assert_allclose(out[name], getattr(e, name), rtol=1e-12)
-    g = {case: e.gains[:, 0, i] for i, case in enumerate(measurement.DRIVEN)}
-    np.testing.assert_allclose(out["xorness_w1"], (g["01"] + g["10"]) / 2 / g["11"], rtol=1e-12)
 
     stats = random_search.statistics(np.array([3.0, 1.0, 2.0, 0.0]), np.array([True, True, True, False]))
     assert stats == {"min": 1.0, "max": 3.0, "mean": 2.0, "median": 2.0, "argmin": 1, "argmax": 0}

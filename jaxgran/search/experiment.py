@@ -1,22 +1,31 @@
-"""The paper's NSGA-II experiment, noise-aware: several independent runs advanced together,
-checkpointed every generation into a run folder of plain files, resumable bit for bit.
+"""The paper's NSGA-II experiment: several independent runs advanced together, logged every generation
+into a run folder of plain files, resumable bit for bit, and ended by a confirmation of every final
+front with fresh replicas (`confirm`).
 
-Noise (docs/search.md, "Noise-aware search"): every driven case is chaotic for many materials, so one
-trajectory's objective is one draw from a distribution, and selection on single draws picks the lucky
-ones (the winner's curse). Here each new material is measured with `replicas` replicas; each material
-that survives a generation on the first non-dominated front gets `replicas` more, up to `max_replicas`,
-unless its replicas already show it regular (dynamic resampling by rank and by noise, after Siegmund, Ng
-and Deb: the longer a material is trusted, the better it is measured, and only where noise can mislead
-selection), and its objectives are re-scored from all its replicas before the next selection. `objective="lcb"` selects on `mean - lcb_k * sem` instead of the
-mean. `replicas = max_replicas = 1` is the paper's protocol, the gecco2022 default. The cost unit is
-the replica-run: one material measured once (all its driven cases); `budget` stops a run at that many.
+Noise (docs/search.md, "Noise-aware search"): many driven cases are chaotic, so one trajectory's
+objective is one draw from a distribution, and selection on single draws keeps the lucky ones (the
+winner's curse). Each new material is measured with `replicas` replicas. With `max_replicas` above
+`replicas`, survival is guarded: after the (mu + lambda) selection, every entrant (a survivor that was
+not a parent) on the new first front that dominates a member of the previous first front, that is,
+an entrant about to demote or evict a member, is measured again before the selection stands, while it
+has fewer than `max_replicas` replicas and is either measured once or chaotic in a case
+(`measurement`'s criterion: a regular material's replicas agree to ~1e-12, and more would buy nothing).
+Its replicas double each time, its objectives are re-scored from all of them, and the selection is
+made again, until no such entrant is left. Replicas go only where a single draw could remove a
+material from the front. `objective="lcb"` selects on the one-sided lower confidence bound at
+`lcb_level` (Student-t) instead of the mean. `replicas = max_replicas = 1` is the paper's protocol.
+The cost unit is the replica-run, one material measured once (all its driven cases): every one the
+search simulates counts, and `budget` stops a run at that many.
 
 Generation `g` of every run draws its randomness from `fold_in(PRNGKey(seed), g)`, and the replicas of
-every simulated material are checkpointed with the populations, so a resumed or extended run simulates
-the same replicas in the same batches, and repeats exactly what an uninterrupted one computes.
+every material simulated in a generation are logged with that generation, so a resumed or extended
+run simulates the same replicas in the same batches, and repeats exactly what an uninterrupted one
+computes.
 
-Folder (`run_folder`): `config.json`, `checkpoint.npz` (rewritten atomically each generation), and at
-the end `history.npz`, `front.json`, `summary.json` and the figures of `jaxgran.plot`.
+Folder (`run_folder`): `config.json`, `generations/` (one file per generation, each written once,
+atomically), and at the end `history.npz`, `front.json` (the final front: the search's values and the
+`confirmed` record of each material), `summary.json` (the search's and the confirmed hypervolumes) and
+the figures of `jaxgran.plot`.
 """
 
 from __future__ import annotations
@@ -32,7 +41,7 @@ from tqdm import tqdm
 
 import jaxgran
 from jaxgran import measurement
-from jaxgran.search import nsga2, run_folder
+from jaxgran.search import confirm, nsga2, run_folder
 from jaxgran.search.hypervolume import hypervolume
 from jaxgran.search.objectives import Objective
 
@@ -41,21 +50,28 @@ REFERENCE = 0.0  # hypervolume reference point: every objective 0
 
 def default_config(**changes) -> dict:
     """The paper's experiment; `functions` (one gate per `Scene.frequencies` entry) and `measure`
-    ("gain" or "contrast") say what is maximised (`jaxgran.search.objectives`)."""
+    ("gain" or "contrast") say what is maximised (`jaxgran.search.objectives`). `confirm` replicas
+    (seed `confirm_seed`, by default `seed + confirm.SEED_OFFSET`) re-measure the final fronts."""
     config = dict(population=50, generations=250, runs=5, seed=0, preset="physical", dtype=None,
                   crossover=0.2, bit_flip=0.05, distinct=False, functions=["AND", "XOR"], measure="gain",
-                  replicas=None, max_replicas=None, objective="mean", lcb_k=2.0, budget=None, scene={})
+                  replicas=None, max_replicas=None, objective="mean", lcb_level=0.975, budget=None,
+                  confirm=confirm.REPLICAS, confirm_seed=None, scene={})
     unknown = set(changes) - set(config)
     if unknown:
         raise ValueError(f"unknown experiment settings {sorted(unknown)}")
     config.update(changes)
     config["dtype"] = config["dtype"] or jaxgran.preset(config["preset"]).dtype  # given, else the preset's
-    paper = config["preset"] == "gecco2022"
     config["replicas"] = 1 if config["replicas"] is None else config["replicas"]
-    config["max_replicas"] = (1 if paper else 8) if config["max_replicas"] is None else config["max_replicas"]
+    config["max_replicas"] = config["replicas"] if config["max_replicas"] is None else config["max_replicas"]
+    if config["confirm_seed"] is None:
+        config["confirm_seed"] = config["seed"] + confirm.SEED_OFFSET
     for name in ("population", "generations", "runs", "replicas", "max_replicas"):
         if not isinstance(config[name], int) or config[name] < 1:
             raise ValueError(f"{name} must be an integer >= 1, got {config[name]!r}")
+    if not isinstance(config["confirm"], int) or config["confirm"] < 2:
+        raise ValueError(f"confirm must be an integer >= 2 (replicas, for a standard error), got {config['confirm']!r}")
+    if config["confirm_seed"] == config["seed"]:
+        raise ValueError("confirm_seed must differ from seed: confirmation needs replicas the search never saw")
     if config["max_replicas"] < config["replicas"]:
         raise ValueError(f"max_replicas must be >= replicas ({config['replicas']}), got {config['max_replicas']}")
     if config["objective"] not in ("mean", "lcb"):
@@ -64,8 +80,8 @@ def default_config(**changes) -> dict:
         raise ValueError("objective 'lcb' needs replicas >= 2 (a standard error) and measure 'gain' (a contrast "
                          f"is already the worst replica's), got replicas={config['replicas']}, "
                          f"measure={config['measure']!r}")
-    if not (isinstance(config["lcb_k"], (int, float)) and config["lcb_k"] > 0):
-        raise ValueError(f"lcb_k must be a number > 0, got {config['lcb_k']!r}")
+    if not (isinstance(config["lcb_level"], float) and 0.5 <= config["lcb_level"] < 1):
+        raise ValueError(f"lcb_level must be a confidence level in [0.5, 1), got {config['lcb_level']!r}")
     if config["budget"] is not None and (not isinstance(config["budget"], int) or config["budget"] < 1):
         raise ValueError(f"budget must be None or an integer >= 1 (replica-runs), got {config['budget']!r}")
     for name in ("crossover", "bit_flip"):
@@ -87,29 +103,36 @@ def objective(config: dict) -> Objective:
 
 class _Cache:
     """The replicas of every genome simulated so far, pooled per genome, and the objectives scored from
-    them: no replica is simulated twice, and a genome can be given more."""
+    them: no replica is simulated twice, and a genome can be given more. What was added since the last
+    `take_new` is kept in order, so that a log of it rebuilds the cache exactly (`restore`)."""
 
-    def __init__(self, scene, objective: Objective, seed: int, lcb_k: float):
-        self.scene, self.objective, self.seed, self.k = scene, objective, seed, lcb_k
-        self.values, self.sound, self.scores = {}, {}, {}
+    def __init__(self, scene, objective: Objective, seed: int, lcb_level: float | None):
+        self.scene, self.objective, self.seed, self.lcb_level = scene, objective, seed, lcb_level
+        self.values, self.sound, self.scores, self.new = {}, {}, {}, []
         self.replica_runs = 0
 
-    def add(self, genomes: np.ndarray, replicas: int) -> None:
-        """Measure `replicas` more replicas of each distinct genome of `genomes [n, L]` (the next replica
-        indices of each), in one batched call."""
-        keys = list(dict.fromkeys(g.tobytes() for g in genomes))
-        batch = np.stack([np.frombuffer(k, np.int8) for k in keys])
-        first = np.array([len(self.values.get(k, ())) for k in keys])
-        values, sound = self.objective.sample(batch, self.scene, replicas, first, self.seed)
-        self.replica_runs += len(keys) * replicas
-        for k, v, ok in zip(keys, values, sound):
-            self.restore(k, v, ok)
+    def add(self, genomes: np.ndarray, replicas: np.ndarray | int) -> None:
+        """Measure `replicas` more replicas (one count for all, or one per genome) of each distinct genome
+        of `genomes [n, L]`, the next replica indices of each, in one batched call per count."""
+        replicas = np.broadcast_to(replicas, len(genomes))
+        todo = {}
+        for g, r in zip(genomes, replicas):
+            todo.setdefault(int(r), {})[g.tobytes()] = None
+        for r, group in sorted(todo.items()):
+            keys = list(group)
+            batch = np.stack([np.frombuffer(k, np.int8) for k in keys])
+            first = np.array([len(self.values.get(k, ())) for k in keys])
+            values, sound = self.objective.sample(batch, self.scene, r, first, self.seed)
+            for k, v, ok in zip(keys, values, sound):
+                self.restore(k, v, ok)
+                self.new.append((k, v, bool(ok)))
 
     def restore(self, key: bytes, values: np.ndarray, sound: bool) -> None:
         """Pool replica `values [R, F, K]` into genome `key`'s and re-score it."""
         self.values[key] = values if key not in self.values else np.concatenate([self.values[key], values])
         self.sound[key] = bool(sound) and self.sound.get(key, True)
-        f, sem = self.objective.score(self.values[key][None], np.array([self.sound[key]]), self.k)
+        self.replica_runs += len(values)
+        f, sem = self.objective.score(self.values[key][None], np.array([self.sound[key]]), self.lcb_level)
         self.scores[key] = (f[0], sem[0])
 
     def objectives(self, genomes: np.ndarray, replicas: int) -> np.ndarray:
@@ -119,36 +142,35 @@ class _Cache:
             self.add(np.stack(new), replicas)
         return np.stack([self.scores[g.tobytes()][0] for g in genomes])
 
-    def resample(self, genomes: np.ndarray, replicas: int, most: int) -> None:
-        """Give each genome of `genomes [n, L]` that needs it `replicas` more replicas (capped at `most`),
-        grouped by how many it gets. A genome needs more while it is sound, has fewer than `most`, and
-        is either measured once (chaotic or not is unknown) or chaotic in a case (`measurement`'s
-        criterion): a regular material's replicas agree to ~1e-12, and more of them would buy nothing."""
-        todo = {}
-        for g in genomes:
-            k = g.tobytes()
-            n = len(self.values[k])
-            if self.sound[k] and n < most and (n < 2 or self._chaotic(k)):
-                todo.setdefault(min(replicas, most - n), {})[k] = g
-        for extra, group in sorted(todo.items()):
-            self.add(np.stack(list(group.values())), extra)
+    def count(self, genome: np.ndarray) -> int:
+        return len(self.values[genome.tobytes()])
 
-    def _chaotic(self, key: bytes) -> bool:
+    def needs_more(self, genome: np.ndarray, most: int) -> bool:
+        """Sound, fewer than `most` replicas, and measured once (chaotic or not is unknown) or chaotic
+        in a case."""
+        k = genome.tobytes()
+        n = len(self.values[k])
+        if not self.sound[k] or n >= most:
+            return False
+        if n < 2:
+            return True
         floor = measurement.chaos_floor(self.scene, measurement.JITTER[self.scene.dtype])
-        return bool(measurement.replica_summary(self.values[key], 0, floor).chaotic.any())
+        return bool(measurement.replica_summary(self.values[k], 0, floor).chaotic.any())
 
-    def arrays(self) -> dict:
-        keys = list(self.values)
-        return dict(cache_genomes=np.stack([np.frombuffer(k, np.int8) for k in keys]),
-                    cache_counts=np.array([len(self.values[k]) for k in keys]),
-                    cache_values=np.concatenate([self.values[k] for k in keys]),
-                    cache_sound=np.array([self.sound[k] for k in keys]), replica_runs=self.replica_runs)
+    def take_new(self) -> dict:
+        """The additions since the last call, as arrays for the log (and forgets them)."""
+        new, self.new = self.new, []
+        length, shape = self.scene.n_disks, next(iter(self.values.values())).shape[1:]
+        return dict(new_genomes=np.array([np.frombuffer(k, np.int8) for k, _, _ in new], np.int8).reshape(-1, length),
+                    new_counts=np.array([len(v) for _, v, _ in new], np.int64),
+                    new_values=np.concatenate([v for _, v, _ in new]) if new else np.zeros((0, *shape)),
+                    new_sound=np.array([ok for _, _, ok in new], bool))
 
-    def load(self, saved: dict) -> None:
-        splits = np.cumsum(saved["cache_counts"])[:-1]
-        for g, v, ok in zip(saved["cache_genomes"], np.split(saved["cache_values"], splits), saved["cache_sound"]):
+    def replay(self, entry: dict) -> None:
+        """Restore the additions of one log entry (`take_new`), in their order."""
+        splits = np.cumsum(entry["new_counts"])[:-1]
+        for g, v, ok in zip(entry["new_genomes"], np.split(entry["new_values"], splits), entry["new_sound"]):
             self.restore(g.tobytes(), v, ok)
-        self.replica_runs = int(saved["replica_runs"])
 
 
 def run(out: pathlib.Path, config: dict) -> dict:
@@ -156,6 +178,37 @@ def run(out: pathlib.Path, config: dict) -> dict:
     returns the summary. A folder in use or holding other settings is refused (`run_folder.hold`)."""
     with run_folder.hold(out, config, may_change=("generations", "budget")) as folder:
         return _run(folder)
+
+
+def _guarded(state, previous_front, offspring, f, cache, select, r_max):
+    """`select(state, f)`, the selection of `offspring [runs, mu, L]` (objectives `f [runs * mu, M]`)
+    into `state`, made again after measuring more each entrant that would demote a member of
+    `previous_front [runs, mu]` (bool; module docstring); returns the new state and the offspring
+    objectives as re-scored."""
+    runs, mu, length = offspring.shape
+    while True:
+        new = select(state, f)
+        population, objectives = np.asarray(new.population), np.asarray(new.objectives)
+        if r_max <= 1:
+            return new, f
+        rank = np.asarray(jax.vmap(nsga2.non_dominated_rank)(new.objectives))
+        suspects = []
+        for r in range(runs):
+            parents = {g.tobytes() for g in np.asarray(state.population[r])}
+            members = np.asarray(state.objectives[r])[previous_front[r]]
+            for i in np.flatnonzero(rank[r] == 0):
+                g = population[r, i]
+                if g.tobytes() in parents or not cache.needs_more(g, r_max):
+                    continue
+                if np.any(np.all(objectives[r, i] >= members, -1) & np.any(objectives[r, i] > members, -1)):
+                    suspects.append(g)
+        if not suspects:
+            return new, f
+        suspects = np.stack(suspects)
+        cache.add(suspects, [min(cache.count(g), r_max - cache.count(g)) for g in suspects])
+        f = cache.objectives(offspring.reshape(-1, length), 1).reshape(f.shape)
+        state = state._replace(objectives=jnp.asarray(
+            cache.objectives(np.asarray(state.population).reshape(-1, length), 1).reshape(runs, mu, -1)))
 
 
 def _run(folder: run_folder.RunFolder) -> dict:
@@ -167,106 +220,126 @@ def _run(folder: run_folder.RunFolder) -> dict:
     ask = jax.jit(jax.vmap(nsga2.ask_distinct if config["distinct"] else nsga2.ask, (0, 0, None)))
     goal = objective(config)
     n_obj = len(goal.functions)
-    cache = _Cache(sim, goal, config["seed"], config["lcb_k"] if config["objective"] == "lcb" else 0.0)
+    cache = _Cache(sim, goal, config["seed"], config["lcb_level"] if config["objective"] == "lcb" else None)
     r0, r_max = config["replicas"], config["max_replicas"]
     tell = jax.jit(jax.vmap(nsga2.tell, (0, 0, 0, 0, None)))
+    keys_of = lambda g: jax.random.split(jax.random.fold_in(base, g), runs)
 
-    saved = folder.load()
-    if saved is not None:
-        genomes, objectives = list(saved["genomes"]), list(saved["objectives"])
-        wall, simulated = float(saved["wall_seconds"]), list(saved["simulated"])
-        cost = list(saved["cost"])
-        cache.load(saved)
-    else:
-        keys = jax.random.split(jax.random.fold_in(base, 0), runs)
-        first = np.asarray(jax.vmap(lambda k: nsga2.init(k, mu, length))(keys))
+    log = folder.log()
+    for entry in log:
+        cache.replay(entry)
+    if not log:
         start = time.perf_counter()
-        genomes, objectives = [first], [cache.objectives(first.reshape(-1, length), r0).reshape(runs, mu, n_obj)]
-        wall, simulated, cost = time.perf_counter() - start, [len(cache.values)], [cache.replica_runs]
-        _save_checkpoint(folder, cache, genomes, objectives, simulated, cost, wall)
-    state = nsga2.State(jnp.asarray(genomes[-1]), jnp.asarray(objectives[-1]),
-                        jnp.full(runs, len(genomes) - 1, jnp.int32))
+        first = np.asarray(jax.vmap(lambda k: nsga2.init(k, mu, length))(keys_of(0)))
+        f = cache.objectives(first.reshape(-1, length), r0).reshape(runs, mu, n_obj)
+        log.append(_log(folder, cache, 0, first, f, time.perf_counter() - start))
+    state = nsga2.State(jnp.asarray(log[-1]["population"]), jnp.asarray(log[-1]["objectives"]),
+                        jnp.full(runs, len(log) - 1, jnp.int32))
 
     budget = config["budget"]
-    bar = tqdm(total=budget or config["generations"], initial=cost[-1] if budget else len(genomes) - 1,
+    bar = tqdm(total=budget or config["generations"], initial=cache.replica_runs if budget else len(log) - 1,
                unit="replica-runs" if budget else "generation", desc="NSGA-II")
-    for g in range(len(genomes), config["generations"] + 1):
+    for g in range(len(log), config["generations"] + 1):
         if budget is not None and cache.replica_runs >= budget:
             break
         start, spent = time.perf_counter(), cache.replica_runs
-        keys = jax.random.split(jax.random.fold_in(base, g), runs)
+        keys = keys_of(g)
         offspring = np.asarray(ask(keys, state, params))
         f = cache.objectives(offspring.reshape(-1, length), r0)
-        state = tell(keys, state, offspring, f.reshape(runs, mu, n_obj), params)
-        population = np.asarray(state.population)
+        select = lambda state, f: tell(keys, offspring, f.reshape(runs, mu, n_obj), state, params)
         front = np.asarray(jax.vmap(nsga2.non_dominated_rank)(state.objectives)) == 0
-        cache.resample(population[front], r0, r_max)  # the surviving front: more replicas, re-scored
-        state = state._replace(objectives=jnp.asarray(
-            cache.objectives(population.reshape(-1, length), r0).reshape(runs, mu, n_obj)))
-        wall += time.perf_counter() - start
-        genomes.append(population)
-        objectives.append(np.asarray(state.objectives))
-        simulated.append(len(cache.values))
-        cost.append(cache.replica_runs)
-        _save_checkpoint(folder, cache, genomes, objectives, simulated, cost, wall)
-        best = np.max(objectives[-1], axis=(0, 1))
+        state, f = _guarded(state, front, offspring, f, cache, select, r_max)
+        log.append(_log(folder, cache, g, np.asarray(state.population), np.asarray(state.objectives),
+                        float(log[-1]["wall_seconds"]) + time.perf_counter() - start))
+        best = np.max(log[-1]["objectives"], axis=(0, 1))
         bar.update(cache.replica_runs - spent if budget else 1)
         bar.set_postfix(**{f"best {n}": f"{b:.3g}" for n, b in zip(goal.names(sim), best)},
-                        HV=f"{np.mean([hypervolume(o, REFERENCE) for o in objectives[-1]]):.3g}",
+                        HV=f"{np.mean([hypervolume(o, REFERENCE) for o in log[-1]['objectives']]):.3g}",
                         generation=g, replica_runs=cache.replica_runs,
                         invalid=int((~np.isfinite(f).all(-1)).sum()))
     bar.close()
-    return _finish(folder.out, config, np.stack(genomes), np.stack(objectives), np.array(simulated),
-                   np.array(cost), wall, cache)
+    return _finish(folder, config, log, cache)
 
 
-def _save_checkpoint(folder, cache, genomes, objectives, simulated, cost, wall):
-    folder.save(genomes=np.stack(genomes), objectives=np.stack(objectives), simulated=np.array(simulated),
-                cost=np.array(cost), wall_seconds=wall, **cache.arrays())
+def _log(folder, cache, g, population, objectives, wall) -> dict:
+    """Write generation `g`'s entry (its population, objectives, counters and the replicas simulated for
+    it) to the folder's log; returns it."""
+    entry = dict(population=population, objectives=objectives, replica_runs=cache.replica_runs,
+                 simulated=len(cache.values), wall_seconds=wall, **cache.take_new())
+    folder.append(g, **entry)
+    return entry
 
 
-def _finish(out, config, genomes, objectives, simulated, cost, wall, cache) -> dict:
+def _finish(folder, config, log, cache) -> dict:
     from jaxgran import plot
 
-    sim, goal = scene(config), objective(config)
+    out, sim, goal = folder.out, scene(config), objective(config)
     names, labels = goal.names(sim), goal.labels(sim)
+    genomes = np.stack([e["population"] for e in log])
+    objectives = np.stack([e["objectives"] for e in log])
     valid = np.isfinite(objectives).all(-1)  # invalid individuals carry -inf objectives
     hv = np.array([[hypervolume(o, REFERENCE) for o in gen] for gen in objectives])
-    replicas = np.array([[len(cache.values[g.tobytes()]) for g in run] for run in genomes[-1]])  # [runs, mu]
-    np.savez(out / "history.npz", genomes=genomes, objectives=objectives, valid=valid, hypervolume=hv,
-             simulated=simulated, replica_runs=cost, final_replicas=replicas)
-    front = []
+    replicas = np.array([[cache.count(g) for g in run] for run in genomes[-1]])  # [runs, mu]
+    folder.write("history.npz", lambda file: np.savez(
+        file, genomes=genomes, objectives=objectives, valid=valid, hypervolume=hv,
+        simulated=np.array([e["simulated"] for e in log]), replica_runs=np.array([e["replica_runs"] for e in log]),
+        final_replicas=replicas))
+
+    front, seen = [], set()
     for r in range(config["runs"]):
         f = objectives[-1, r]
         rank = np.asarray(nsga2.non_dominated_rank(f))
-        seen = set()
         for i in np.flatnonzero((rank == 0) & np.isfinite(f).all(-1)):
-            genome = "".join(map(str, genomes[-1, r, i]))
-            if genome not in seen:
-                seen.add(genome)
-                key = genomes[-1, r, i].tobytes()  # reported: the replica means (lcb selects on a bound)
-                mean, sem = (a[0] for a in goal.score(cache.values[key][None], np.array([cache.sound[key]])))
-                front.append({"run": r, "genome": genome, **{n: float(v) for n, v in zip(names, mean)},
-                              **{f"{n}_sem": float(e) if np.isfinite(e) else None for n, e in zip(names, sem)},
-                              "replicas": int(replicas[r, i])})
-    (out / "front.json").write_text(json.dumps(front, indent=1, allow_nan=False))
-    n_generations = len(genomes) - 1
-    best = np.max(objectives[-1], axis=(0, 1))  # -inf: no valid individual
+            if (r, genomes[-1, r, i].tobytes()) in seen:
+                continue
+            seen.add((r, genomes[-1, r, i].tobytes()))
+            key = genomes[-1, r, i].tobytes()
+            mean, sem = (a[0] for a in goal.score(cache.values[key][None], np.array([cache.sound[key]])))
+            point = {"run": r, "genome": "".join(map(str, genomes[-1, r, i])),
+                     **{n: float(v) for n, v in zip(names, mean)},
+                     **{f"{n}_sem": float(e) if np.isfinite(e) else None for n, e in zip(names, sem)},
+                     "replicas": int(replicas[r, i])}
+            if config["objective"] == "lcb":
+                point["lcb"] = {n: float(v) for n, v in zip(names, f[i])}
+            front.append(point)
+    start = time.perf_counter()
+    bits = np.array([[int(c) for c in p["genome"]] for p in front], np.int8).reshape(-1, sim.n_disks)
+    distinct = list(dict.fromkeys(b.tobytes() for b in bits))
+    records = confirm.confirm(np.stack([np.frombuffer(k, np.int8) for k in distinct]) if distinct else bits,
+                              sim, goal, config["confirm"], config["confirm_seed"])
+    by_genome = dict(zip(distinct, records))
+    for p, b in zip(front, bits):
+        p["confirmed"] = by_genome[b.tobytes()]
+    confirm_wall = time.perf_counter() - start
+    folder.write("front.json", lambda file: file.write(json.dumps(front, indent=1, allow_nan=False).encode()))
+
+    confirmed = confirm.hypervolumes([p["confirmed"] for p in front], [p["run"] for p in front], config["runs"], names,
+                                     REFERENCE)
+    best = {}
+    for n in names:
+        points = [p["confirmed"] for p in front if p["confirmed"]["valid"]]
+        top = max(points, key=lambda c: c[n], default=None)
+        best[f"best_{n}"] = None if top is None else top[n]
+        best[f"best_{n}_sem"] = None if top is None else top[f"{n}_sem"]
     summary = {
         "hypervolume_reference_point": {n: REFERENCE for n in names},
-        "final_hypervolume": {"per_run": hv[-1].tolist(), "mean": float(hv[-1].mean()), "std": float(hv[-1].std())},
-        **{f"best_{n}": float(b) if np.isfinite(b) else None for n, b in zip(names, best)},
-        "generations": n_generations,
-        "evaluations": int(config["runs"] * config["population"] * (n_generations + 1)),
-        "distinct_materials_simulated": int(simulated[-1]),
-        "replica_runs": int(cost[-1]),
+        "search_hypervolume": {**confirm.summary(hv[-1]), "of": "lcb" if config["objective"] == "lcb" else "means"},
+        "confirmed_hypervolume": confirm.summary(confirmed),
+        **best,
+        "confirmation": {"replicas": config["confirm"], "seed": config["confirm_seed"],
+                         "materials": len(distinct), "replica_runs": len(distinct) * config["confirm"],
+                         "wall_seconds": confirm_wall},
+        "generations": len(log) - 1,
+        "replica_runs": int(log[-1]["replica_runs"]),
+        "distinct_materials_simulated": int(log[-1]["simulated"]),
         "distinct_final_materials_per_run": [len({g.tobytes() for g in genomes[-1, r]}) for r in range(config["runs"])],
-        "wall_seconds": wall,
+        "wall_seconds": float(log[-1]["wall_seconds"]),
         "devices": [str(d) for d in jax.devices()],
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False))
+    folder.write("summary.json", lambda file: file.write(json.dumps(summary, indent=1, allow_nan=False).encode()))
     plot.progress(objectives, labels, out / "progress.png")
     if len(names) >= 2:
         plot.fronts(objectives[:, 0], labels, out / "fronts.png")
+        plot.confirmed_front(front, names, labels, out / "confirmed_front.png")
     plot.pareto_configs(front, names, sim, out / "pareto_configs.png")
     return summary

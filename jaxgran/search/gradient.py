@@ -54,9 +54,8 @@ def _relaxed_positions(s: Array, scene: Scene):
         force = -jax.grad(energy)(r, k_one).reshape(-1)
         return (vec @ (inv * (vec.T @ force))).reshape(r.shape), lam
 
-    last = lambda a: jnp.moveaxis(a, -1, 0)
-    step, curvatures = jax.vmap(newton)(last(r_star), jax.tree.map(last, k))  # [B, N, 2], [B, 2N]
-    step = jnp.moveaxis(step - jax.lax.stop_gradient(step), 0, -1)
+    step, curvatures = jax.vmap(newton)(physics.batch_first(r_star), physics.batch_first(k))  # [B, N, 2], [B, 2N]
+    step = physics.batch_last(step - jax.lax.stop_gradient(step))
     minimum = spectra.stable(spectra.signed_sqrt(curvatures))
     return r_star + step, fire.converged & ~fire.unproven & minimum
 
@@ -86,13 +85,14 @@ def objective_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True,
     n_runs = len(w)
 
     def f(s: Array) -> RelaxedObjectives:
-        s = jnp.asarray(s, scene.dtype).T  # [N, B]
+        s = physics.batch_last(jnp.asarray(s, scene.dtype))  # [N, B]
         b = s.shape[1]
         r, sound = _relaxed_positions(s, scene)
         rep = lambda a: jnp.repeat(a, n_runs, axis=-1)  # [..., B] -> [..., B*R], material-major
-        tile = lambda a: jnp.tile(jnp.asarray(a).T, (1, b))  # [R, X] -> [X, B*R]
+        tile = lambda a: jnp.tile(physics.batch_last(jnp.asarray(a)), (1, b))  # [R, X] -> [X, B*R]
         out = run(rep(r), physics.stiffness(rep(s), scene), tile(w), tile(amplitudes), tile(bin0))
-        magnitude = measurement.interpolate(out.bins[0].T.reshape(b, n_runs, 2), fraction[:, 0], scene.window)
+        magnitude = measurement.interpolate(physics.batch_first(out.bins[0]).reshape(b, n_runs, 2), fraction[:, 0],
+                                            scene.window)
         gains = measurement.gains(magnitude.reshape(b, len(scene.frequencies), len(measurement.DRIVEN)), scene)
         value = jnp.stack([measurement.gateness(gains[:, i], g) for i, g in enumerate(functions)], axis=-1)
         ok = (sound & out.finite.reshape(b, n_runs).all(-1)
@@ -130,7 +130,8 @@ def objectives(s, scene: Scene, functions=("AND", "XOR"), log: bool = True) -> R
 
 # ---- the optimiser -------------------------------------------------------------------------------
 class DesignState(NamedTuple):
-    """`B` designs at once: logits `theta [B, N]` (`s = sigmoid(theta)`), the optax state, the step."""
+    """`B` designs at once: logits `theta [B, N]` (`s = sigmoid(theta)`), each design's optax state (every
+    leaf `[B, ...]`: Adam's count `[B]`, its moments `[B, N]`), the step."""
 
     theta: Array
     opt_state: tuple
@@ -148,6 +149,7 @@ class DesignParams(NamedTuple):
 
 
 def optimiser(params: DesignParams):
+    """Clip, then Adam, over one design's logits `[N]` (`design_init` and `design_step` map it over the designs)."""
     import optax
 
     return optax.chain(optax.clip(params.clip), optax.adam(params.learning_rate))
@@ -156,47 +158,52 @@ def optimiser(params: DesignParams):
 def design_init(key: Array, n_designs: int, scene: Scene, params: DesignParams) -> DesignState:
     """Designs started near `s = 0.5` (small random logits), one per weight vector."""
     theta = 0.1 * jax.random.normal(key, (n_designs, scene.n_disks), jnp.float64)
-    return DesignState(theta, optimiser(params).init(theta), jnp.array(0))
+    return DesignState(theta, jax.vmap(optimiser(params).init)(theta), jnp.array(0))
 
 
 def design_step(state: DesignState, grad_fn, weights: Array, params: DesignParams):
     """One Adam step on `-(weights . f(s)) + penalty_t * sum 4 s (1 - s)` for every design.
 
     `grad_fn` is `scalarised_grad_fn(...)`. A design whose runs were not sound (`RelaxedObjectives.ok`
-    False) or whose gradient is not finite does not move this step. Returns `(state, RelaxedObjectives, moved [B])`.
+    False) or whose gradient is not finite is frozen this step: its logits and its Adam state (count and
+    moments) stay as they were. Returns `(state, RelaxedObjectives, moved [B])`.
     """
+    import optax
+
     s = jax.nn.sigmoid(state.theta)
     out, grad_s = grad_fn(s, weights)
     ramp = params.penalty * jnp.minimum(1.0, state.step / max(1, params.steps - 1))
     grad_s = -grad_s + ramp * 4 * (1 - 2 * s)
     grad = grad_s * s * (1 - s)  # chain rule through the sigmoid
     moved = out.ok & jnp.all(jnp.isfinite(grad), axis=-1)
-    grad = jnp.where(moved[:, None], grad, 0.0)
-    updates, opt_state = optimiser(params).update(grad, state.opt_state, state.theta)
-    theta = state.theta + updates
-    theta = jnp.where(moved[:, None], theta, state.theta)
-    return DesignState(theta, opt_state, state.step + 1), out, moved
+    updates, opt_state = jax.vmap(optimiser(params).update)(grad, state.opt_state, state.theta)
+    kept = lambda new, old: jnp.where(moved.reshape(moved.shape + (1,) * (new.ndim - 1)), new, old)
+    theta = kept(optax.apply_updates(state.theta, updates), state.theta)
+    return DesignState(theta, jax.tree.map(kept, opt_state, state.opt_state), state.step + 1), out, moved
 
 
 def polish(genomes: np.ndarray, weights: np.ndarray, scene: Scene, functions=("AND", "XOR"),
-           passes: int = 2):
+           passes: int = 2, replicas: int | None = None):
     """Local bit-flip search on binary genomes `[B, N]`: each pass evaluates every single-bit flip of
-    every design exactly (`Objective` with the gain measure) and keeps the best if it improves
-    `weights . log f`; an invalid design scores `-inf`, so it never wins and any valid flip beats it.
-    Returns `(genomes, objectives [B, M] (-inf where invalid, as `Objective`'s), exact evaluations used)`.
+    every design exactly (`Objective` with the gain measure, `replicas` as `evaluate`'s) and keeps the
+    best if it improves `weights . log f`; an invalid design scores `-inf`, so it never wins and any
+    valid flip beats it. Returns `(genomes, objectives [B, M] (-inf where invalid, as `Objective`'s),
+    replica-runs used)`.
     """
+    from jaxgran.evaluation import replica_settings
     from jaxgran.search.objectives import Objective
 
     objective = Objective(tuple(functions))
+    replicas, _ = replica_settings(scene, replicas)
     genomes = np.array(genomes, np.int8)
-    f = objective(genomes, scene)
-    used = len(genomes)
+    f = objective(genomes, scene, replicas)
+    used = len(genomes) * replicas
     for _ in range(passes):
         b, n = genomes.shape
         flips = np.repeat(genomes[:, None], n, 1)
         flips[:, np.arange(n), np.arange(n)] ^= 1
-        fn = objective(flips.reshape(-1, n), scene).reshape(b, n, -1)
-        used += b * n
+        fn = objective(flips.reshape(-1, n), scene, replicas).reshape(b, n, -1)
+        used += b * n * replicas
         best = np.argmax(_score(fn, weights[:, None]), axis=1)
         better = _score(fn[np.arange(b), best], weights) > _score(f, weights)
         if not better.any():

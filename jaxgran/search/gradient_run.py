@@ -3,9 +3,11 @@ optimised together with optax, rounded and polished, checkpointed every step int
 
 Folder (`run_folder`): `config.json`, `checkpoint.npz` (logits, optimiser state leaves, per-step
 objectives; rewritten atomically each step), and at the end `designs.json` (per design: weights,
-genome, `valid`, and the exact AND-ness and XOR-ness, null where not valid), `history.npz`,
-`summary.json` (hypervolume of the valid binary designs, budget used, wall time) and `front.png`, all
-strict JSON. Re-running on the same folder resumes; a different configuration is refused.
+genome, `valid`, the exact AND-ness and XOR-ness the polish saw, null where not valid, and its
+`confirmed` record: `confirm` fresh replicas, `jaxgran.search.confirm`), `history.npz`, `summary.json`
+(the polish's and the confirmed hypervolume of the binary designs, budget used, wall time) and
+`front.png`, all strict JSON. Re-running on the same folder resumes; a different configuration is
+refused.
 """
 
 from __future__ import annotations
@@ -20,19 +22,23 @@ import numpy as np
 from tqdm import tqdm
 
 import jaxgran
-from jaxgran.search import gradient, run_folder
+from jaxgran.search import confirm, gradient, run_folder
 from jaxgran.search.hypervolume import hypervolume
+from jaxgran.search.objectives import Objective
 
 REFERENCE = 0.0  # hypervolume reference point, as the NSGA-II experiment's
 
 
 def default_config(**changes) -> dict:
     config = dict(designs=8, steps=60, learning_rate=0.1, clip=1.0, penalty=1.0, polish=2, seed=0,
-                  dtype="float64", log=True, remat=100, scene={})
+                  dtype="float64", log=True, remat=100, polish_replicas=None, confirm=confirm.REPLICAS,
+                  confirm_seed=None, scene={})
     unknown = set(changes) - set(config)
     if unknown:
         raise ValueError(f"unknown relaxed-design settings {sorted(unknown)}")
     config.update(changes)
+    if config["confirm_seed"] is None:
+        config["confirm_seed"] = config["seed"] + confirm.SEED_OFFSET
     for name in ("designs", "steps"):
         if not isinstance(config[name], int) or config[name] < 1:
             raise ValueError(f"{name} must be an integer >= 1, got {config[name]!r}")
@@ -92,13 +98,15 @@ def _run(folder: run_folder.RunFolder) -> dict:
                         s_binary=f"{np.mean(np.abs(jax.nn.sigmoid(state.theta) - 0.5) > 0.45):.2f}")
     start = time.perf_counter()
     rounded = (np.asarray(jax.nn.sigmoid(state.theta)) > 0.5).astype(np.int8)
-    genomes, f, exact_evaluations = gradient.polish(rounded, np.asarray(w), sim, passes=config["polish"])
+    genomes, f, polish_runs = gradient.polish(rounded, np.asarray(w), sim, passes=config["polish"],
+                                              replicas=config["polish_replicas"])
     wall += time.perf_counter() - start
-    return _finish(folder.out, config, np.asarray(w), rounded, genomes, f, np.stack(history),
-                   np.stack(moved_log), exact_evaluations, wall)
+    confirmed = confirm.confirm(genomes, sim, Objective(), config["confirm"], config["confirm_seed"])
+    return _finish(folder, config, np.asarray(w), rounded, genomes, f, confirmed, np.stack(history),
+                   np.stack(moved_log), polish_runs, wall)
 
 
-def _finish(out, config, w, rounded, genomes, f, history, moved, exact_evaluations, wall) -> dict:
+def _finish(folder, config, w, rounded, genomes, f, confirmed, history, moved, polish_runs, wall) -> dict:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -106,24 +114,32 @@ def _finish(out, config, w, rounded, genomes, f, history, moved, exact_evaluatio
 
     valid = np.isfinite(f).all(-1)  # invalid designs carry -inf objectives
     value = lambda x, ok: float(x) if ok else None  # strict JSON: null where not valid
+    out = folder.out
     designs = [{"weights": wi.tolist(), "genome": "".join(map(str, g)), "rounded": "".join(map(str, r)),
-                "valid": bool(ok), "andness": value(fi[0], ok), "xorness": value(fi[1], ok)}
-               for wi, g, r, fi, ok in zip(w, genomes, rounded, f, valid)]
-    (out / "designs.json").write_text(json.dumps(designs, indent=1, allow_nan=False))
-    np.savez(out / "history.npz", objectives=history, moved=moved, genomes=genomes, rounded=rounded)
+                "valid": bool(ok), "andness": value(fi[0], ok), "xorness": value(fi[1], ok), "confirmed": c}
+               for wi, g, r, fi, ok, c in zip(w, genomes, rounded, f, valid, confirmed)]
+    folder.write("designs.json", lambda file: file.write(json.dumps(designs, indent=1, allow_nan=False).encode()))
+    folder.write("history.npz", lambda file: np.savez(file, objectives=history, moved=moved, genomes=genomes,
+                                                      rounded=rounded))
+    names = ["andness", "xorness"]
+    best = {n: max((c[n] for c in confirmed if c["valid"]), default=None) for n in names}
     summary = {
         "hypervolume": hypervolume(f, REFERENCE),
+        "confirmed_hypervolume": confirm.hypervolumes(confirmed, np.zeros(len(confirmed)), 1, names, REFERENCE)[0],
         "hypervolume_reference_point": {"andness": REFERENCE, "xorness": REFERENCE},
-        "best_andness": float(f[valid, 0].max()) if valid.any() else None,
-        "best_xorness": float(f[valid, 1].max()) if valid.any() else None,
+        "best_andness": best["andness"],
+        "best_xorness": best["xorness"],
         "valid_designs": int(valid.sum()),
+        "confirmed_valid_designs": sum(c["valid"] for c in confirmed),
+        "confirmation": {"replicas": config["confirm"], "seed": config["confirm_seed"],
+                         "replica_runs": len(confirmed) * config["confirm"]},
         "gradient_evaluations": int(config["designs"] * len(history)),
-        "exact_evaluations": int(exact_evaluations),
+        "polish_replica_runs": int(polish_runs),
         "steps_where_a_design_could_not_move": int((~moved).any(-1).sum()),
         "wall_seconds": wall,
         "devices": [str(d) for d in jax.devices()],
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False))
+    folder.write("summary.json", lambda file: file.write(json.dumps(summary, indent=1, allow_nan=False).encode()))
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
     relaxed = history[-1]
     ax.scatter(relaxed[:, 0], relaxed[:, 1], marker="x", label="continuous s, last step")

@@ -31,7 +31,8 @@ class Params(NamedTuple):
 
 
 class State(NamedTuple):
-    """One run: the population `[mu, L]` (int8 bits) and its objectives `[mu, M]`."""
+    """One run: the population `[mu, L]` (int8 bits), its objectives `[mu, M]` and the generations told
+    so far (int32; a run starts as `State(population, objectives, 0)` from `init`'s evaluated population)."""
 
     population: Array
     objectives: Array
@@ -84,12 +85,8 @@ def survive(f: Array, k: int) -> Array:
 
 
 def init(key: Array, mu: int, length: int) -> Array:
-    """A uniform random population `[mu, length]` (int8 bits); evaluate it, then call `start`."""
+    """A uniform random population `[mu, length]` (int8 bits); evaluate it, then build its `State`."""
     return jax.random.bernoulli(key, 0.5, (mu, length)).astype(jnp.int8)
-
-
-def start(population: Array, objectives: Array) -> State:
-    return State(population, objectives, jnp.zeros((), jnp.int32))
 
 
 def ask(key: Array, state: State, params: Params) -> Array:
@@ -119,9 +116,11 @@ def ask_distinct(key: Array, state: State, params: Params, attempts: int = 4) ->
     return draws[order[:mu]]
 
 
-def tell(key: Array, state: State, offspring: Array, objectives: Array, params: Params) -> State:
-    """(mu + lambda) survival over the parents and their evaluated offspring."""
-    del key, params  # survival is deterministic
+def tell(key: Array, offspring: Array, objectives: Array, state: State, params: Params) -> State:
+    """(mu + lambda) survival over the parents and their evaluated `offspring [lambda, L]` (`objectives
+    [lambda, M]`). evosax's `tell(key, population, fitness, state, params)`; survival is deterministic, so
+    `key` and `params` go unused."""
+    del key, params
     pool = jnp.concatenate([state.population, offspring])
     f = jnp.concatenate([state.objectives, objectives])
     keep = survive(f, state.population.shape[0])

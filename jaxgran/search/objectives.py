@@ -9,9 +9,9 @@
 
 Every driven case is run in replicas (`evaluation.evaluate`): `sample` measures replicas of genomes,
 `score` turns the pooled replicas of each genome into objectives (gain: of the replica means, or their
-lower confidence bound; contrast: the worst-replica contrast). Individuals that could not be evaluated
-(FIRE did not converge, a run blew up, an objective not finite or not positive) get `-inf` in every
-objective.
+one-sided lower confidence bound; contrast: the worst-replica contrast). Individuals that could not be
+evaluated (FIRE did not converge, a run blew up or was not resolved by the float type, an objective
+mean not finite or not positive) get `-inf` in every objective.
 """
 
 from __future__ import annotations
@@ -19,11 +19,22 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import scipy.stats
 
 from jaxgran import evaluation, measurement, multifunction
 from jaxgran.scene import Scene
 
 MEASURES = ("gain", "contrast")
+
+
+def lcb_quantile(level: float, replicas: int) -> float:
+    """The one-sided Student-t quantile at `level` for `replicas - 1` degrees of freedom: the `t` of the
+    lower confidence bound `mean - t * sem` of a mean of `replicas` normal samples."""
+    if not 0.5 <= level < 1:
+        raise ValueError(f"lcb_level must be a confidence level in [0.5, 1), got {level!r}")
+    if replicas < 2:
+        raise ValueError(f"a lower confidence bound needs replicas >= 2, got {replicas}")
+    return float(scipy.stats.t.ppf(level, replicas - 1))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,28 +82,32 @@ class Objective:
         settings = dict(replicas=replicas, seed=seed, first_replica=first_replica)
         if self.measure == "gain":
             out = evaluation.evaluate(genomes, scene, **settings)
-            return out.replica_gains, out.relaxation.converged & out.stable & out.finite
+            return out.replica_gains, out.relaxation.converged & out.stable & out.finite & out.resolved
         out = multifunction.respond(genomes, scene, **settings)
         return out.replica_outputs, out.valid
 
-    def score(self, values: np.ndarray, sound: np.ndarray, k: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    def score(self, values: np.ndarray, sound: np.ndarray, lcb_level: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Objectives and their standard errors `[G, M]` from replica samples `values [G, R, F, K]`.
 
         gain: the gate-ness of the replica-mean gains, standard error by the delta method (NaN for one
-        replica); with `k > 0`, the lower confidence bound `mean - k * sem`. contrast: the worst-replica
-        contrast, already a bound over the replicas (no standard error; `k` does not apply).
-        An individual that is not `sound`, or whose objectives are not finite and positive, gets `-inf`.
+        replica); with `lcb_level`, the one-sided lower confidence bound at that level,
+        `mean - t * sem` with `t` the Student-t quantile for `R - 1` degrees of freedom (12.7 at
+        level 0.975 for 2 replicas, 1.96 for many), which may be 0 or less for a valid material.
+        contrast: the worst-replica contrast, already a bound over the replicas (no standard error;
+        `lcb_level` does not apply). An individual that is not `sound`, or whose objective means are
+        not finite and positive, gets `-inf`.
         """
         if self.measure == "gain":
             f = np.stack([np.asarray(measurement.gateness(values[:, :, i].mean(1), g))
                           for i, g in enumerate(self.functions)], -1)
             sem = np.stack([measurement.gateness_sem(values[:, :, i], g) for i, g in enumerate(self.functions)], -1)
-            if k > 0:
-                f = f - k * sem
         else:
             f = np.stack([measurement.worst_contrast(values[:, :, i], g) for i, g in enumerate(self.functions)], -1)
             sem = np.full(f.shape, np.nan)
         ok = sound & np.isfinite(f).all(-1) & (f > 0).all(-1)
+        if lcb_level is not None and self.measure == "gain":
+            f = f - lcb_quantile(lcb_level, values.shape[1]) * sem
+            ok &= np.isfinite(f).all(-1)
         return np.where(ok[:, None], f, -np.inf), sem
 
     def __call__(self, genomes: np.ndarray, scene: Scene, replicas: int | None = None) -> np.ndarray:

@@ -2,9 +2,12 @@
 
 `hold(out, config)` is held for the whole run: it takes the folder's lock (a second run on the same
 folder is refused, not interleaved), refuses a folder that holds a run with other settings, writes
-`config.json`, and yields a `RunFolder` whose checkpoint a run saves after every step and resumes
-from. Every file it writes is replaced atomically and durably (`write_atomic`): a kill or a power cut
-leaves the old file or the new one, never part of one.
+`config.json` (the settings, and under `provenance` one record per session that held the folder:
+`provenance()`), and yields a `RunFolder`. A run resumes from its checkpoint, rewritten after every
+step (`save`, `load`), or from its log, one file per step written once (`append`, `log`), so that a
+long run writes each step once, not its whole history every step. Every file it writes is replaced
+atomically and durably (`write_atomic`): a kill or a power cut leaves the old file or the new one,
+never part of one.
 """
 
 from __future__ import annotations
@@ -14,6 +17,8 @@ import fcntl
 import json
 import os
 import pathlib
+import platform
+import subprocess
 import sys
 import tempfile
 import time
@@ -22,7 +27,32 @@ from typing import BinaryIO, Callable, Iterator
 
 import numpy as np
 
-CONFIG, CHECKPOINT, LOCK = "config.json", "checkpoint.npz", "lock"
+CONFIG, CHECKPOINT, LOCK, LOG = "config.json", "checkpoint.npz", "lock", "generations"
+PROVENANCE = "provenance"  # the key of config.json that records where each session came from
+
+
+def provenance() -> dict:
+    """Where this process comes from: jaxgran's version and git commit ("unknown" outside a checkout;
+    `dirty`: uncommitted changes), jax and jaxlib versions, the JAX devices (count and kind), Python,
+    the host and the command line."""
+    import jax
+    import jaxlib
+
+    from jaxgran import __version__
+
+    root = pathlib.Path(__file__).resolve().parents[2]
+    git = lambda *a: subprocess.run(["git", "-C", str(root), *a], capture_output=True, text=True, timeout=10)
+    try:
+        head = git("rev-parse", "HEAD")
+        commit = head.stdout.strip() if head.returncode == 0 else "unknown"
+        dirty = bool(git("status", "--porcelain", "--untracked-files=no").stdout.strip()) if head.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        commit, dirty = "unknown", None
+    devices = jax.devices()
+    return {"jaxgran": __version__, "commit": commit, "dirty": dirty, "jax": jax.__version__,
+            "jaxlib": jaxlib.__version__, "devices": len(devices), "device_kind": devices[0].device_kind,
+            "platform": devices[0].platform, "python": platform.python_version(), "host": platform.node(),
+            "command": [sys.executable, *sys.argv], "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
 
 
 def write_atomic(path: pathlib.Path, write: Callable[[BinaryIO], None]) -> None:
@@ -67,14 +97,42 @@ class RunFolder:
         """Replace the checkpoint by `arrays`, atomically and durably."""
         write_atomic(self.out / CHECKPOINT, lambda file: np.savez(file, **arrays))
 
+    def write(self, name: str, write: Callable[[BinaryIO], None]) -> None:
+        """Write a result file `name` of the folder (`write_atomic`)."""
+        write_atomic(self.out / name, write)
+
+    def append(self, step: int, **arrays) -> None:
+        """Write the log entry of `step` (`generations/<step>.npz`), atomically and durably."""
+        (self.out / LOG).mkdir(exist_ok=True)
+        write_atomic(self.out / LOG / f"{step:06d}.npz", lambda file: np.savez(file, **arrays))
+
+    def log(self) -> list[dict]:
+        """The log entries `0, 1, ...` in order, each a dict of arrays; a damaged entry or a gap is refused."""
+        paths = sorted((self.out / LOG).glob("[0-9]*.npz")) if (self.out / LOG).exists() else []
+        if [p.name for p in paths] != [f"{i:06d}.npz" for i in range(len(paths))]:
+            raise ValueError(f"{self.out / LOG} is not a complete log (it holds {[p.name for p in paths]}); restore "
+                             "the missing entries, or delete the folder's log to restart the run")
+        entries = []
+        for path in paths:
+            try:
+                with np.load(path) as saved:
+                    entries.append({k: saved[k] for k in saved.files})  # reads every array: damage fails here
+            except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
+                raise ValueError(f"{path} is damaged ({error}); delete it and the entries after it to resume from "
+                                 "the one before, or restore a good copy of it") from None
+        return entries
+
 
 @contextlib.contextmanager
 def hold(out: pathlib.Path, config: dict, may_change: tuple = ()) -> Iterator[RunFolder]:
     """Hold run folder `out` for a run of `config` (JSON data): created if new, locked for the duration
     of the `with` block, and refused with a `ValueError` if another run holds it or if its
-    `config.json` differs from `config` in a setting other than those named in `may_change`."""
+    `config.json` differs from `config` in a setting other than those named in `may_change`. The
+    folder's `provenance` list gains this session's record (`provenance()`); the yielded config is
+    the settings alone."""
     out.mkdir(parents=True, exist_ok=True)
     config = json.loads(json.dumps(config))  # as it reads back from config.json (tuples become lists)
+    history = []
     with open(out / LOCK, "a") as lock:
         try:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -87,11 +145,13 @@ def hold(out: pathlib.Path, config: dict, may_change: tuple = ()) -> Iterator[Ru
                 previous = json.loads(path.read_text())
             except ValueError as error:
                 raise ValueError(f"{path} is damaged ({error}); restore it, or use another --out") from None
+            history = previous.pop(PROVENANCE, [])
             differ = {k: (previous.get(k), config.get(k)) for k in sorted(set(previous) | set(config))
                       if k not in may_change and previous.get(k) != config.get(k)}
             if differ:
                 raise ValueError(f"{out} holds a run with other settings (old, new): {differ}; use another --out")
-        write_atomic(path, lambda file: file.write(json.dumps(config, indent=1).encode()))
+        record = {**config, PROVENANCE: history + [provenance()]}
+        write_atomic(path, lambda file: file.write(json.dumps(record, indent=1).encode()))
         yield RunFolder(out, config)
 
 

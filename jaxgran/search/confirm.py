@@ -1,0 +1,66 @@
+"""Confirmation: a search's final designs re-measured with fresh replicas, the numbers a result reports.
+
+A search selects on its own measurements, so the designs it keeps are, by selection, the lucky ones
+(the winner's curse: docs/search.md). Every search here ends by measuring its final front (or designs)
+again with `replicas` replicas that it never saw: another `seed`, replica indices from 1 (replica 0, the
+unperturbed run a search may have measured, is excluded). The record of a design is exactly what
+
+    jaxgran.evaluate(genome, scene, replicas=R, seed=S, first_replica=1)
+
+gives for it (for the gain measure; `multifunction.respond` with the same settings for contrasts), bit
+for bit, alone or in any batch.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from jaxgran import measurement
+from jaxgran.search.hypervolume import hypervolume
+from jaxgran.search.objectives import Objective
+
+REPLICAS = 16  # the default of every search's `--confirm`
+SEED_OFFSET = 10_000  # confirmation seed = the search's seed + this, unless given
+
+
+def confirm(genomes: np.ndarray, scene, objective: Objective, replicas: int = REPLICAS, seed: int = SEED_OFFSET) -> list[dict]:
+    """The confirmed record of each genome of `genomes [G, N]`, one dict each: the objectives' replica
+    means (`None` where the design is invalid on its fresh replicas), their standard errors
+    (`<name>_sem`), `valid`, `chaotic` (`[F][K]` bools, per frequency and case, as the command line's
+    JSON), `replicas` and `seed`."""
+    if not isinstance(replicas, int) or replicas < 2:
+        raise ValueError(f"confirmation replicas must be an integer >= 2 (a standard error), got {replicas!r}")
+    genomes = np.asarray(genomes, np.int8).reshape(-1, scene.n_disks)
+    if len(genomes) == 0:
+        return []
+    values, sound = objective.sample(genomes, scene, replicas, first_replica=1, seed=seed)
+    f, sem = objective.score(values, sound)
+    chaotic = measurement.replica_summary(values, 1, measurement.chaos_floor(scene, measurement.JITTER[scene.dtype])).chaotic
+    names = objective.names(scene)
+    records = []
+    for fi, si, ci in zip(f, sem, chaotic):
+        ok = bool(np.isfinite(fi).all())
+        records.append({**{n: float(v) if ok else None for n, v in zip(names, fi)},
+                        **{f"{n}_sem": float(e) if ok and np.isfinite(e) else None for n, e in zip(names, si)},
+                        "valid": ok, "chaotic": ci.tolist(), "replicas": replicas, "seed": seed})
+    return records
+
+
+def values(records: list[dict], names) -> np.ndarray:
+    """`[n, M]` confirmed objectives of `records`, `-inf` where a design is invalid (so a hypervolume
+    counts it for nothing)."""
+    return np.array([[r[n] if r["valid"] else -np.inf for n in names] for r in records]).reshape(len(records), len(names))
+
+
+def hypervolumes(records: list[dict], groups: np.ndarray, n_groups: int, names, reference=0.0) -> list[float]:
+    """The confirmed hypervolume of each group `0 .. n_groups-1` (a run, a seed) of `records`, whose
+    group is `groups [n]`: a group with no valid design has hypervolume 0, it does not drop out."""
+    f = values(records, names)
+    groups = np.asarray(groups, int).reshape(-1)
+    return [hypervolume(f[groups == g], reference) for g in range(n_groups)]
+
+
+def summary(per_run: list[float]) -> dict:
+    """Mean and sample std (ddof=1; NaN-free: 0 for a single run) of per-run hypervolumes."""
+    a = np.asarray(per_run, float)
+    return {"per_run": a.tolist(), "mean": float(a.mean()), "std": float(a.std(ddof=1)) if len(a) > 1 else 0.0}

@@ -1,0 +1,107 @@
+"""Confirmation and survival under noise: a confirmed record is what `evaluate` gives on fresh replicas,
+an invalid design counts for nothing without dropping its run, a lucky single draw cannot evict a
+well-measured front member under the guarded selection, and the lower confidence bound is the stated
+one."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxgran
+from jaxgran.search import confirm, experiment, nsga2
+from jaxgran.search.objectives import Objective, lcb_quantile
+
+
+def test_a_confirmed_record_is_what_evaluate_gives_alone(short, random_genomes):
+    """`confirm` of a batch gives, for each genome, exactly (bit for bit) what
+    `evaluate(genome, replicas=R, seed=S, first_replica=1)` gives for it alone."""
+    records = confirm.confirm(random_genomes[:3], short, Objective(), replicas=3, seed=123)
+    for genome, record in zip(random_genomes[:3], records):
+        alone = jaxgran.evaluate(genome, short, replicas=3, seed=123, first_replica=1)
+        assert record["valid"] == bool(alone.valid[0]) and record["replicas"] == 3 and record["seed"] == 123
+        if record["valid"]:
+            assert record["andness"] == alone.andness[0] and record["xorness"] == alone.xorness[0]
+            assert record["andness_sem"] == alone.andness_sem[0] and record["xorness_sem"] == alone.xorness_sem[0]
+        assert record["chaotic"] == alone.chaotic[0].tolist()
+    with pytest.raises(ValueError, match="confirmation replicas must be an integer >= 2"):
+        confirm.confirm(random_genomes[:1], short, Objective(), replicas=1)
+
+
+def test_an_invalid_confirmed_design_counts_for_nothing_and_its_run_stays():
+    valid = {"andness": 2.0, "xorness": 3.0, "valid": True}
+    invalid = {"andness": None, "xorness": None, "valid": False}
+    per_run = confirm.hypervolumes([valid, invalid], [0, 1], 3, ["andness", "xorness"])
+    assert per_run == [6.0, 0.0, 0.0]
+    assert confirm.summary(per_run)["mean"] == 2.0 and confirm.summary(per_run)["std"] == pytest.approx(np.std([6, 0, 0], ddof=1))
+
+
+class Scripted(Objective):
+    """Gains scripted per genome and replica index: `script[genome bytes](replica) -> (AND-ness, XOR-ness)`,
+    written as the gains `[[1, 1, a], [x, x, 1]]` whose gate-nesses they are."""
+
+    def __init__(self, script):
+        super().__init__()
+        object.__setattr__(self, "script", script)
+
+    def sample(self, genomes, scene, replicas=None, first_replica=0, seed=0):
+        first = np.broadcast_to(first_replica, len(genomes))
+        values = np.array([[[[1.0, 1.0, a], [x, x, 1.0]] for a, x in (self.script[g.tobytes()](j0 + r)
+                                                                         for r in range(replicas))]
+                           for g, j0 in zip(genomes, first)])
+        return values, np.ones(len(genomes), bool)
+
+
+def test_a_lucky_single_draw_cannot_evict_a_well_measured_member(short):
+    """mu = 1: the member (2, 2) is measured with 4 regular replicas; an offspring reads (3, 3) on its
+    first replica and (1.5, 1.5) on every later one. On single draws (the paper's protocol) it evicts the
+    member; guarded, it is measured again (1, then 2, then 4 replicas: its mean falls below the member's)
+    and the member survives."""
+    member, lucky = np.zeros(30, np.int8), np.ones(30, np.int8)
+    script = {member.tobytes(): lambda j: (2.0, 2.0), lucky.tobytes(): lambda j: (3.0, 3.0) if j == 0 else (1.5, 1.5)}
+    tell = jax.jit(jax.vmap(nsga2.tell, (0, 0, 0, 0, None)))
+    survivors = {}
+    for r_max in (1, 8):
+        cache = experiment._Cache(short, Scripted(script), 0, None)
+        f_member = cache.objectives(member[None], 4)
+        state = nsga2.State(jnp.asarray(member[None, None]), jnp.asarray(f_member[None]), jnp.zeros(1, jnp.int32))
+        offspring = lucky[None, None]
+        f = cache.objectives(offspring.reshape(1, 30), 1)
+        keys = jax.random.split(jax.random.PRNGKey(0), 1)
+        select = lambda s, f: tell(keys, offspring, f.reshape(1, 1, 2), s, nsga2.Params())
+        state, _ = experiment._guarded(state, np.ones((1, 1), bool), offspring, f, cache, select, r_max)
+        survivors[r_max] = np.asarray(state.population[0, 0]), cache.count(lucky), cache.replica_runs
+    np.testing.assert_array_equal(survivors[1][0], lucky)
+    np.testing.assert_array_equal(survivors[8][0], member)
+    assert survivors[1][1:] == (1, 5) and survivors[8][1:] == (4, 8)  # every replica-run counted
+
+
+def test_the_lower_confidence_bound_is_students_and_keeps_a_valid_material_valid():
+    """The t quantiles of textbook tables (one-sided 0.975: 12.706 for 1 degree of freedom, 2.262 for
+    9); a valid material whose bound is 0 or less keeps a finite objective, ranked below the others."""
+    assert lcb_quantile(0.975, 2) == pytest.approx(12.706, abs=1e-3)
+    assert lcb_quantile(0.975, 10) == pytest.approx(2.262, abs=1e-3)
+    noisy = np.array([[[1, 1, 2.0], [3, 3, 1]], [[1, 1, 4.0], [1, 1, 1]]])  # AND-ness 2 and 4, XOR-ness 3 and 1
+    values = noisy[None]  # [1 genome, 2 replicas, 2 frequencies, 3 cases]
+    f, sem = Objective().score(values, np.array([True]), lcb_level=0.975)
+    assert np.isfinite(f).all() and (f < 0).all()
+    mean, _ = Objective().score(values, np.array([True]))
+    np.testing.assert_allclose(f, mean - 12.7062 * sem, rtol=1e-4)
+    with pytest.raises(ValueError, match="lcb_level must be a confidence level"):
+        lcb_quantile(1.0, 3)
+
+
+def test_an_unresolved_run_makes_the_gain_objective_invalid(monkeypatch):
+    """A run the float type did not resolve (float32, tiny motion) leaves the material's gain objective
+    invalid, as it leaves `Evaluation.valid`."""
+    from types import SimpleNamespace
+
+    from jaxgran import evaluation
+
+    fake = SimpleNamespace(replica_gains=np.ones((2, 1, 2, 3)), relaxation=SimpleNamespace(converged=np.ones(2, bool)),
+                           stable=np.ones(2, bool), finite=np.ones(2, bool), resolved=np.array([True, False]))
+    monkeypatch.setattr(evaluation, "evaluate", lambda genomes, scene, **settings: fake)
+    values, sound = Objective().sample(np.zeros((2, 30), np.int8), jaxgran.physical(), 1)
+    assert sound.tolist() == [True, False]
+    f, _ = Objective().score(values, sound)
+    assert np.isfinite(f[0]).all() and np.isneginf(f[1]).all()
