@@ -59,6 +59,9 @@ def write_atomic(path: pathlib.Path, write: Callable[[BinaryIO], None]) -> None:
     """Replace `path` by what `write(file)` writes: into a new temporary file of the same folder, synced
     to disk, renamed over `path`, and the folder synced so that the rename is on disk too."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    umask = os.umask(0o022)
+    os.umask(umask)
+    os.fchmod(fd, 0o666 & ~umask)  # as an ordinary file, not mkstemp's owner-only 0600
     try:
         with os.fdopen(fd, "wb") as file:
             write(file)
