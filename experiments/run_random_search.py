@@ -5,10 +5,11 @@
                                             [--confirm 16] [--out runs/random-...]
 
 Objectives are replica means (`--replicas`, default 4; 1 in gecco2022, the paper's protocol). Writes
-`samples.npz` (genomes, objectives and their standard errors, chaos flags), `summary.json` (statistics of
-the replica means beside the paper's, the chaotic share of each case, and the hypervolume of the samples'
-front, as sampled and as confirmed), `front.json` (the non-dominated materials in AND-ness and XOR-ness,
-each with its `confirmed` record: `--confirm` fresh replicas, seed + 10000, `jaxgran.search.confirm`) and
+`config.json` (the settings and their `provenance`, as every run folder's), `samples.npz` (genomes,
+objectives and their standard errors, chaos flags), `summary.json` (statistics of the replica means
+beside the paper's, the chaotic share of each case, and the hypervolume of the samples' front, as
+sampled and as confirmed), `front.json` (the non-dominated materials in AND-ness and XOR-ness, each
+with its `confirmed` record: `--confirm` fresh replicas, seed + 10000, `jaxgran.search.confirm`) and
 `histograms.png` (Fig. 3c).
 """
 
@@ -23,7 +24,7 @@ import jaxgran
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
 import numpy as np  # noqa: E402
 from jaxgran import evaluation, plot  # noqa: E402
-from jaxgran.search import confirm, nsga2, random_search  # noqa: E402
+from jaxgran.search import confirm, nsga2, random_search, run_folder  # noqa: E402
 from jaxgran.search.hypervolume import hypervolume  # noqa: E402
 from jaxgran.search.objectives import Objective  # noqa: E402
 
@@ -48,6 +49,9 @@ def main() -> int:
     out = args.out or pathlib.Path("runs") / f"random-{args.preset}-{time.strftime('%Y%m%d-%H%M%S')}"
     out.mkdir(parents=True, exist_ok=True)
     scene = jaxgran.preset(args.preset, dtype=args.dtype)
+    settings = {k: v for k, v in vars(args).items() if k != "out"}
+    (out / run_folder.CONFIG).write_text(json.dumps({**settings, "dtype": scene.dtype,
+                                                      run_folder.PROVENANCE: [run_folder.provenance()]}, indent=1))
     start = time.perf_counter()
     try:
         replicas, _ = evaluation.replica_settings(scene, args.replicas)

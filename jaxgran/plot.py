@@ -190,11 +190,12 @@ def design(genome: str, scene: Scene, path) -> dict:
     return {"genome": genome, "andness": float(result.andness[0]), "xorness": float(result.xorness[0])}
 
 
-def half_adder(genome: str, scene: Scene, path) -> dict:
+def half_adder(genome: str, scene: Scene, path=None) -> dict:
     """Fig. 6: the half adder under the superposed drive (each active input carries w1 + w2).
 
     Top: the material and the input signal. Below, for each of the four input cases: the output's time
-    series and its spectrum, with the carry (w1) and sum (w2) readings marked. Returns the report.
+    series and its spectrum, with the carry (w1) and sum (w2) readings marked. Written to `path`, or
+    with no `path` left open, so that a notebook shows it inline. Returns the report.
     """
     from jaxgran import multifunction
 
@@ -218,6 +219,7 @@ def half_adder(genome: str, scene: Scene, path) -> dict:
         truth = f"C={int(case == '11')} S={int(case in ('01', '10'))}"
         ax_f.set_title(f"case {case} (should read {truth}): carry {1e3 * report['carry'][case]:.3f}e-3, "
                        f"sum {1e3 * report['sum'][case]:.3f}e-3", fontsize=9)
-    fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.1)  # nothing cut at the edges
-    plt.close(fig)
+    if path is not None:
+        fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.1)  # nothing cut at the edges
+        plt.close(fig)
     return report

@@ -3,6 +3,8 @@ draws is right: its AND-ness is `evaluate`'s, its hypervolumes never drop, its c
 ratios, its figures are there."""
 
 import ast
+import base64
+import io
 import os
 import pathlib
 import re
@@ -84,8 +86,11 @@ def test_quickstart_search_and_half_adder_outputs(executed):
         assert outputs["00"] == 0 and all(v > 0 for c, v in outputs.items() if c != "00"), outputs
         high = min(v for c, v in outputs.items() if table[c]) / max(v for c, v in outputs.items() if not table[c])
         np.testing.assert_allclose(float(found.group(2)), high, rtol=1e-2, atol=5e-3)
-    # figures: the two inline plots (response/spectrum, the search) and Fig. 6 written to a file
+    # figures, all inline: response/spectrum, the search, and Fig. 6; nothing written where it runs
     inline = [o for c in code for o in c.outputs if "image/png" in o.get("data", {})]
-    assert len(inline) >= 2, [o.get("output_type") for c in code for o in c.outputs]
-    image = matplotlib.image.imread(folder / "half_adder.png")
+    assert len(inline) >= 3, [o.get("output_type") for c in code for o in c.outputs]
+    half_adder = next(o for o in code[[i for i, c in enumerate(code) if "plot.half_adder" in c.source][0]].outputs
+                      if "image/png" in o.get("data", {}))
+    image = matplotlib.image.imread(io.BytesIO(base64.b64decode(half_adder["data"]["image/png"])))
     assert image.ndim == 3 and min(image.shape[:2]) > 200 and image.std() > 0.01, image.shape
+    assert not list(folder.glob("*.png")), sorted(p.name for p in folder.iterdir())
