@@ -13,7 +13,8 @@ has fewer than `max_replicas` replicas and is either measured once or chaotic in
 Its replicas double each time, its objectives are re-scored from all of them, and the selection is
 made again, until no such entrant is left. Replicas go only where a single draw could remove a
 material from the front. `objective="lcb"` selects on the one-sided lower confidence bound at
-`lcb_level` (Student-t) instead of the mean. `replicas = max_replicas = 1` is the paper's protocol.
+`lcb_level` (Student-t) instead of the mean. `replicas = max_replicas = 1`, the paper's protocol, is the
+default: at an equal budget neither noise-aware protocol found better confirmed fronts (docs/search.md).
 The cost unit is the replica-run, one material measured once (all its driven cases): every one the
 search simulates counts, and `budget` stops a run at that many.
 
