@@ -121,7 +121,8 @@ def _half_adder_table(records: list[dict]) -> str:
 
 def main(argv=None) -> int:
     config.configure()  # float64, and JAXGRAN_CPU_DEVICES or one CPU device per core
-    parser = _Parser(prog="python -m jaxgran", description=__doc__,
+    script = not sys.argv[0].endswith("__main__.py")  # the `jaxgran` console script, or `python -m jaxgran`
+    parser = _Parser(prog="jaxgran" if script else "python -m jaxgran", description=__doc__,
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     ev = sub.add_parser("evaluate", help="relax, drive and measure genomes (AND-ness, XOR-ness, gains)")

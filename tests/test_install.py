@@ -26,6 +26,10 @@ def test_script_help():
     out = run_script("evaluate", "--help")
     assert out.returncode == 0, out.stderr
     assert "GENOME" in out.stdout and "--json" in out.stdout
+    assert out.stdout.startswith("usage: jaxgran evaluate"), out.stdout[:80]  # its own name, not python -m's
+    module = subprocess.run([sys.executable, "-m", "jaxgran", "evaluate", "--help"], capture_output=True, text=True,
+                            timeout=600)
+    assert module.returncode == 0 and module.stdout.startswith("usage: python -m jaxgran evaluate"), module.stdout[:80]
 
 
 @pytest.mark.slow  # a subprocess that compiles an evaluation (~40 s on 2 cores)
