@@ -23,7 +23,8 @@ REPLICAS = 16  # the default of every search's `--confirm`
 SEED_OFFSET = 10_000  # confirmation seed = the search's seed + this, unless given
 
 
-def confirm(genomes: np.ndarray, scene, objective: Objective, replicas: int = REPLICAS, seed: int = SEED_OFFSET) -> list[dict]:
+def confirm(genomes: np.ndarray, scene, objective: Objective, replicas: int = REPLICAS,
+            seed: int = SEED_OFFSET) -> list[dict]:
     """The confirmed record of each genome of `genomes [G, N]`, one dict each: the objectives' replica
     means (`None` where the design is invalid on its fresh replicas), their standard errors
     (`<name>_sem`), `valid`, `chaotic` (`[F][K]` bools, per frequency and case, as the command line's
@@ -35,7 +36,8 @@ def confirm(genomes: np.ndarray, scene, objective: Objective, replicas: int = RE
         return []
     values, sound = objective.sample(genomes, scene, replicas, first_replica=1, seed=seed)
     f, sem = objective.score(values, sound)
-    chaotic = measurement.replica_summary(values, 1, measurement.chaos_floor(scene, measurement.JITTER[scene.dtype])).chaotic
+    floor = measurement.chaos_floor(scene, measurement.JITTER[scene.dtype])
+    chaotic = measurement.replica_summary(values, 1, floor).chaotic
     names = objective.names(scene)
     records = []
     for fi, si, ci in zip(f, sem, chaotic):
@@ -49,7 +51,8 @@ def confirm(genomes: np.ndarray, scene, objective: Objective, replicas: int = RE
 def values(records: list[dict], names) -> np.ndarray:
     """`[n, M]` confirmed objectives of `records`, `-inf` where a design is invalid (so a hypervolume
     counts it for nothing)."""
-    return np.array([[r[n] if r["valid"] else -np.inf for n in names] for r in records]).reshape(len(records), len(names))
+    f = [[r[n] if r["valid"] else -np.inf for n in names] for r in records]
+    return np.array(f, float).reshape(len(records), len(names))
 
 
 def hypervolumes(records: list[dict], groups: np.ndarray, n_groups: int, names, reference=0.0) -> list[float]:

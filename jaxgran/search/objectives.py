@@ -86,7 +86,8 @@ class Objective:
         out = multifunction.respond(genomes, scene, **settings)
         return out.replica_outputs, out.valid
 
-    def score(self, values: np.ndarray, sound: np.ndarray, lcb_level: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def score(self, values: np.ndarray, sound: np.ndarray,
+              lcb_level: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Objectives and their standard errors `[G, M]` from replica samples `values [G, R, F, K]`.
 
         gain: the gate-ness of the replica-mean gains, standard error by the delta method (NaN for one

@@ -45,7 +45,8 @@ def provenance() -> dict:
     try:
         head = git("rev-parse", "HEAD")
         commit = head.stdout.strip() if head.returncode == 0 else "unknown"
-        dirty = bool(git("status", "--porcelain", "--untracked-files=no").stdout.strip()) if head.returncode == 0 else None
+        changes = git("status", "--porcelain", "--untracked-files=no").stdout if head.returncode == 0 else None
+        dirty = None if changes is None else bool(changes.strip())
     except (OSError, subprocess.SubprocessError):
         commit, dirty = "unknown", None
     devices = jax.devices()
