@@ -119,8 +119,8 @@ def test_a_folder_holding_other_settings_is_refused(tmp_path):
     assert written == {"seed": 0, "generations": 3} and len(sessions) == 2  # one provenance record per session
     assert sessions[-1]["jax"] == jax.__version__ and sessions[-1]["devices"] == len(jax.devices())
     assert sessions[-1]["jaxgran"] == jaxgran.__version__ and sessions[-1]["command"][0] == sys.executable
-    assert sessions[-1]["commit"] == subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True,
-                                                    text=True).stdout.strip()
+    head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True)
+    assert sessions[-1]["commit"] == (head.stdout.strip() if head.returncode == 0 else "unknown")
     for other in ({"seed": 1, "generations": 3}, {"seed": 0}, {"seed": 0, "generations": 4}):
         with pytest.raises(ValueError, match="holds a run with other settings"):
             with run_folder.hold(tmp_path, other):
