@@ -37,12 +37,10 @@ from jaxgran.search.objectives import Objective  # noqa: E402
 
 def front_of(genomes: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The distinct valid non-dominated materials of `genomes [n, N]` (objectives `f [n, 2]`)."""
-    valid = np.isfinite(f).all(-1)
-    genomes, f = genomes[valid], f[valid]
-    keep = np.asarray(nsga2.non_dominated_rank(f)) == 0 if len(f) else np.zeros(0, bool)
+    keep = nsga2.first_front(f)
     _, first = np.unique(genomes[keep], axis=0, return_index=True)
-    first = np.sort(first)
-    return genomes[keep][first], f[keep][first]
+    keep = keep[np.sort(first)]
+    return genomes[keep], f[keep]
 
 
 def run_nsga2(seed, budget, scene):

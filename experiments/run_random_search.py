@@ -61,7 +61,7 @@ def main() -> int:
     result = random_search.sample(args.samples, args.seed, scene, args.chunk, replicas)
     wall = time.perf_counter() - start
     f = np.where(result["valid"][:, None], np.stack([result["andness"], result["xorness"]], -1), -np.inf)
-    on_front = np.flatnonzero(result["valid"])[np.asarray(nsga2.non_dominated_rank(f[result["valid"]])) == 0]
+    on_front = nsga2.first_front(f)
     confirmed = confirm.confirm(result["genomes"][on_front], scene, Objective(), args.confirm,
                                 args.seed + confirm.SEED_OFFSET)
     front = [{"sample": int(i), "genome": "".join(map(str, result["genomes"][i])), "andness": float(f[i, 0]),

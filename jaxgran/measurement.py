@@ -201,10 +201,11 @@ def jitter(genomes: np.ndarray, scene: Scene, replicas: int, size: float, seed: 
     return out
 
 
-def chaos_floor(scene: Scene, size: float) -> float:
+def chaos_floor(scene: Scene, size: float | None = None) -> float:
     """The relative spread a regular case can show: the perturbation that replicas differ by, relative,
-    `max(jitter, machine epsilon of the dtype)`, which a regular case answers linearly."""
-    return max(size, float(np.finfo(scene.dtype).eps))
+    `max(jitter, machine epsilon of the dtype)`, which a regular case answers linearly (`size`: the
+    jitter, by default the dtype's `JITTER`)."""
+    return max(JITTER[scene.dtype] if size is None else size, float(np.finfo(scene.dtype).eps))
 
 
 class ReplicaSummary(NamedTuple):

@@ -15,8 +15,10 @@ from jaxgran.search.objectives import Objective, lcb_quantile
 
 def test_a_confirmed_record_is_what_evaluate_gives_alone(short, random_genomes):
     """`confirm` of a batch gives, for each genome, exactly (bit for bit) what
-    `evaluate(genome, replicas=R, seed=S, first_replica=1)` gives for it alone."""
-    records = confirm.confirm(random_genomes[:3], short, Objective(), replicas=3, seed=123)
+    `evaluate(genome, replicas=R, seed=S, first_replica=1)` gives for it alone; a genome given twice
+    gets the same record twice."""
+    records = confirm.confirm(random_genomes[[0, 1, 2, 0]], short, Objective(), replicas=3, seed=123)
+    assert len(records) == 4 and records[3] == records[0]
     for genome, record in zip(random_genomes[:3], records):
         alone = jaxgran.evaluate(genome, short, replicas=3, seed=123, first_replica=1)
         assert record["valid"] == bool(alone.valid[0]) and record["replicas"] == 3 and record["seed"] == 123

@@ -28,16 +28,16 @@ def confirm(genomes: np.ndarray, scene, objective: Objective, replicas: int = RE
     """The confirmed record of each genome of `genomes [G, N]`, one dict each: the objectives' replica
     means (`None` where the design is invalid on its fresh replicas), their standard errors
     (`<name>_sem`), `valid`, `chaotic` (`[F][K]` bools, per frequency and case, as the command line's
-    JSON), `replicas` and `seed`."""
+    JSON), `replicas` and `seed`. A genome given more than once is simulated once."""
     if not isinstance(replicas, int) or replicas < 2:
         raise ValueError(f"confirmation replicas must be an integer >= 2 (a standard error), got {replicas!r}")
     genomes = np.asarray(genomes, np.int8).reshape(-1, scene.n_disks)
     if len(genomes) == 0:
         return []
+    genomes, copies = np.unique(genomes, axis=0, return_inverse=True)
     values, sound = objective.sample(genomes, scene, replicas, first_replica=1, seed=seed)
     f, sem = objective.score(values, sound)
-    floor = measurement.chaos_floor(scene, measurement.JITTER[scene.dtype])
-    chaotic = measurement.replica_summary(values, 1, floor).chaotic
+    chaotic = measurement.replica_summary(values, 1, measurement.chaos_floor(scene)).chaotic
     names = objective.names(scene)
     records = []
     for fi, si, ci in zip(f, sem, chaotic):
@@ -45,7 +45,7 @@ def confirm(genomes: np.ndarray, scene, objective: Objective, replicas: int = RE
         records.append({**{n: float(v) if ok else None for n, v in zip(names, fi)},
                         **{f"{n}_sem": float(e) if ok and np.isfinite(e) else None for n, e in zip(names, si)},
                         "valid": ok, "chaotic": ci.tolist(), "replicas": replicas, "seed": seed})
-    return records
+    return [dict(records[c]) for c in copies.reshape(-1)]
 
 
 def values(records: list[dict], names) -> np.ndarray:

@@ -31,7 +31,6 @@ the figures of `jaxgran.plot`.
 
 from __future__ import annotations
 
-import json
 import pathlib
 import time
 
@@ -155,8 +154,7 @@ class _Cache:
             return False
         if n < 2:
             return True
-        floor = measurement.chaos_floor(self.scene, measurement.JITTER[self.scene.dtype])
-        return bool(measurement.replica_summary(self.values[k], 0, floor).chaotic.any())
+        return bool(measurement.replica_summary(self.values[k], 0, measurement.chaos_floor(self.scene)).chaotic.any())
 
     def take_new(self) -> dict:
         """The additions since the last call, as arrays for the log (and forgets them)."""
@@ -286,14 +284,11 @@ def _finish(folder, config, log, cache) -> dict:
         simulated=np.array([e["simulated"] for e in log]), replica_runs=np.array([e["replica_runs"] for e in log]),
         final_replicas=replicas))
 
-    front, seen = [], set()
+    front, bits = [], []
     for r in range(config["runs"]):
         f = objectives[-1, r]
-        rank = np.asarray(nsga2.non_dominated_rank(f))
-        for i in np.flatnonzero((rank == 0) & np.isfinite(f).all(-1)):
-            if (r, genomes[-1, r, i].tobytes()) in seen:
-                continue
-            seen.add((r, genomes[-1, r, i].tobytes()))
+        kept = {genomes[-1, r, i].tobytes(): i for i in reversed(nsga2.first_front(f))}  # first copy of each
+        for i in sorted(kept.values()):
             key = genomes[-1, r, i].tobytes()
             mean, sem = (a[0] for a in goal.score(cache.values[key][None], np.array([cache.sound[key]])))
             point = {"run": r, "genome": "".join(map(str, genomes[-1, r, i])),
@@ -303,22 +298,19 @@ def _finish(folder, config, log, cache) -> dict:
             if config["objective"] == "lcb":
                 point["lcb"] = {n: float(v) for n, v in zip(names, f[i])}
             front.append(point)
+            bits.append(genomes[-1, r, i])
     start = time.perf_counter()
-    bits = np.array([[int(c) for c in p["genome"]] for p in front], np.int8).reshape(-1, sim.n_disks)
-    distinct = list(dict.fromkeys(b.tobytes() for b in bits))
-    records = confirm.confirm(np.stack([np.frombuffer(k, np.int8) for k in distinct]) if distinct else bits,
-                              sim, goal, config["confirm"], config["confirm_seed"])
-    by_genome = dict(zip(distinct, records))
-    for p, b in zip(front, bits):
-        p["confirmed"] = by_genome[b.tobytes()]
+    bits = np.array(bits, np.int8).reshape(-1, sim.n_disks)
+    for p, record in zip(front, confirm.confirm(bits, sim, goal, config["confirm"], config["confirm_seed"])):
+        p["confirmed"] = record
     confirm_wall = time.perf_counter() - start
-    folder.write("front.json", lambda file: file.write(json.dumps(front, indent=1, allow_nan=False).encode()))
+    distinct = len({b.tobytes() for b in bits})
+    run_folder.write_json(out / "front.json", front)
 
     confirmed = confirm.hypervolumes([p["confirmed"] for p in front], [p["run"] for p in front], config["runs"], names,
                                      REFERENCE)
-    best = {}
+    best, points = {}, [p["confirmed"] for p in front if p["confirmed"]["valid"]]
     for n in names:
-        points = [p["confirmed"] for p in front if p["confirmed"]["valid"]]
         top = max(points, key=lambda c: c[n], default=None)
         best[f"best_{n}"] = None if top is None else top[n]
         best[f"best_{n}_sem"] = None if top is None else top[f"{n}_sem"]
@@ -328,7 +320,7 @@ def _finish(folder, config, log, cache) -> dict:
         "confirmed_hypervolume": confirm.summary(confirmed),
         **best,
         "confirmation": {"replicas": config["confirm"], "seed": config["confirm_seed"],
-                         "materials": len(distinct), "replica_runs": len(distinct) * config["confirm"],
+                         "materials": distinct, "replica_runs": distinct * config["confirm"],
                          "wall_seconds": confirm_wall},
         "generations": len(log) - 1,
         "replica_runs": int(log[-1]["replica_runs"]),
@@ -337,7 +329,7 @@ def _finish(folder, config, log, cache) -> dict:
         "wall_seconds": float(log[-1]["wall_seconds"]),
         "devices": [str(d) for d in jax.devices()],
     }
-    folder.write("summary.json", lambda file: file.write(json.dumps(summary, indent=1, allow_nan=False).encode()))
+    run_folder.write_json(out / "summary.json", summary)
     plot.progress(objectives, labels, out / "progress.png")
     if len(names) >= 2:
         plot.fronts(objectives[:, 0], labels, out / "fronts.png")

@@ -12,7 +12,6 @@ refused.
 
 from __future__ import annotations
 
-import json
 import pathlib
 import time
 
@@ -118,7 +117,7 @@ def _finish(folder, config, w, rounded, genomes, f, confirmed, history, moved, p
     designs = [{"weights": wi.tolist(), "genome": "".join(map(str, g)), "rounded": "".join(map(str, r)),
                 "valid": bool(ok), "andness": value(fi[0], ok), "xorness": value(fi[1], ok), "confirmed": c}
                for wi, g, r, fi, ok, c in zip(w, genomes, rounded, f, valid, confirmed)]
-    folder.write("designs.json", lambda file: file.write(json.dumps(designs, indent=1, allow_nan=False).encode()))
+    run_folder.write_json(out / "designs.json", designs)
     folder.write("history.npz", lambda file: np.savez(file, objectives=history, moved=moved, genomes=genomes,
                                                       rounded=rounded))
     names = ["andness", "xorness"]
@@ -139,7 +138,7 @@ def _finish(folder, config, w, rounded, genomes, f, confirmed, history, moved, p
         "wall_seconds": wall,
         "devices": [str(d) for d in jax.devices()],
     }
-    folder.write("summary.json", lambda file: file.write(json.dumps(summary, indent=1, allow_nan=False).encode()))
+    run_folder.write_json(out / "summary.json", summary)
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
     relaxed = history[-1]
     ax.scatter(relaxed[:, 0], relaxed[:, 1], marker="x", label="continuous s, last step")

@@ -19,6 +19,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 Array = jax.Array
 
@@ -53,6 +54,15 @@ def non_dominated_rank(f: Array) -> Array:
 
     (rank, _), _ = jax.lax.scan(peel, (jnp.full(n, n, jnp.int32), jnp.ones(n, bool)), jnp.arange(n, dtype=jnp.int32))
     return rank
+
+
+def first_front(f) -> np.ndarray:
+    """Indices of the valid (finite) non-dominated points of `f [n, M]`, in order, on the host: the
+    front a search reports (invalid individuals carry `-inf` and never dominate a valid one)."""
+    valid = np.flatnonzero(np.isfinite(np.asarray(f)).all(-1))
+    if len(valid) == 0:
+        return valid
+    return valid[np.asarray(non_dominated_rank(jnp.asarray(f)[valid])) == 0]
 
 
 def crowding_distance(f: Array, rank: Array) -> Array:

@@ -79,6 +79,11 @@ def write_atomic(path: pathlib.Path, write: Callable[[BinaryIO], None]) -> None:
         os.close(folder)
 
 
+def write_json(path: pathlib.Path, data) -> None:
+    """Replace `path` by `data` as strict JSON (no NaN or infinity), atomically (`write_atomic`)."""
+    write_atomic(path, lambda file: file.write(json.dumps(data, indent=1, allow_nan=False).encode()))
+
+
 class RunFolder:
     """A held run folder `out` and its `config` (as it reads back from `config.json`)."""
 
@@ -155,7 +160,7 @@ def hold(out: pathlib.Path, config: dict, may_change: tuple = ()) -> Iterator[Ru
             if differ:
                 raise ValueError(f"{out} holds a run with other settings (old, new): {differ}; use another --out")
         record = {**config, PROVENANCE: history + [provenance()]}
-        write_atomic(path, lambda file: file.write(json.dumps(record, indent=1).encode()))
+        write_json(path, record)
         yield RunFolder(out, config)
 
 
