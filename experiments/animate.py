@@ -40,7 +40,7 @@ from matplotlib.collections import LineCollection  # noqa: E402
 from PIL import Image  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from jaxgran import evaluation, measurement, physics  # noqa: E402
+from jaxgran import evaluation, materials, measurement, physics  # noqa: E402
 from jaxgran.scene import Scene, parse_assignments  # noqa: E402
 
 STIFF, SOFT = "0.25", "0.85"  # jaxgran.plot.draw_material's face colours
@@ -95,7 +95,7 @@ def vibrate(genome, scene: Scene, case: str = "11", w: float = 10.0) -> Vibratio
     if case not in measurement.DRIVEN:
         raise ValueError(f"case must be one of {', '.join(measurement.DRIVEN)} (00 drives nothing), got {case!r}")
     scene = scene.replace(frequencies=(float(w),))  # validates w against the record's DFT range
-    bits = evaluation.as_genomes(genome, scene)[0]
+    bits = materials.as_genomes(genome, scene)[0]
     relaxed, _ = evaluation.relax(bits, scene)
     rest = np.asarray(relaxed.position[0])
     amplitudes = np.array([scene.amplitude * int(b) for b in case])
@@ -278,7 +278,7 @@ def _scene(args) -> Scene:
         if str(error).startswith("Scene.frequencies"):
             raise ValueError(f"--frequency {args.frequency:g}: {error}") from None
         raise
-    evaluation.as_genomes(args.genome, scene)
+    materials.as_genomes(args.genome, scene)
     if args.frames < 2:
         raise ValueError(f"--frames must be at least 2, got {args.frames}")
     if args.fps < 1:

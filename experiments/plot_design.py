@@ -21,7 +21,7 @@ import numpy as np
 import jaxgran
 
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
-from jaxgran import plot  # noqa: E402
+from jaxgran import materials, plot  # noqa: E402
 from jaxgran.scene import parse_assignments  # noqa: E402
 
 
@@ -48,7 +48,7 @@ def main() -> int:
         scene = jaxgran.preset(args.preset, dtype=args.dtype)
         scene = scene.replace(**parse_assignments(scene, args.set))
         genome = args.genome or chosen(json.loads(args.front.read_text()), args.choose)["genome"]
-        jaxgran.evaluation.as_genomes(genome, scene)
+        materials.as_genomes(genome, scene)
     except (ValueError, OSError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

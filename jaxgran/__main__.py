@@ -2,12 +2,20 @@
 
     python -m jaxgran evaluate GENOME... [--preset P] [--dtype D] [--sheet ROWSxCOLS] [--set F=V ...]
                                [--replicas R] [--jitter E] [--seed S] [--json]
+    python -m jaxgran evaluate --preset gecco2023 --stiffness K1,...,KN [--stiffness ...]
+                               [--inputs I,J ...] [--gate NAND] [--replicas R] [--json]
     python -m jaxgran half-adder GENOME... [--preset P] [--dtype D] [--sheet ROWSxCOLS] [--set F=V ...]
                                  [--drive superposed|sequential] [--replicas R] [--jitter E] [--seed S] [--json]
 
 Every driven case runs R times (default 4; 1 in gecco2022, the paper's protocol): replica 0 from the
 relaxed state, the others jittered by E disk diameters (docs/chaos.md). Reported values are replica
 means with their standard errors; a case whose replicas disagree beyond the jitter is marked chaotic.
+
+A material is a binary GENOME (the scene's ports), or a --stiffness list (one per disk, in
+[k_soft, k_stiff]) with its --inputs (given once for all, or once per --stiffness; default the
+scene's). With source disks (gecco2023) all four cases are measured, and each record gives the gate
+errors of --gate at every frequency: `mean_error` and `worst_error` (gains rounded to 2 decimals, as
+the authors do), each the mean over the replicas with its standard error.
 
 Bad input exits with status 2 and one line on stderr, nothing on stdout.
 """
@@ -20,7 +28,7 @@ import math
 import sys
 
 from jaxgran import config
-from jaxgran.measurement import CASES, DRIVEN
+from jaxgran.measurement import CASES, gate_error_stats, measured_cases
 from jaxgran.scene import DTYPES, PRESETS, Scene, parse_assignments, preset, sheet_fields
 
 
@@ -55,13 +63,50 @@ def _json(records) -> str:
     return json.dumps(finite(records), indent=1, allow_nan=False)
 
 
-def _records(result, scene: Scene) -> list[dict]:
+def _numbers(text: str, kind, name: str) -> list:
+    try:
+        return [kind(v) for v in text.split(",")]
+    except ValueError:
+        raise ValueError(f"{name} expects comma-separated {kind.__name__}s, got {text!r}") from None
+
+
+def _population(args, scene: Scene):
+    """Binary genomes, or `Materials` from --stiffness and --inputs."""
+    from jaxgran import materials
+
+    if args.stiffness:
+        if args.genomes:
+            raise ValueError("give GENOMEs or --stiffness, not both")
+        k = [_numbers(t, float, "--stiffness") for t in args.stiffness]
+        inputs = [_numbers(t, int, "--inputs") for t in args.inputs] or [list(scene.input_disks)]
+        if len(inputs) not in (1, len(k)):
+            raise ValueError(f"--inputs must be given once, or once per --stiffness ({len(k)}), got {len(inputs)}")
+        if any(len(i) != 2 for i in inputs) or any(len(row) != scene.n_disks for row in k):
+            raise ValueError(f"--stiffness takes {scene.n_disks} values and --inputs 2 disks")
+        return materials.from_stiffness(k, scene, inputs * (len(k) // len(inputs)))
+    if args.inputs:
+        raise ValueError("--inputs goes with --stiffness (a binary GENOME uses the scene's ports)")
+    if not args.genomes:
+        raise ValueError("give at least one GENOME, or --stiffness")
+    return materials.as_materials(args.genomes, scene)
+
+
+def _records(result, scene: Scene, gate: str) -> list[dict]:
     records = []
-    per_case = lambda values, i, kind: {format(w, "g"): {case: kind(values[i, f, c]) for c, case in enumerate(DRIVEN)}
+    cases = measured_cases(scene)
+    per_case = lambda values, i, kind: {format(w, "g"): {case: kind(values[i, f, c]) for c, case in enumerate(cases)}
                                         for f, w in enumerate(scene.frequencies)}
-    for i, bits in enumerate(result.genomes):
+    per_w = lambda values, i: {format(w, "g"): float(values[i, f]) for f, w in enumerate(scene.frequencies)}
+    errors = gate_error_stats(result.replica_gains, gate) if cases == CASES else None
+    for i in range(len(result.materials.stiffness)):
+        k, inputs = result.materials.stiffness[i], result.materials.inputs[i]
+        named = ({"genome": "".join(str(int(b)) for b in result.genomes[i])} if result.genomes is not None else
+                 {"stiffness": [float(v) for v in k], "inputs": [int(v) for v in inputs]})
+        if errors is not None:
+            named.update({"gate": gate, "mean_error": per_w(errors.mean, i), "mean_error_sem": per_w(errors.mean_sem, i),
+                          "worst_error": per_w(errors.worst, i), "worst_error_sem": per_w(errors.worst_sem, i)})
         records.append({
-            "genome": "".join(str(int(b)) for b in bits),
+            **named,
             "andness": float(result.andness[i]),
             "xorness": float(result.xorness[i]),
             "andness_sem": float(result.andness_sem[i]),
@@ -89,7 +134,23 @@ def _with_error(value: float, sem: float) -> str:
     return f"{value:9.5f}" + (f" ± {sem:<8.2g}" if math.isfinite(sem) else " " * 11)
 
 
+def _error_table(records: list[dict], scene: Scene) -> str:
+    ws = [format(w, "g") for w in scene.frequencies]
+    head = "  ".join(f"{'mean error@' + w:>20} {'worst error@' + w:>20}" for w in ws) + "  inputs  stiffness"
+    lines = [f"{records[0]['gate']} errors over {records[0]['replicas']} replicas (value ± standard error)", head,
+             "-" * len(head)]
+    for r in records:
+        errors = "  ".join(f"{_with_error(r['mean_error'][w], r['mean_error_sem'][w]):>20} "
+                           f"{_with_error(r['worst_error'][w], r['worst_error_sem'][w]):>20}" for w in ws)
+        named = r.get("genome") or ",".join(f"{v:g}" for v in r["stiffness"])
+        ports = ",".join(map(str, r.get("inputs", scene.input_disks)))
+        lines.append(f"{errors}  {ports:>6}  {named}" + ("" if r["valid"] else "  INVALID"))
+    return "\n".join(lines)
+
+
 def _table(records: list[dict], scene: Scene) -> str:
+    if "mean_error" in records[0]:
+        return _error_table(records, scene)
     w1, w2 = (format(w, "g") for w in (scene.frequencies[0], scene.frequencies[-1]))
     head = (f"{'genome':<{scene.n_disks}}  {'AND@' + w1:>20} {'XOR@' + w2:>20}  {'gap start':>9} {'gap end':>9}  "
             "FIRE, chaotic cases")
@@ -97,7 +158,8 @@ def _table(records: list[dict], scene: Scene) -> str:
     for r in records:
         fire = f"{r['relaxation']['steps']} steps" + ("" if r["relaxation"]["converged"] else " NOT CONVERGED")
         chaotic = [f"{case}@{w}" for w, cases in (r["chaotic"] or {}).items() for case, c in cases.items() if c]
-        lines.append(f"{r['genome']}  {_with_error(r['andness'], r['andness_sem'])} "
+        named = r.get("genome") or f"k={','.join(f'{v:g}' for v in r['stiffness'])} in={r['inputs']}"
+        lines.append(f"{named}  {_with_error(r['andness'], r['andness_sem'])} "
                      f"{_with_error(r['xorness'], r['xorness_sem'])}  "
                      f"{r['band_gap']['start']:9.4f} {r['band_gap']['end']:9.4f}  {fire}"
                      + (f", chaotic: {' '.join(chaotic)}" if chaotic else "")
@@ -128,8 +190,14 @@ def main(argv=None) -> int:
     ev = sub.add_parser("evaluate", help="relax, drive and measure genomes (AND-ness, XOR-ness, gains)")
     ha = sub.add_parser("half-adder", help="carry (AND at w1) and sum (XOR at w2) outputs of all four cases")
     ha.add_argument("--drive", default="superposed", choices=("superposed", "sequential"))
+    ev.add_argument("--stiffness", action="append", default=[], metavar="K1,...,KN",
+                    help="a material's stiffness per disk (repeat for more materials)")
+    ev.add_argument("--inputs", action="append", default=[], metavar="I,J",
+                    help="its two input disks (once for all, or once per --stiffness)")
+    ev.add_argument("--gate", default="NAND", help="the gate whose errors are reported with source disks")
+    ha.set_defaults(stiffness=[], inputs=[])
     for p in (ev, ha):
-        p.add_argument("genomes", nargs="+", metavar="GENOME", help="bit strings, 1 = stiff disk")
+        p.add_argument("genomes", nargs="*", metavar="GENOME", help="bit strings, 1 = stiff disk")
         p.add_argument("--preset", default="physical", choices=sorted(PRESETS))
         p.add_argument("--dtype", default=None, choices=DTYPES,
                        help="float type (default: the preset's, float32 in fast and float64 otherwise)")
@@ -146,9 +214,13 @@ def main(argv=None) -> int:
     try:
         args = parser.parse_args(argv)
         scene = _scene(args)
-        from jaxgran.evaluation import as_genomes, check_memory, evaluate, replica_settings
+        from jaxgran.evaluation import check_memory, evaluate, replica_settings
+        from jaxgran.measurement import truth_table
 
-        check_memory(scene, len(as_genomes(args.genomes, scene)))
+        population = _population(args, scene)
+        check_memory(scene, len(population.stiffness))
+        if args.command == "evaluate":
+            truth_table(args.gate)
         replicas, jitter = replica_settings(scene, args.replicas, args.jitter)
         measured_with = dict(replicas=replicas, jitter=jitter, seed=args.seed)
         if args.command == "half-adder" and len(scene.frequencies) != 2:
@@ -159,11 +231,11 @@ def main(argv=None) -> int:
     if args.command == "half-adder":
         from jaxgran import multifunction
 
-        records = multifunction.half_adder(multifunction.respond(args.genomes, scene, drive=args.drive,
+        records = multifunction.half_adder(multifunction.respond(population, scene, drive=args.drive,
                                                                  **measured_with))
         print(_json(records) if args.json else _half_adder_table(records))
         return 0
-    records = _records(evaluate(args.genomes, scene, **measured_with), scene)
+    records = _records(evaluate(population, scene, **measured_with), scene, args.gate)
     print(_json(records) if args.json else _table(records, scene))
     return 0
 

@@ -19,6 +19,7 @@ import jax
 import numpy as np
 from jax.experimental import multihost_utils
 
+from jaxgran import materials
 from jaxgran.scene import Scene
 
 if TYPE_CHECKING:
@@ -62,7 +63,7 @@ def evaluate(genomes, scene: Scene | None = None, replicas: int | None = None, j
                          f"{jax.local_device_count()} of {jax.device_count()} on {jax.process_count()} "
                          "processes (set JAXGRAN_CPU_DEVICES to the same value on every host)")
     scene = Scene() if scene is None else scene
-    bits = evaluation.as_genomes(genomes, scene)
+    bits = materials.as_genomes(genomes, scene)
     n_processes, rank = jax.process_count(), jax.process_index()
     per_process = -(-len(bits) // n_processes)  # L = ceil(G / P)
     padded = np.concatenate([bits, np.repeat(bits[:1], n_processes * per_process - len(bits), axis=0)])

@@ -24,23 +24,27 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, PartitionSpec
 
-from jaxgran import config, measurement, physics, spectra
+from jaxgran import config, materials, measurement, physics, spectra
+from jaxgran.materials import Materials
 from jaxgran.scene import Scene
 
 Array = jax.Array
 
 
 class Evaluation(NamedTuple):
-    """Everything measured on a population of `G` genomes (numpy arrays, `F` drive frequencies, `R`
-    replicas of every driven run; cases `measurement.DRIVEN`: 01, 10, 11).
+    """Everything measured on a population of `G` materials (numpy arrays, `F` drive frequencies, `R`
+    replicas of every driven run; `C` cases `measurement.measured_cases`: 01, 10, 11, and 00 first
+    when the scene has source disks).
 
-    genomes: int8 `[G, N]`.
-    andness: `[G]`, AND-ness of the replica-mean gains at `Scene.frequencies[0]`; xorness: `[G]`, XOR-ness
-      at `Scene.frequencies[-1]`; andness_sem, xorness_sem: `[G]`, their standard errors over the
-      replicas (delta method, `measurement.gateness_sem`; NaN for one replica).
-    gains: `[G, F, 3]`, replica mean of the output gain per frequency and driven case; gains_std: the
-      sample std over the replicas (NaN for one replica); replica_gains: `[G, R, F, 3]`, every replica.
-    chaotic: bool `[G, F, 3]`, the replicas of the case disagree beyond what the jitter explains for a
+    genomes: int8 `[G, N]` when every material is a binary genome at the scene's ports, else None;
+    materials: the `Materials` (stiffness `[G, N]`, inputs `[G, 2]`).
+    andness: `[G]`, AND-ness of the replica-mean gains of the driven cases 01, 10, 11 at
+      `Scene.frequencies[0]`; xorness: `[G]`, XOR-ness at `Scene.frequencies[-1]`; andness_sem,
+      xorness_sem: `[G]`, their standard errors over the replicas (delta method,
+      `measurement.gateness_sem`; NaN for one replica).
+    gains: `[G, F, C]`, replica mean of the output gain per frequency and case; gains_std: the
+      sample std over the replicas (NaN for one replica); replica_gains: `[G, R, F, C]`, every replica.
+    chaotic: bool `[G, F, C]`, the replicas of the case disagree beyond what the jitter explains for a
       regular case (`measurement.replica_summary`); None for one replica.
     replicas: `R`; replica 0 is the unperturbed run, replicas 1.. start `jitter*D` away (`measurement.jitter`).
     band_gap: `BandGap` of `[G]` arrays (no gap: width -inf, start and end NaN); eigenfrequencies: `[G, 2N]`,
@@ -52,12 +56,13 @@ class Evaluation(NamedTuple):
       output's motion in every run (float32 may not, for tiny motions: `physics.DriveResult`).
     exact_fallback: bool `[G]`, some driven run was re-run over a wider table (the lattice-shell shortcut
       unproven: more shells, then all pairs, `wider_tables`).
-    rebuilds: int `[G, R, F, 3]`, Verlet-list rebuilds per run (gecco2022 model; 0 otherwise).
+    rebuilds: int `[G, R, F, C]`, Verlet-list rebuilds per run (gecco2022 model; 0 otherwise).
     valid: bool `[G]`: relaxation converged to a stable minimum, runs finite and resolved, objectives finite
       and positive.
     """
 
-    genomes: np.ndarray
+    genomes: np.ndarray | None
+    materials: Materials
     andness: np.ndarray
     xorness: np.ndarray
     andness_sem: np.ndarray
@@ -76,28 +81,6 @@ class Evaluation(NamedTuple):
     exact_fallback: np.ndarray
     rebuilds: np.ndarray
     valid: np.ndarray
-
-
-def as_genomes(genomes, scene: Scene) -> np.ndarray:
-    """Validated int8 `[G, N]` from bits `[G, N]` or `[N]`, or strings of '0'/'1'."""
-    if isinstance(genomes, str) or (isinstance(genomes, (list, tuple)) and genomes
-                                    and isinstance(genomes[0], str)):
-        genomes = [genomes] if isinstance(genomes, str) else list(genomes)
-        for g in genomes:
-            if len(g) != scene.n_disks or set(g) - {"0", "1"}:
-                raise ValueError(f"genome {g!r} must be {scene.n_disks} characters, each '0' or '1'")
-        genomes = [[int(c) for c in g] for g in genomes]
-    bits = np.asarray(genomes)
-    if bits.ndim == 1:
-        bits = bits[None]
-    if bits.ndim != 2 or bits.shape[1] != scene.n_disks:
-        raise ValueError(f"genomes must have shape [G, {scene.n_disks}] (one bit per disk), got {bits.shape}")
-    if bits.shape[0] == 0:
-        raise ValueError("genomes must hold at least one genome")
-    if not np.isin(bits, (0, 1)).all():
-        raise ValueError("genomes must hold bits 0 (soft) or 1 (stiff) only, got values "
-                         f"{sorted(set(np.unique(bits).tolist()) - {0, 1})[:5]}")
-    return bits.astype(np.int8)
 
 
 def _sharded(fn, n_args: int, n_devices: int):
@@ -171,12 +154,13 @@ def _materials(s, scene: Scene):
     return relaxed, matrices
 
 
-def _runs(scene: Scene, s, r, w, amplitudes, bin0):
-    """Driven runs, one per item: materials `s [M, N]`, starting positions `r [M, N, 2]`, tones and
-    their DFT bins `w, bin0 [M, F]`, `amplitudes [M, 2]`. Returns complex bins `[M, F, 2]`, unproven
-    contacts, finite, list rebuilds and resolved (the dtype resolved the output) `[M]`."""
-    r, s, w, amplitudes, bin0 = physics.batch_last((r, s, w, amplitudes, bin0))
-    out = physics.drive_fn(scene)(r, physics.stiffness(s, scene), w, amplitudes, bin0)
+def _runs(scene: Scene, s, ports, r, w, amplitudes, bin0):
+    """Driven runs, one per item: materials `s [M, N]` (stiffness fractions), driven disks `ports
+    [M, P]`, starting positions `r [M, N, 2]`, tones and their DFT bins `w, bin0 [M, F]`, `amplitudes
+    [M, P]`. Returns complex bins `[M, F, 2]`, unproven contacts, finite, list rebuilds and resolved
+    (the dtype resolved the output) `[M]`."""
+    r, s, ports, w, amplitudes, bin0 = physics.batch_last((r, s, ports, w, amplitudes, bin0))
+    out = physics.drive_fn(scene)(r, physics.stiffness(s, scene), w, amplitudes, bin0, ports=ports)
     return physics.batch_first((out.bins, out.contacts.unproven, out.finite, out.contacts.rebuilds, out.resolved))
 
 
@@ -186,10 +170,10 @@ def _relax_batch(s: Array, scene: Scene, n_devices: int):
     return _sharded(lambda si: _materials(si, scene), 1, n_devices)(s)
 
 
-@functools.partial(jax.jit, static_argnums=(5, 6))
-def _drive_batch(s, r, w, amplitudes, bin0, scene: Scene, n_devices: int):
+@functools.partial(jax.jit, static_argnums=(6, 7))
+def _drive_batch(s, ports, r, w, amplitudes, bin0, scene: Scene, n_devices: int):
     """`_runs` split over devices."""
-    return _sharded(lambda *a: _runs(scene, *a), 5, n_devices)(s, r, w, amplitudes, bin0)
+    return _sharded(lambda *a: _runs(scene, *a), 6, n_devices)(s, ports, r, w, amplitudes, bin0)
 
 
 def _device_count(n_devices: int | None) -> int:
@@ -201,8 +185,9 @@ def _device_count(n_devices: int | None) -> int:
     return n_devices
 
 
-def relax(genomes, scene: Scene | None = None, n_devices: int | None = None):
-    """FIRE for every genome, and the eigenfrequencies `[G, 2N]` at the relaxed states.
+def relax(population, scene: Scene | None = None, n_devices: int | None = None):
+    """FIRE for every material (`Materials`, or binary genomes), and the eigenfrequencies `[G, 2N]` at
+    the relaxed states.
 
     Returns `(Relaxation, eigenfrequencies)` as numpy arrays (positions `[G, N, 2]`; converged, steps,
     residual, unproven `[G]`). FIRE computes the lattice-bond forces only; a material whose moves do not
@@ -211,13 +196,13 @@ def relax(genomes, scene: Scene | None = None, n_devices: int | None = None):
     """
     scene = Scene() if scene is None else scene
     config.require_dtype(scene)
-    bits = as_genomes(genomes, scene).astype(scene.dtype)
+    s = materials.fractions(materials.as_materials(population, scene), scene).astype(scene.dtype)
     n_dev = _device_count(n_devices)
     call = lambda sc: (lambda s: _relax_batch(s, sc, n_dev))
-    relaxed, matrices = _blocks(call(scene), [bits], per_device(RELAX_CHUNK, scene), n_dev)
+    relaxed, matrices = _blocks(call(scene), [s], per_device(RELAX_CHUNK, scene), n_dev)
     if relaxed.unproven.any():  # FIRE over the lattice bonds could not prove these: all pairs
         (gi,) = np.nonzero(relaxed.unproven)
-        exact, exact_matrices = _blocks(call(scene.replace(candidate_shells=None)), [bits[gi]],
+        exact, exact_matrices = _blocks(call(scene.replace(candidate_shells=None)), [s[gi]],
                                         per_device(RELAX_CHUNK, scene), n_dev)
         for name in ("position", "converged", "steps", "residual"):
             getattr(relaxed, name)[gi] = getattr(exact, name)
@@ -249,21 +234,21 @@ def wider_tables(scene: Scene) -> list[Scene]:
             scene.replace(candidate_shells=None)]
 
 
-def drive(bits: np.ndarray, positions: np.ndarray, plan: measurement.DrivePlan, scene: Scene,
+def drive(m: Materials, positions: np.ndarray, plan: measurement.DrivePlan, scene: Scene,
           n_devices: int | None = None) -> Runs:
-    """The runs of `plan` (`T` of them) for each of `G` materials, with the exact fallback.
+    """The runs of `plan` (`T` of them) for each of `G` `Materials`, with the exact fallback.
 
-    `bits [G, N]`; starting `positions [G, N, 2]`, or `[G, T, N, 2]` to start each run elsewhere (the
-    replicas). Runs the guarded search could not prove complete are run again over a wider table
+    Starting `positions [G, N, 2]`, or `[G, T, N, 2]` to start each run elsewhere (the replicas). Runs the guarded search could not prove complete are run again over a wider table
     (`wider_tables`), in calls over those runs only, until one is proven.
     """
     n_dev = _device_count(n_devices)
-    g, t = len(bits), len(plan.w)
+    g, t = len(m.stiffness), len(plan.w)
     positions = np.asarray(positions, np.float64)
     if positions.ndim == 3:
         positions = np.repeat(positions[:, None], t, axis=1)
     per_run = lambda a: np.broadcast_to(a, (g,) + a.shape).reshape((g * t,) + a.shape[1:])
-    items = [np.repeat(np.asarray(bits).astype(scene.dtype), t, axis=0), positions.reshape(g * t, -1, 2),
+    items = [np.repeat(materials.fractions(m, scene).astype(scene.dtype), t, axis=0),
+             np.repeat(materials.ports(m, scene).astype(np.int32), t, axis=0), positions.reshape(g * t, -1, 2),
              per_run(plan.w), per_run(plan.amplitudes), per_run(plan.bin0)]
     call = lambda sc: (lambda *a: _drive_batch(*a, sc, n_dev))
     bins, unproven, finite, rebuilds, resolved = _blocks(call(scene), items, per_device(RUN_CHUNK, scene), n_dev)
@@ -293,60 +278,61 @@ def replica_settings(scene: Scene, replicas: int | None = None, jitter: float | 
     return int(replicas), float(jitter)
 
 
-def replica_runs(bits: np.ndarray, relaxed_positions: np.ndarray, plan: measurement.DrivePlan, scene: Scene,
+def replica_runs(m: Materials, relaxed_positions: np.ndarray, plan: measurement.DrivePlan, scene: Scene,
                  replicas: int, jitter: float, seed: int, n_devices: int | None = None, first_replica=0):
-    """The runs of `plan`, `replicas` times per material from the relaxed state plus its jitter
+    """The runs of `plan`, `replicas` times per `Materials` from the relaxed state plus its jitter
     (replicas `first_replica, ...`: an int, or one per material `[G]`; `measurement.jitter`).
 
     Returns `(outputs [G, R, T, F], Runs with [G, R*T, ...] fields)`: outputs are the interpolated
     spectra at each run's tones, replica-major."""
     replicas, jitter = replica_settings(scene, replicas, jitter)
-    g, t = len(bits), len(plan.w)
-    start = relaxed_positions[:, None] + measurement.jitter(bits, scene, replicas, jitter, seed, first_replica)
+    g, t = len(m.stiffness), len(plan.w)
+    start = relaxed_positions[:, None] + measurement.jitter(m, scene, replicas, jitter, seed, first_replica)
     start = np.repeat(start, t, axis=1)  # [G, R*T, N, 2], replica-major
     tiled = measurement.DrivePlan(*[np.tile(a, (replicas,) + (1,) * (a.ndim - 1)) for a in plan])
-    runs = drive(bits, start, tiled, scene, n_devices)
+    runs = drive(m, start, tiled, scene, n_devices)
     outputs = np.asarray(measurement.interpolate(runs.bins, tiled.fraction, scene.window))
     return outputs.reshape(g, replicas, t, -1), runs
 
 
-def evaluate(genomes, scene: Scene | None = None, n_devices: int | None = None, replicas: int | None = None,
+def evaluate(population, scene: Scene | None = None, n_devices: int | None = None, replicas: int | None = None,
              jitter: float | None = None, seed: int = 0, first_replica=0) -> Evaluation:
-    """Relax, drive and measure every genome; see `Evaluation` for what comes back.
+    """Relax, drive and measure every material; see `Evaluation` for what comes back.
 
     Args:
-      genomes: bits `[G, N]` or `[N]` (1 = stiff), or strings of '0'/'1'.
+      population: `Materials` (`materials.from_stiffness`: stiffness `[G, N]`, inputs `[G, 2]`), or binary
+        genomes: bits `[G, N]` or `[N]` (1 = stiff), or strings of '0'/'1'.
       scene: the `Scene` (default `Scene()`, the physical preset).
       n_devices: how many devices to split the population over (default all).
       replicas: runs per driven case (default `replica_settings`: 4, or 1 in gecco2022); replica 0
         is the unperturbed run, so `replicas=1` is the single trajectory of the paper's protocol.
       jitter: std of the replicas' initial displacements, in disk diameters (default
         `measurement.JITTER` of the scene's dtype; docs/chaos.md).
-      seed: seeds the jitter, with each genome's bits and the replica index.
+      seed: seeds the jitter, with each material (`materials.key`) and the replica index.
       first_replica: the index of the first replica run (an int, or one per genome `[G]`): a search
         adds replicas to a genome it has measured before (then replica 0 may be absent).
     """
     scene = Scene() if scene is None else scene
-    bits = as_genomes(genomes, scene)
+    m = materials.as_materials(population, scene)
     replicas, jitter = replica_settings(scene, replicas, jitter)
-    check_memory(scene, len(bits), n_devices)
-    relaxed, freqs = relax(bits, scene, n_devices)
+    check_memory(scene, len(m.stiffness), n_devices)
+    relaxed, freqs = relax(m, scene, n_devices)
     plan = measurement.drive_plan(scene)
-    outputs, runs = replica_runs(bits, relaxed.position, plan, scene, replicas, jitter, seed, n_devices,
-                                 first_replica)
-    g, f = len(bits), len(scene.frequencies)
-    replica_gains = measurement.gains(outputs.reshape(g, replicas, f, len(measurement.DRIVEN)), scene)
+    outputs, runs = replica_runs(m, relaxed.position, plan, scene, replicas, jitter, seed, n_devices, first_replica)
+    g, f, c = len(m.stiffness), len(scene.frequencies), len(measurement.measured_cases(scene))
+    replica_gains = measurement.gains(outputs.reshape(g, replicas, f, c), scene)
     stats = measurement.replica_summary(replica_gains, 1, measurement.chaos_floor(scene, jitter))
     band = spectra.band_gap(freqs, scene.spectrum_cutoff)
-    and_ = np.asarray(measurement.andness(stats.mean[:, 0]))
-    xor_ = np.asarray(measurement.xorness(stats.mean[:, -1]))
+    driven = slice(c - len(measurement.DRIVEN), c)  # 01, 10, 11: the last three cases
+    and_ = np.asarray(measurement.andness(stats.mean[:, 0, driven]))
+    xor_ = np.asarray(measurement.xorness(stats.mean[:, -1, driven]))
     finite = runs.finite.all(-1)
     objectives_ok = np.isfinite(and_) & np.isfinite(xor_) & (and_ > 0) & (xor_ > 0)
     stable = np.asarray(spectra.stable(freqs))
     resolved = runs.resolved.all(-1)
     valid = np.asarray(relaxed.converged) & stable & finite & resolved & objectives_ok
-    return Evaluation(bits, and_, xor_, measurement.gateness_sem(replica_gains[:, :, 0], "AND"),
-                      measurement.gateness_sem(replica_gains[:, :, -1], "XOR"), stats.mean, stats.std,
+    return Evaluation(materials.binary_genomes(m, scene), m, and_, xor_,
+                      measurement.gateness_sem(replica_gains[:, :, 0, driven], "AND"),
+                      measurement.gateness_sem(replica_gains[:, :, -1, driven], "XOR"), stats.mean, stats.std,
                       replica_gains, stats.chaotic, replicas, band, np.asarray(freqs), stable, relaxed, finite, resolved,
-                      runs.exact_fallback.any(-1), runs.rebuilds.reshape(g, replicas, f, len(measurement.DRIVEN)),
-                      valid)
+                      runs.exact_fallback.any(-1), runs.rebuilds.reshape(g, replicas, f, c), valid)

@@ -1,9 +1,11 @@
 """What is measured on a driven sheet, in one place: input cases, drive plans, gains, gates, replicas.
 
-Input case `"ab"` drives input disk `Scene.input_disks[0]` when `a == 1` and `input_disks[1]` when
-`b == 1` (`amplitude * sin(w t)` in x); an undriven input is clamped at rest. `CASES` lists the four
-cases; case `"00"` drives nothing, so the material rests at its FIRE minimum, its output is 0, and it
-is never simulated: gains are measured on `DRIVEN` (01, 10, 11), in that order.
+Input case `"ab"` drives a material's first input disk (`Scene.input_disks[0]` by default) when
+`a == 1` and its second when `b == 1` (`amplitude * sin(w t)` along the drive axis); an undriven input
+is clamped at rest. `CASES` lists the four cases. Without source disks case `"00"` drives nothing, so
+the material rests at its FIRE minimum, its output is 0, and it is never simulated: gains are measured
+on `DRIVEN` (01, 10, 11), in that order. With source disks (GECCO 2023), which are driven in every
+case, all four cases are measured (`measured_cases`).
 
 An output is the output disk's x-displacement spectrum at a drive frequency `w`: `|DFT|/window` of the
 recorded window, linearly interpolated between the two bins around `w` (`frequency_bins`,
@@ -32,6 +34,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxgran import materials
 from jaxgran.scene import Scene
 
 Array = jax.Array
@@ -111,6 +114,44 @@ def worst_contrast(replica_outputs: np.ndarray, gate) -> np.ndarray:
     return contrast(np.where(high, replica_outputs.min(-2), replica_outputs.max(-2)), gate)
 
 
+class GateErrors(NamedTuple):
+    """How far gains `[..., 4]` (cases `CASES`) are from a truth table: the mean and the largest
+    absolute error over the four cases, `[...]` each."""
+
+    mean: Array
+    worst: Array
+
+
+def gate_errors(gains: Array, gate, decimals: int | None = 2) -> GateErrors:
+    """The GECCO 2023 authors' gate errors of gains `[..., 4]` (all four cases, 00 first): each gain
+    rounded to `decimals` (as they do, half to even; None keeps them, for gradients), its absolute error to
+    the truth table's 0 or 1, then the mean (their "NAND-ness") and the worst over the cases (their
+    objective, per frequency)."""
+    xp = array_module(gains)
+    target = np.array([truth_table(gate)[c] for c in CASES], float)
+    error = xp.abs((gains if decimals is None else xp.round(gains, decimals)) - target)
+    return GateErrors(error.mean(-1), error.max(-1))
+
+
+class GateErrorStats(NamedTuple):
+    """`gate_errors` of each replica, reduced over the replicas: `mean`, `worst` and their standard errors
+    `mean_sem`, `worst_sem` (NaN for one replica), `[G, F]` each."""
+
+    mean: np.ndarray
+    mean_sem: np.ndarray
+    worst: np.ndarray
+    worst_sem: np.ndarray
+
+
+def gate_error_stats(replica_gains: np.ndarray, gate, decimals: int | None = 2) -> GateErrorStats:
+    """Gate errors of replica gains `[G, R, F, 4]`: each replica's (one run's, as the authors measure
+    one material), then their replica mean and its standard error."""
+    errors = gate_errors(np.asarray(replica_gains), gate, decimals)
+    r = replica_gains.shape[1]
+    sem = lambda e: e.std(1, ddof=1) / np.sqrt(r) if r > 1 else np.full(e.shape[:1] + e.shape[2:], np.nan)
+    return GateErrorStats(errors.mean.mean(1), sem(errors.mean), errors.worst.mean(1), sem(errors.worst))
+
+
 # ---- drive plan and spectra ----------------------------------------------------------------------
 def frequency_bins(scene: Scene, w: float) -> tuple[int, float]:
     """`(bin0, fraction)`: `w` lies between DFT bins `bin0` and `bin0 + 1`, `fraction` of the way."""
@@ -125,17 +166,20 @@ def interpolate(bins: Array, fraction: Array, window: int) -> Array:
     return magnitude[..., 0] + (magnitude[..., 1] - magnitude[..., 0]) * fraction
 
 
-def input_magnitude(scene: Scene, w: float) -> float:
-    """Interpolated spectrum of a driven input's own signal `amplitude*sin(w*n*dt)` (float64)."""
+def input_magnitude(scene: Scene, w: float, amplitude: float | None = None) -> float:
+    """Interpolated spectrum of a driven input's own signal `amplitude*sin(w*n*dt)` (float64; default
+    amplitude `Scene.amplitude`)."""
+    amplitude = scene.amplitude if amplitude is None else amplitude
     n = np.arange(scene.record_start, scene.steps)
-    spectrum = np.abs(np.fft.rfft(scene.amplitude * np.sin(w * n * scene.time_step))) / scene.window
+    spectrum = np.abs(np.fft.rfft(amplitude * np.sin(w * n * scene.time_step))) / scene.window
     bin0, fraction = frequency_bins(scene, w)
     return float(spectrum[bin0] + (spectrum[bin0 + 1] - spectrum[bin0]) * fraction)
 
 
 class DrivePlan(NamedTuple):
-    """One entry per driven run: tones `w [T, F]`, input amplitudes `amplitudes [T, 2]`, the DFT bin
-    below each tone `bin0 [T, F]` and the fraction of the way to the next `fraction [T, F]`."""
+    """One entry per driven run: tones `w [T, F]`, the amplitudes of its driven disks `amplitudes
+    [T, 2 + S]` (the two inputs, then the scene's `S` sources), the DFT bin below each tone `bin0 [T, F]`
+    and the fraction of the way to the next `fraction [T, F]`."""
 
     w: np.ndarray
     amplitudes: np.ndarray
@@ -143,31 +187,47 @@ class DrivePlan(NamedTuple):
     fraction: np.ndarray
 
 
-def drive_plan(scene: Scene, drive: str = "sequential", cases=DRIVEN) -> DrivePlan:
-    """The runs that measure `cases` at every tone of `Scene.frequencies`.
+def measured_cases(scene: Scene) -> tuple:
+    """The input cases a scene's gains are measured on: `DRIVEN`, or all of `CASES` with source disks."""
+    return CASES if scene.source_disks else DRIVEN
+
+
+def drive_plan(scene: Scene, drive: str = "sequential", cases=None) -> DrivePlan:
+    """The runs that measure `cases` (default `measured_cases`) at every tone of `Scene.frequencies`.
 
     `"sequential"` (the paper's protocol, what `evaluate` runs): one run per (frequency, case), in that
-    order, `F = 1` tone each. `"superposed"`: one run per case with all `F` frequencies at once.
+    order, `F = 1` tone each, at the tone's amplitude (`Scene.tone_amplitude`). `"superposed"`: one run
+    per case with all `F` frequencies at once (one amplitude for all).
     """
     if drive not in DRIVES:
         raise ValueError(f"drive must be one of {DRIVES}, got {drive!r}")
-    amps = np.array([[scene.amplitude * int(bit) for bit in case] for case in cases])
+    cases = measured_cases(scene) if cases is None else cases
+    tone_amps = [scene.tone_amplitude(i) for i in range(len(scene.frequencies))]
+    amps = lambda a: np.array([[a * int(bit) for bit in case] + [a] * len(scene.source_disks) for case in cases])
     w = np.array(scene.frequencies)
     bins = [frequency_bins(scene, f) for f in w]
     b, f = np.array([b for b, _ in bins], np.int32), np.array([f for _, f in bins])
     if drive == "superposed":
+        if len(set(tone_amps)) > 1:
+            raise ValueError(f"the superposed drive has one amplitude for all tones; Scene.tone_amplitudes "
+                             f"differ: {scene.tone_amplitudes}")
         c = len(cases)
-        return DrivePlan(np.tile(w, (c, 1)), amps, np.tile(b, (c, 1)), np.tile(f, (c, 1)))
+        return DrivePlan(np.tile(w, (c, 1)), amps(tone_amps[0]), np.tile(b, (c, 1)), np.tile(f, (c, 1)))
     rep = lambda a: np.repeat(a, len(cases))[:, None]
-    return DrivePlan(rep(w), np.tile(amps, (len(w), 1)), rep(b), rep(f))
+    return DrivePlan(rep(w), np.concatenate([amps(a) for a in tone_amps]), rep(b), rep(f))
 
 
 def gains(outputs: Array, scene: Scene) -> Array:
-    """Gains `[..., F, 3]` from the outputs of the sequential plan's runs `[..., F, 3]` (frequency,
-    case `DRIVEN`): each output over the input spectrum at its frequency times the number of driven
-    inputs of its case."""
-    inputs = np.array([input_magnitude(scene, w) for w in scene.frequencies])
-    driven = np.array([sum(int(bit) for bit in case) for case in DRIVEN])
+    """Gains `[..., F, C]` from the outputs of the sequential plan's runs `[..., F, C]` (frequency, case
+    `measured_cases`): each output over the input spectrum at its frequency (`input_magnitude`, at the
+    tone's amplitude) times the number of driven inputs of its case, sources included with
+    `Scene.gain_reference="driven"`."""
+    inputs = np.array([input_magnitude(scene, w, scene.tone_amplitude(i)) for i, w in enumerate(scene.frequencies)])
+    sources = len(scene.source_disks) if scene.gain_reference == "driven" else 0
+    driven = np.array([sum(int(bit) for bit in case) + sources for case in measured_cases(scene)])
+    if not driven.all():
+        raise ValueError("case 00 drives no disk the gain is referred to: with source disks, set "
+                         "Scene.gain_reference='driven'")
     return outputs / (inputs[:, None] * driven)
 
 
@@ -178,22 +238,24 @@ JITTER = {"float64": 1e-10, "float32": 1e-6}  # default replica jitter in disk d
 CHAOS_FACTOR = 1e3  # a case is chaotic when its replicas spread by more than this times `chaos_floor`
 
 
-def jitter(genomes: np.ndarray, scene: Scene, replicas: int, size: float, seed: int, first=0) -> np.ndarray:
+def jitter(m, scene: Scene, replicas: int, size: float, seed: int, first=0) -> np.ndarray:
     """Initial displacements `[G, R, N, 2]` (float64) of replicas `first, ..., first + R - 1` of each
-    genome (`first`: an int, or one per genome `[G]`), from the relaxed state.
+    of the `Materials` `m` (`first`: an int, or one per material `[G]`), from the relaxed state.
 
-    Every disk but the driven inputs is displaced by normal noise of std `size * D` per component;
-    replica 0 is never displaced. The noise of replica `r` of a genome is drawn from
-    `SeedSequence([seed, r, N, *packed genome bits])`: the same genome gets the same replicas wherever,
-    and in whatever batch, it is evaluated, and a search can add replicas to a genome later.
+    Every disk but the driven ones (inputs and sources) is displaced by normal noise of std
+    `size * D` per component; replica 0 is never displaced. The noise of replica `r` of a material is
+    drawn from `SeedSequence([seed, r, N, *materials.key])` (a binary genome's key: its packed bits):
+    the same material gets the same replicas wherever, and in whatever batch, it is evaluated, and a
+    search can add replicas to a material later.
     """
-    g, n = genomes.shape
+    g, n = m.stiffness.shape
     first = np.broadcast_to(np.asarray(first, int), (g,))
     out = np.zeros((g, replicas, n, 2))
-    free = np.ones(n, bool)
-    free[list(scene.input_disks)] = False
-    for i, bits in enumerate(genomes):
-        words = np.packbits(bits.astype(np.uint8)).tolist()
+    driven = materials.ports(m, scene)
+    for i in range(g):
+        free = np.ones(n, bool)
+        free[driven[i]] = False
+        words = materials.key(m, i, scene)
         for j, r in enumerate(range(first[i], first[i] + replicas)):
             if r > 0:
                 rng = np.random.default_rng(np.random.SeedSequence([seed, r, n] + words))

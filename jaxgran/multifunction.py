@@ -8,8 +8,9 @@ Inputs, outputs and contrasts are those of `jaxgran.measurement`. Two drives:
 - `"sequential"`: each tone driven alone, from the relaxed state, one run per (tone, case); the
   authors' plots drove w1, a rest, then w2, which is this up to the transient left by the first segment.
 
-Case `"00"` drives nothing: the material rests at its FIRE minimum and its output is 0, so it is not
-simulated (`tests/test_multifunction.py` simulates it and checks). Every driven case is run `R` times
+Without source disks case `"00"` drives nothing: the material rests at its FIRE minimum and its output
+is 0, so it is not simulated (`tests/test_multifunction.py` simulates it and checks); with sources
+(GECCO 2023) it is run like the others. Every driven case is run `R` times
 (replicas, `measurement.jitter`); outputs are replica means, and `measurement.worst_contrast` is the
 contrast that separates every replica.
 """
@@ -20,18 +21,20 @@ from typing import NamedTuple
 
 import numpy as np
 
-from jaxgran import evaluation, measurement, physics, spectra
-from jaxgran.measurement import CASES, DRIVEN
+from jaxgran import evaluation, materials, measurement, physics, spectra
+from jaxgran.measurement import CASES
 from jaxgran.scene import Scene
 
 
 class Response(NamedTuple):
-    """Outputs of `G` genomes at `F` tones, `R` replicas: `replica_outputs [G, R, F, 4]` (cases
-    `CASES`), their mean `outputs` and sample std `outputs_std [G, F, 4]` (NaN for one replica); per
-    genome `converged` (FIRE), `finite` (every run), `exact_fallback` (some run re-run with all pairs),
+    """Outputs of `G` materials at `F` tones, `R` replicas: `replica_outputs [G, R, F, 4]` (cases
+    `CASES`), their mean `outputs` and sample std `outputs_std [G, F, 4]` (NaN for one replica);
+    `genomes` (int8 bits, or None unless every material is a binary genome at the scene's ports) and
+    `materials`; per material `converged` (FIRE), `finite` (every run), `exact_fallback` (some run re-run with all pairs),
     `valid` (converged to a stable minimum, every run finite and resolved, every output finite). `frequencies [F]`, `drive` as asked."""
 
-    genomes: np.ndarray
+    genomes: np.ndarray | None
+    materials: materials.Materials
     frequencies: np.ndarray
     drive: str
     outputs: np.ndarray
@@ -50,10 +53,10 @@ def _scene_with(scene: Scene, frequencies) -> Scene:
 def respond(genomes, scene: Scene | None = None, frequencies=None, drive: str = "superposed",
             n_devices: int | None = None, replicas: int | None = None, jitter: float | None = None,
             seed: int = 0, first_replica=0) -> Response:
-    """Relax every genome and read its output at each tone for the four input cases.
+    """Relax every material and read its output at each tone for the four input cases.
 
     Args:
-      genomes: bits `[G, N]` or `[N]`, or strings of '0'/'1'.
+      genomes: `Materials`, or binary genomes: bits `[G, N]` or `[N]`, or strings of '0'/'1'.
       scene: the `Scene` (default the physical preset); its `frequencies` are the tones unless
         `frequencies` is given (validated as `Scene.frequencies`: inside the record's DFT range).
       drive: `"superposed"` or `"sequential"` (module docstring).
@@ -61,20 +64,23 @@ def respond(genomes, scene: Scene | None = None, frequencies=None, drive: str = 
     """
     scene = _scene_with(Scene() if scene is None else scene, frequencies)
     plan = measurement.drive_plan(scene, drive)
-    bits = evaluation.as_genomes(genomes, scene)
+    m = materials.as_materials(genomes, scene)
     replicas, jitter = evaluation.replica_settings(scene, replicas, jitter)
-    relaxed, freqs = evaluation.relax(bits, scene, n_devices)
-    out, runs = evaluation.replica_runs(bits, relaxed.position, plan, scene, replicas, jitter, seed, n_devices,
+    relaxed, freqs = evaluation.relax(m, scene, n_devices)
+    out, runs = evaluation.replica_runs(m, relaxed.position, plan, scene, replicas, jitter, seed, n_devices,
                                         first_replica)
-    g, f = len(bits), len(scene.frequencies)
+    g, f, c = len(m.stiffness), len(scene.frequencies), len(measurement.measured_cases(scene))
     # superposed: one run per case, read at every tone, [G, R, case, tone]; sequential: runs (tone, case)
-    driven = out.swapaxes(2, 3) if drive == "superposed" else out.reshape(g, replicas, f, len(DRIVEN))
-    per_case = np.concatenate([np.zeros(driven.shape[:-1] + (1,)), driven], axis=-1)  # case 00 reads 0
+    measured = out.swapaxes(2, 3) if drive == "superposed" else out.reshape(g, replicas, f, c)
+    if scene.source_disks:
+        per_case = measured
+    else:  # case 00 reads 0
+        per_case = np.concatenate([np.zeros(measured.shape[:-1] + (1,)), measured], axis=-1)
     stats = measurement.replica_summary(per_case, 1, measurement.chaos_floor(scene, jitter))
     finite = runs.finite.all(-1)
     valid = (relaxed.converged & np.asarray(spectra.stable(freqs)) & finite & runs.resolved.all(-1)
              & np.isfinite(per_case).all((1, 2, 3)))
-    return Response(bits, np.array(scene.frequencies), drive, stats.mean, stats.std, per_case,
+    return Response(materials.binary_genomes(m, scene), m, np.array(scene.frequencies), drive, stats.mean, stats.std, per_case,
                     relaxed.converged, finite, runs.exact_fallback.any(-1), valid)
 
 
@@ -108,17 +114,19 @@ def half_adder(response: Response) -> list[dict]:
 
 
 def traces(genome, scene: Scene | None = None, frequencies=None, drive: str = "superposed"):
-    """The output disk's x displacement from rest over the recorded window, for one genome, all four
-    cases simulated (00 included), all pairs computed, no jitter. Returns `[T, 4, window]`: `T = 1`
-    superposed, one per tone sequential."""
+    """The output disk's displacement from rest along the drive axis over the recorded window, for one
+    material (`Materials` of one, or a binary genome), all four cases simulated (00 included), all pairs
+    computed, no jitter. Returns `[T, 4, window]`: `T = 1` superposed, one per tone sequential."""
     scene = _scene_with(Scene() if scene is None else scene, frequencies)
     plan = measurement.drive_plan(scene, drive, CASES)
-    bits = evaluation.as_genomes(genome, scene)[0]
-    relaxed, _ = evaluation.relax(bits, scene)
+    m = materials.as_materials(genome, scene)
+    relaxed, _ = evaluation.relax(m, scene)
     n_runs = len(plan.w)
     r0 = np.repeat(relaxed.position[0][..., None], n_runs, -1)
-    k = physics.stiffness(np.repeat(bits[:, None], n_runs, -1).astype(scene.dtype), scene)
+    s = materials.fractions(m, scene)[0]
+    k = physics.stiffness(np.repeat(s[:, None], n_runs, -1).astype(scene.dtype), scene)
+    ports = np.repeat(materials.ports(m, scene)[0][:, None], n_runs, -1)
     out = physics.drive_fn(scene.replace(candidate_shells=None), record=True)(
-        r0, k, *physics.batch_last((plan.w, plan.amplitudes, plan.bin0)))
-    record = np.asarray(out.record) - relaxed.position[0][scene.output_disk, 0]  # [window, R]
+        r0, k, *physics.batch_last((plan.w, plan.amplitudes, plan.bin0)), ports=ports)
+    record = np.asarray(out.record) - relaxed.position[0][scene.output_disk, scene.axis]  # [window, R]
     return physics.batch_first(record).reshape(-1, len(CASES), scene.window)

@@ -73,16 +73,26 @@ class Stiffness(NamedTuple):
 
 
 def stiffness(s: Array, scene: Scene) -> Stiffness:
-    """Stiffness table of materials with per-disk stiffness fraction `s [N, *B]` (1 stiff, 0 soft).
+    """Stiffness table of materials with per-disk stiffness fraction `s [N, *B]` of the scene's range
+    (0: `k_soft`, 1: `k_stiff`; a disk's stiffness is `k_soft*(1 - s) + k_stiff*s`, exact at 0 and 1).
 
-    Pairs follow the bilinear extension of the 2x2 table (soft-soft `k_soft`, stiff-stiff `k_stiff`,
-    mixed `k_mix`), walls the linear one: exact at binary `s`, smooth and symmetric in between.
+    Pairs follow `Scene.pair_rule`: "table", the bilinear extension of the 2x2 table (soft-soft
+    `k_soft`, stiff-stiff `k_stiff`, mixed `k_mix`; smooth and symmetric in between); "authors", `k`
+    for equal disks and `k_i k_j/(k_i + k_j)` otherwise; "harmonic", `2 k_i k_j/(k_i + k_j)`. At binary
+    `s` the three agree when `k_mixed` is None, but for "harmonic"'s mixed pairs (twice the series).
+    Walls: each disk's own stiffness.
     """
     s = jnp.asarray(s)
     soft = 1 - s
-    si, sj, ti, tj = s[:, None], s[None, :], soft[:, None], soft[None, :]
-    pair = scene.k_soft * ti * tj + scene.k_mix * (si * tj + ti * sj) + scene.k_stiff * si * sj
-    return Stiffness(pair, scene.k_soft * soft + scene.k_stiff * s)
+    k = scene.k_soft * soft + scene.k_stiff * s
+    if scene.pair_rule == "table":
+        si, sj, ti, tj = s[:, None], s[None, :], soft[:, None], soft[None, :]
+        pair = scene.k_soft * ti * tj + scene.k_mix * (si * tj + ti * sj) + scene.k_stiff * si * sj
+    else:
+        ki, kj = k[:, None], k[None, :]
+        series = ki * kj / (ki + kj)
+        pair = jnp.where(ki == kj, ki, series) if scene.pair_rule == "authors" else 2 * series
+    return Stiffness(pair, k)
 
 
 def pair_stiffness(k: Stiffness, table: PairTable) -> Array:
@@ -360,14 +370,17 @@ class DriveFns(NamedTuple):
     close_fn: Callable
 
 
-def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Optional[bool] = None) -> DriveFns:
+def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Optional[bool] = None,
+          ports: Optional[Array] = None) -> DriveFns:
     """Driven velocity-Verlet runs (docs/protocol.md, section 4) of materials `k` at rest at `r0 [N, 2, *B]`.
 
     jax-md style (`simulate.nve`): pure, jittable functions of a `DriveState`.
     - `init_fn(u0=None) -> DriveState`: at rest, displaced from `r0` by `u0 [N, 2, *B]` (default none;
       the input disks stay at `r0`), with a fresh contact record.
-    - `step_fn(state, signal [*B]) -> DriveState`: one step: `x += v*dt + a_old*dt^2/2`; the input
-      disks to `r0 + amplitudes*signal` in x and `r0` in y (`amplitudes [2, *B]`, one per input disk);
+    - `step_fn(state, signal [*B]) -> DriveState`: one step: `x += v*dt + a_old*dt^2/2`; the driven
+      disks `ports [P, *B]` (default the scene's `input_disks + source_disks`, the same for every run) to
+      `r0 + amplitudes*signal` along `Scene.drive_axis` and to `r0` in the other axis (`amplitudes
+      [P, *B]`, one per port; 0 holds the disk at rest);
       forces at `x` over `candidate_pairs(scene)`, `a = (F - drag*v_old)/mass`; `v += (a_old + a)*dt/2`.
       Step `n` driven by `sum_f sin(w_f*n*dt)` is the paper's protocol (`drive_fn`).
     - `close_fn(state) -> DriveState`: ends a segment of the contact guard (`close_segment`, in the
@@ -392,12 +405,18 @@ def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Opt
     frame = offset_frame(scene, origin, table, others, dtype) if offsets else None
     base = None if offsets else origin.astype(dtype)
     seen = (lambda u: u) if offsets else (lambda u: base + u)  # the positions the forces see
-    is_input = np.zeros((scene.n_disks, 2) + (1,) * (origin.ndim - 2), bool)
-    is_input[list(scene.input_disks)] = True
     amplitudes = jnp.asarray(amplitudes, dtype)
-    pattern = jnp.zeros(origin.shape, dtype)  # each input's amplitude in x, zero elsewhere
-    for j, i in enumerate(scene.input_disks):
-        pattern = pattern.at[i, 0].set(amplitudes[j])
+    pattern = jnp.zeros(origin.shape, dtype)  # each port's amplitude along the drive axis, zero elsewhere
+    if ports is None:  # static ports: a constant mask
+        is_input = np.zeros((scene.n_disks, 2) + (1,) * (origin.ndim - 2), bool)
+        is_input[list(scene.input_disks + scene.source_disks)] = True
+        for j, i in enumerate(scene.input_disks + scene.source_disks):
+            pattern = pattern.at[i, scene.axis].set(amplitudes[j])
+    else:  # one port list per run: one-hot over the disks, [N, P, *B]
+        disks = jnp.arange(scene.n_disks).reshape((-1, 1) + (1,) * (origin.ndim - 2))
+        hot = disks == jnp.asarray(ports)[None]
+        is_input = jnp.broadcast_to(jnp.any(hot, axis=1)[:, None], origin.shape)
+        pattern = pattern.at[:, scene.axis].set(jnp.sum(jnp.where(hot, amplitudes[None], 0), axis=1))
     k_pairs, k_wall = pair_stiffness(k, table).astype(dtype), k.wall.astype(dtype)
 
     def init_fn(u0: Optional[Array] = None) -> DriveState:
@@ -449,10 +468,11 @@ def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, di
     """Driven velocity-Verlet runs exactly as docs/protocol.md section 4, with `F` superposed tones: `drive`,
     stepped in `jax.lax.scan`.
 
-    Returns `run(r0 [N,2,*B], k: Stiffness, w [F,*B], amplitudes [2,*B], bin0 [F,*B], u0=None) ->
-    DriveResult`. The input disks follow `r0 + amplitudes * sum_f sin(w_f*n*dt)` in x (clamped in y):
+    Returns `run(r0 [N,2,*B], k: Stiffness, w [F,*B], amplitudes [P,*B], bin0 [F,*B], u0=None,
+    ports=None) -> DriveResult`. The driven disks (`ports [P, *B]`, default the scene's, see `drive`)
+    follow `r0 + amplitudes * sum_f sin(w_f*n*dt)` along the drive axis (clamped in the other):
     `F = 1` is the paper's single-frequency drive, `F > 1` the superposed drive of the half adder. The
-    DFT of the output disk's x is accumulated over the recorded window at integer bins `bin0` and
+    DFT of the output disk's coordinate along the drive axis is accumulated over the recorded window at integer bins `bin0` and
     `bin0 + 1` of each tone. `u0 [N, 2, *B]` starts the disks that far from `r0` (the input disks
     excepted); None and zeros give the same numbers, bit for bit. Forces come from
     `candidate_pairs(scene)` (and the authors' Verlet list in gecco2022); with a partial table,
@@ -477,10 +497,11 @@ def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, di
     dtype = jnp.dtype(scene.dtype)
     precise = precise_dtype(dtype)
     dt, out, window, start = scene.time_step, scene.output_disk, scene.window, scene.record_start
+    axis = scene.axis
 
-    def run(r0, k: Stiffness, w, amplitudes, bin0, u0=None) -> DriveResult:
-        init_fn, step_fn, close_fn = drive(scene, r0, k, amplitudes, offsets)
-        origin_out = jnp.asarray(r0, precise)[out, 0]
+    def run(r0, k: Stiffness, w, amplitudes, bin0, u0=None, ports=None) -> DriveResult:
+        init_fn, step_fn, close_fn = drive(scene, r0, k, amplitudes, offsets, ports)
+        origin_out = jnp.asarray(r0, precise)[out, axis]
         w = jnp.asarray(w, precise)
         bins = jnp.stack([bin0, bin0 + 1], axis=1)  # [F, 2, *B]
         batch = bins.shape[2:]
@@ -510,7 +531,7 @@ def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, di
                 state, part = inner
                 tone_sin, tone_cos, dft_cos, dft_sin = row
                 state = step_fn(state, jnp.sum(sin0 * tone_cos + cos0 * tone_sin, axis=0).astype(dtype))
-                x_out = state.position[out, 0]
+                x_out = state.position[out, axis]
                 if recording:
                     part = part + x_out.astype(precise) * jnp.stack([dft_cos, dft_sin], axis=2)
                 trace = (origin_out + x_out).astype(dtype) if record and recording else None

@@ -223,3 +223,42 @@ def half_adder(genome: str, scene: Scene, path=None) -> dict:
         fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.1)  # nothing cut at the edges
         plt.close(fig)
     return report
+
+
+def polycomputer(stiffness: np.ndarray, inputs, gains: np.ndarray, gains_sem: np.ndarray, scene: Scene, gate: str,
+                 path, title: str = "") -> None:
+    """A continuous-stiffness material (the GECCO 2023 authors' Fig. 9/10): each disk coloured by its
+    stiffness `[N]`, its input ports, source and output labelled; beside it the gains `[F, 4]` (with
+    standard errors) of every case at every frequency against the gate's truth table."""
+    from jaxgran.measurement import CASES, truth_table
+
+    fig, (ax, bars) = plt.subplots(1, 2, figsize=(10, 3.6), gridspec_kw={"width_ratios": [1.2, 1]})
+    colours = plt.get_cmap("viridis")
+    norm = plt.Normalize(scene.k_soft, scene.k_stiff)
+    labels = {int(inputs[0]): "a", int(inputs[1]): "b", scene.output_disk: "out",
+              **{s: "src" for s in scene.source_disks}}
+    for i, (x, y) in enumerate(contacts.lattice(scene)):
+        ax.add_patch(plt.Circle((x, y), scene.diameter / 2 * 0.95, facecolor=colours(norm(stiffness[i])),
+                                edgecolor="red" if i in labels else "black", linewidth=2.0 if i in labels else 0.5))
+        ax.text(x, y, labels.get(i, f"{stiffness[i]:.1f}"), ha="center", va="center", fontsize=7,
+                color="white" if norm(stiffness[i]) < 0.6 else "black")
+    ax.set_xlim(-scene.diameter / 2, scene.box[0])
+    ax.set_ylim(0, scene.box[1])
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=colours), ax=ax, label="stiffness", shrink=0.8)
+    ax.set_title(title, fontsize=8)
+    width = 0.8 / len(scene.frequencies)
+    for f, w in enumerate(scene.frequencies):
+        x = np.arange(len(CASES)) + (f - (len(scene.frequencies) - 1) / 2) * width
+        bars.bar(x, gains[f], width, yerr=np.nan_to_num(gains_sem[f]), label=f"w = {w:g}")
+    bars.scatter(np.arange(len(CASES)), [truth_table(gate)[c] for c in CASES], marker="_", s=400, color="black",
+                 label=f"{gate} truth table", zorder=3)
+    bars.set_xticks(np.arange(len(CASES)), CASES)
+    bars.set_xlabel("inputs (a b)")
+    bars.set_ylabel("gain out / (source + inputs)")
+    bars.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -6,8 +6,9 @@ simulator (docs/protocol.md). Derived quantities (disk diameter, box, time step,
 properties, so a Scene is fully described by its fields and is hashable: it is the static argument of
 every jitted function.
 
-Presets are functions returning Scenes: `physical()` (the default, no contact is ever missed) and
-`gecco2022()` (the authors' Verlet lists, emulated exactly, so that the paper's numbers reproduce).
+Presets are functions returning Scenes: `physical()` (the default, no contact is ever missed),
+`gecco2022()` (the authors' Verlet lists, emulated exactly, so that the paper's numbers reproduce) and
+`gecco2023()` (the same authors' polycomputing simulator: continuous stiffness, a source disk).
 """
 
 from __future__ import annotations
@@ -24,6 +25,9 @@ _MAX_CONTACTS = 7
 
 CONTACT_MODELS = ("physical", "gecco2022")
 DTYPES = ("float64", "float32")
+PAIR_RULES = ("table", "authors", "harmonic")
+DRIVE_AXES = ("x", "y")
+GAIN_REFERENCES = ("inputs", "driven")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -34,9 +38,19 @@ class Scene:
     walls in y; all disks share one diameter `D = d0*sqrt(1 + dphi/phi0)` (see `diameter`).
     Contacts: `U = 0.5*k*(1 - r/D)^2` for `r < D`, `k` from the pair table (`k_soft`, `k_stiff`,
     `k_mixed`, default `k_soft*k_stiff/(k_soft+k_stiff)`); walls act as a disk's mirror image.
+    Materials: each disk has a stiffness in `[k_soft, k_stiff]` (a binary genome: one or the other);
+    `pair_rule` gives a pair's: "table", the bilinear extension of the 2x2 table in the disks' stiffness
+    fractions (exact at binary disks); "authors", the GECCO 2023 rule (`k` for equal disks, in series
+    `k_i k_j/(k_i + k_j)` for unequal ones: the table at binary disks when `k_mixed` is None);
+    "harmonic", `2 k_i k_j/(k_i + k_j)` (smooth, `k` for equal disks). A disk meets a wall with its own.
     Driven runs: velocity Verlet with time step `dt` (default `D/40`) for `steps` steps, linear drag
-    `drag`, inputs `input_disks` driven as `amplitude*sin(w*t)` in x for each `w` in `frequencies`
-    (angular frequencies), the output disk's x recorded from step `record_start` on.
+    `drag`, inputs `input_disks` (the default ports: a material may bring its own) driven as
+    `amplitude*sin(w*t)` along `drive_axis` for each `w` in `frequencies` (angular frequencies; one
+    amplitude per frequency in `tone_amplitudes`, when given), the `source_disks` driven alike in every
+    case (case 00 included), every driven disk held at rest when off and in the other axis; the output
+    disk's motion along `drive_axis` recorded from step `record_start` on. Gains: the output's spectrum
+    over the input spectrum times the number of driven inputs (`gain_reference="inputs"`, the paper's),
+    or over the sum of the spectra of every driven disk, sources included ("driven", GECCO 2023's).
     Relaxation: FIRE with the authors' parameters (`fire_dt0` default `0.01*D*sqrt(10/11)` at their
     stiffnesses, scaled by `sqrt(10/k_max)`, see `fire_dt_initial`; `dt_max`, `dt_min` as ratios of it);
     converged when the L1 norm of all force components is below `fire_tolerance` (default 1e-11
@@ -65,6 +79,11 @@ class Scene:
     frequencies: tuple = (7.0, 10.0)
     input_disks: tuple = (2, 4)
     output_disk: int = 27
+    source_disks: tuple = ()
+    drive_axis: str = "x"
+    tone_amplitudes: Optional[tuple] = None
+    gain_reference: str = "inputs"
+    pair_rule: str = "table"
     contact_model: str = "physical"
     candidate_shells: Optional[int] = 1
     guard_interval: int = 10
@@ -87,6 +106,9 @@ class Scene:
     def __post_init__(self):
         object.__setattr__(self, "frequencies", tuple(float(w) for w in self.frequencies))
         object.__setattr__(self, "input_disks", tuple(int(i) for i in self.input_disks))
+        object.__setattr__(self, "source_disks", tuple(int(i) for i in self.source_disks))
+        if self.tone_amplitudes is not None:
+            object.__setattr__(self, "tone_amplitudes", tuple(float(a) for a in self.tone_amplitudes))
         _validate(self)
 
     # ---- derived geometry -------------------------------------------------------------------
@@ -116,6 +138,15 @@ class Scene:
         if self.k_mixed is not None:
             return self.k_mixed
         return self.k_soft * self.k_stiff / (self.k_soft + self.k_stiff)
+
+    def tone_amplitude(self, index: int) -> float:
+        """The drive amplitude of `frequencies[index]`."""
+        return self.amplitude if self.tone_amplitudes is None else self.tone_amplitudes[index]
+
+    @property
+    def axis(self) -> int:
+        """The coordinate the disks are driven and the output read along: 0 (x) or 1 (y)."""
+        return DRIVE_AXES.index(self.drive_axis)
 
     @property
     def k_max(self) -> float:
@@ -241,7 +272,19 @@ def fast(**changes) -> Scene:
                         guard_interval=5).replace(**changes)
 
 
-PRESETS = {"physical": physical, "gecco2022": gecco2022, "fast": fast}
+def gecco2023(**changes) -> Scene:
+    """The authors' GECCO 2023 polycomputing simulator (docs/protocol.md, "GECCO 2023"): the paper's
+    sheet and FIRE, per-disk stiffness in [1, 10] with their pair rule, a source disk (3) driven in every
+    case, inputs (a material's own ports; these defaults are the 2022 paper's) and source at amplitude
+    1e-3 in x, off inputs held at rest, angular frequencies 10 and 20, gains over the sum of every
+    driven disk's spectrum. Their contact lists hold exactly the 78 lattice bonds here and are never
+    rebuilt at this amplitude, so the physical contact model (which proves that no other pair touched)
+    computes what theirs does."""
+    return Scene(amplitude=1e-3, frequencies=(10.0, 20.0), source_disks=(3,), gain_reference="driven",
+                 pair_rule="authors").replace(**changes)
+
+
+PRESETS = {"physical": physical, "gecco2022": gecco2022, "gecco2023": gecco2023, "fast": fast}
 
 
 def preset(name: str, dtype: Optional[str] = None, **changes) -> Scene:
@@ -250,6 +293,9 @@ def preset(name: str, dtype: Optional[str] = None, **changes) -> Scene:
     if name not in PRESETS:
         raise ValueError(f"preset must be one of {sorted(PRESETS)}, got {name!r}")
     return PRESETS[name](**changes, **({} if dtype is None else {"dtype": dtype}))
+
+
+_TUPLE_FIELDS = {"frequencies": float, "input_disks": int, "source_disks": int, "tone_amplitudes": float}
 
 
 def _assignment(scene: Scene, assignment: str):
@@ -264,8 +310,8 @@ def _assignment(scene: Scene, assignment: str):
     if text.lower() == "none":
         return name, None
     try:
-        if isinstance(current, tuple):
-            return name, tuple(type(current[0])(v) for v in text.split(","))
+        if name in _TUPLE_FIELDS:
+            return name, tuple(_TUPLE_FIELDS[name](v) for v in text.split(",") if v)
         if isinstance(current, bool) or isinstance(current, str):
             return name, text
         if isinstance(current, int):
@@ -321,6 +367,22 @@ def _validate(s: Scene):
         raise ValueError(f"Scene.contact_model must be one of {CONTACT_MODELS}, got {s.contact_model!r}")
     if s.dtype not in DTYPES:
         raise ValueError(f"Scene.dtype must be one of {DTYPES}, got {s.dtype!r}")
+    for name, allowed in (("pair_rule", PAIR_RULES), ("drive_axis", DRIVE_AXES),
+                          ("gain_reference", GAIN_REFERENCES)):
+        if getattr(s, name) not in allowed:
+            raise ValueError(f"Scene.{name} must be one of {allowed}, got {getattr(s, name)!r}")
+    if s.k_stiff < s.k_soft:
+        raise ValueError(f"Scene.k_stiff must be >= k_soft (the disks' stiffnesses lie between them), got "
+                         f"k_soft={s.k_soft!r}, k_stiff={s.k_stiff!r}")
+    if s.k_mixed is not None and s.pair_rule != "table":
+        raise ValueError(f"Scene.k_mixed applies to pair_rule='table' only, got pair_rule={s.pair_rule!r}")
+    if s.tone_amplitudes is not None:
+        if len(s.tone_amplitudes) != len(s.frequencies):
+            raise ValueError(f"Scene.tone_amplitudes must hold one amplitude per frequency "
+                             f"({len(s.frequencies)}), got {s.tone_amplitudes}")
+        for a in s.tone_amplitudes:
+            if not math.isfinite(a) or a <= 0:
+                raise ValueError(f"Scene.tone_amplitudes must be finite numbers > 0, got {s.tone_amplitudes}")
     if s.time_step >= s.max_stable_dt:
         raise ValueError(
             f"Scene.dt = {s.time_step:.4g}{' (the default, D/40)' if s.dt is None else ''} is past the "
@@ -334,10 +396,11 @@ def _validate(s: Scene):
             raise ValueError(
                 f"Scene.frequencies: {w!r} must be in [{s.min_frequency:.4g}, {s.nyquist:.4g}] (one DFT bin "
                 f"up to the Nyquist limit of a {s.window}-sample record at dt = {s.time_step:.4g})")
-    disks = s.input_disks + (s.output_disk,)
-    if len(s.input_disks) != 2 or len(set(disks)) != 3:
-        raise ValueError(f"Scene.input_disks must be two distinct disks, other than output_disk; "
-                         f"got inputs {s.input_disks}, output {s.output_disk}")
+    disks = s.input_disks + s.source_disks + (s.output_disk,)
+    if len(s.input_disks) != 2 or len(set(disks)) != len(disks):
+        raise ValueError(f"Scene.input_disks must be two distinct disks, other than output_disk and the "
+                         f"source_disks; got inputs {s.input_disks}, sources {s.source_disks}, output {s.output_disk}")
     for i in disks:
         if not isinstance(i, int) or not 0 <= i < s.n_disks:
-            raise ValueError(f"Scene.input_disks/output_disk must be disk indices in [0, {s.n_disks - 1}], got {i!r}")
+            raise ValueError(f"Scene.input_disks/source_disks/output_disk must be disk indices in "
+                             f"[0, {s.n_disks - 1}], got {i!r}")

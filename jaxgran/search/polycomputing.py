@@ -1,0 +1,236 @@
+"""Polycomputing (the GECCO 2023 authors' exp3): one material that is a NAND gate at two frequencies,
+found by AFPO over continuous stiffnesses and evolved input ports, checkpointed and confirmed.
+
+The genome (`Genome`) is the authors': every disk's stiffness in tenths (`[1, 10]` at 0.1, held as
+integers 10..100, so that it is exact) and the two input disks (any but the output and the sources).
+Their operators (`problem`): a random genome rounds a uniform stiffness to 0.1 and draws distinct
+ports; a mutation (probability 0.75) moves one disk's stiffness by a normal step of std 0.1, rounded
+and clipped, drawn again until it changes, or else moves one port (a or b, evenly) to a free disk; two
+genomes are close when no stiffness differs by more than 2. The objectives (maximised) are minus the
+worst gate error at each frequency (`measurement.gate_errors`); invalid materials get `-inf`.
+AFPO's close-pair rule compares the authors' `nandness`, which their parallel evaluation never sets
+(it stays 0 in every genome they saved), so it always keeps the first genome of the pair; `run` does
+the same (`tiebreak` zeros).
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import time
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from tqdm import tqdm
+
+from jaxgran import evaluation, measurement, plot
+from jaxgran.materials import Materials
+from jaxgran.scene import Scene, preset
+from jaxgran.search import afpo, nsga2, run_folder
+
+TENTHS = 10  # stiffness resolution: 0.1
+
+
+class Genome(NamedTuple):
+    """One material: `tenths [N]` (int32, stiffness times 10) and `inputs [2]` (int32 disk indices)."""
+
+    tenths: jax.Array
+    inputs: jax.Array
+
+
+def problem(scene: Scene) -> afpo.Problem:
+    """The authors' genome operators on `scene`'s sheet (stiffness range `[k_soft, k_stiff]`)."""
+    n = scene.n_disks
+    low, high = round(scene.k_soft * TENTHS), round(scene.k_stiff * TENTHS)
+    reserved = np.zeros(n, bool)
+    reserved[list(scene.source_disks) + [scene.output_disk]] = True
+    disks = jnp.arange(n)
+
+    def free_disk(key, taken):
+        return jax.random.categorical(key, jnp.where(reserved | taken, -jnp.inf, 0.0)).astype(jnp.int32)
+
+    def random(key):
+        k_k, k_a, k_b = jax.random.split(key, 3)
+        tenths = jnp.round(jax.random.uniform(k_k, (n,), minval=scene.k_soft, maxval=scene.k_stiff) * TENTHS)
+        a = free_disk(k_a, jnp.zeros(n, bool))
+        b = free_disk(k_b, disks == a)
+        return Genome(tenths.astype(jnp.int32), jnp.stack([a, b]))
+
+    def mutate(key, g: Genome):
+        k_kind, k_port, k_which, k_step = jax.random.split(key, 4)
+
+        def step(carry):
+            _, k = carry
+            k, k_disk, k_normal = jax.random.split(k, 3)
+            disk = jax.random.randint(k_disk, (), 0, n)
+            value = jnp.clip(jnp.round(g.tenths[disk] + TENTHS * 0.1 * jax.random.normal(k_normal)), low, high)
+            return g.tenths.at[disk].set(value.astype(jnp.int32)), k
+
+        changed = lambda carry: jnp.any(carry[0] != g.tenths)
+        tenths, _ = jax.lax.while_loop(lambda c: ~changed(c), step, step((g.tenths, k_step)))
+        port = free_disk(k_port, (disks == g.inputs[0]) | (disks == g.inputs[1]))
+        inputs = g.inputs.at[jax.random.bernoulli(k_which).astype(jnp.int32)].set(port)
+        stiffness_move = jax.random.uniform(k_kind) < 0.75
+        return Genome(jnp.where(stiffness_move, tenths, g.tenths), jnp.where(stiffness_move, g.inputs, inputs))
+
+    def close(a: Genome, b: Genome):
+        return jnp.all(jnp.abs(a.tenths - b.tenths) <= 2 * TENTHS)
+
+    return afpo.Problem(random, mutate, close)
+
+
+def materials(genomes: Genome) -> Materials:
+    """`Materials` of genomes `[..., N]` (any leading axes, flattened)."""
+    tenths, inputs = np.asarray(genomes.tenths), np.asarray(genomes.inputs)
+    return Materials(tenths.reshape(-1, tenths.shape[-1]) / TENTHS, inputs.reshape(-1, 2).astype(np.int64))
+
+
+def objectives(evaluation, gate: str = "NAND") -> np.ndarray:
+    """Minus the worst gate error at each frequency `[G, F]` (maximised; `-inf` for invalid materials),
+    from an `Evaluation` on a scene with source disks (all four cases)."""
+    errors = measurement.gate_error_stats(evaluation.replica_gains, gate)
+    return np.where(evaluation.valid[:, None] & np.isfinite(errors.worst), -errors.worst, -np.inf)
+
+
+def authors_bests(path: pathlib.Path) -> tuple[Materials, np.ndarray, dict]:
+    """The authors' final bests (`tests/fixtures/gecco2023_bests.json`): their `Materials`, their
+    recorded objectives `[5, 2]` and the file's provenance."""
+    data = json.loads(pathlib.Path(path).read_text())
+    bests = [data["seeds"][s] for s in sorted(data["seeds"], key=int)]
+    m = Materials(np.array([b["stiffness"] for b in bests]), np.array([b["inputs"] for b in bests]))
+    return m, np.array([b["fitnesses"] for b in bests]), data["provenance"]
+
+
+AUTHORS_BESTS = pathlib.Path(__file__).resolve().parents[2] / "tests" / "fixtures" / "gecco2023_bests.json"
+
+
+def default_config(**changes) -> dict:
+    """The authors' exp3 settings: 5 AFPO runs of 100 genomes for 500 generations (the first population
+    included), one NAND per frequency of the gecco2023 preset, each new material measured once (their
+    protocol); the final populations confirmed with `confirm` fresh replicas (seed `confirm_seed`,
+    default seed + 10000). `scene`: Scene field changes to the preset."""
+    config = dict(runs=5, population=100, generations=500, seed=0, gate="NAND", preset="gecco2023", dtype=None,
+                  replicas=1, confirm=8, confirm_seed=None, scene={})
+    unknown = set(changes) - set(config)
+    if unknown:
+        raise ValueError(f"unknown setting(s) {sorted(unknown)}; known: {sorted(config)}")
+    config.update({k: v for k, v in changes.items() if v is not None or k in ("dtype", "confirm_seed")})
+    for name in ("runs", "population", "generations", "replicas"):
+        if not isinstance(config[name], int) or config[name] < 1:
+            raise ValueError(f"{name} must be an integer >= 1, got {config[name]!r}")
+    if config["population"] < 2 or config["confirm"] < 2:
+        raise ValueError("population and confirm must be at least 2")
+    measurement.truth_table(config["gate"])
+    return config
+
+
+def scene_of(config: dict) -> Scene:
+    scene = preset(config["preset"], dtype=config["dtype"], **config["scene"])
+    if not scene.source_disks:
+        raise ValueError(f"polycomputing measures all four cases: the scene needs source disks, preset "
+                         f"{config['preset']!r} has none")
+    return scene
+
+
+def _flat(state: afpo.State) -> dict:
+    return {"/".join(str(getattr(k, "name", getattr(k, "idx", k))) for k in path): np.asarray(leaf)
+            for path, leaf in jax.tree_util.tree_flatten_with_path(state)[0]}
+
+
+def _restore(template: afpo.State, saved: dict) -> afpo.State:
+    paths = list(_flat(template))
+    return jax.tree.unflatten(jax.tree.structure(template), [jnp.asarray(saved[p]) for p in paths])
+
+
+def confirmed(m: Materials, scene: Scene, config: dict):
+    """`(GateErrorStats, Evaluation)` of `m` on `confirm` fresh replicas (replica 0, the search's own run,
+    excluded)."""
+    seed = config["seed"] + 10_000 if config["confirm_seed"] is None else config["confirm_seed"]
+    e = evaluation.evaluate(m, scene, replicas=config["confirm"], seed=seed, first_replica=1)
+    stats = measurement.gate_error_stats(e.replica_gains, config["gate"])
+    return stats, e
+
+
+def run(out: pathlib.Path, config: dict) -> dict:
+    """AFPO runs of `config` (`default_config`) in run folder `out`, resumable after every generation;
+    returns the summary (also `summary.json`; `front.json` the confirmed final fronts; figures)."""
+    with run_folder.hold(out, config) as folder:
+        scene, runs, size = scene_of(config), config["runs"], config["population"]
+        prob = problem(scene)
+        f = len(scene.frequencies)
+        keys = jax.random.split(jax.random.PRNGKey(config["seed"]), runs)
+        states = jax.vmap(lambda k: afpo.init(k, size, prob, f))(keys)
+        ask = jax.jit(jax.vmap(lambda k, s: afpo.ask(k, s, prob)))
+        tell = jax.jit(jax.vmap(lambda k, o, x, s: afpo.tell(k, o, x, s, prob, jnp.zeros_like(x))))
+        saved = folder.load()
+        if saved is not None:
+            states = _restore(states, saved)
+        start = int(np.asarray(states.generation)[0])
+        with tqdm(total=config["generations"], initial=start, desc="AFPO generations") as bar:
+            for g in range(start, config["generations"]):
+                began = time.time()
+                k_ask, k_tell = jnp.moveaxis(jax.vmap(lambda k: jax.random.split(jax.random.fold_in(k, g)))(keys), 1, 0)
+                offspring = ask(k_ask, states)
+                e = evaluation.evaluate(materials(offspring.genomes), scene, replicas=config["replicas"],
+                                        seed=config["seed"])
+                fitness = objectives(e, config["gate"]).reshape(runs, size, f)
+                states = tell(k_tell, offspring, jnp.asarray(fitness), states)
+                folder.append(g, fitness=np.asarray(states.fitness), age=np.asarray(states.age),
+                              offspring_fitness=fitness, seconds=np.float64(time.time() - began))
+                folder.save(**_flat(states))
+                bar.update()
+        return _finish(folder, states, scene, config)
+
+
+def _finish(folder, states: afpo.State, scene: Scene, config: dict) -> dict:
+    """Confirm each run's final front on fitness (age aside), pick each run's best (the smallest
+    confirmed worst error over the frequencies), set them beside the authors' five bests (confirmed
+    alike), and write `front.json`, `summary.json` and the figures."""
+    runs, ws = config["runs"], [format(w, "g") for w in scene.frequencies]
+    fitness = np.asarray(states.fitness)
+    fronts = [nsga2.first_front(fitness[r]) for r in range(runs)]
+    genomes = jax.tree.map(np.asarray, states.genomes)
+    picked = Genome(np.concatenate([genomes.tenths[r, i] for r, i in enumerate(fronts)]),
+                    np.concatenate([genomes.inputs[r, i] for r, i in enumerate(fronts)]))
+    theirs, recorded, provenance = authors_bests(AUTHORS_BESTS)
+    ours = materials(picked)
+    both = Materials(np.concatenate([ours.stiffness, theirs.stiffness]), np.concatenate([ours.inputs, theirs.inputs]))
+    stats, e = confirmed(both, scene, config)
+    per_w = lambda values, i: {w: float(v) if np.isfinite(v) else None for w, v in zip(ws, values[i])}
+    record = lambda i: {"stiffness": both.stiffness[i].tolist(), "inputs": both.inputs[i].tolist(),
+                        "worst_error": per_w(stats.worst, i), "worst_error_sem": per_w(stats.worst_sem, i),
+                        "mean_error": per_w(stats.mean, i), "mean_error_sem": per_w(stats.mean_sem, i),
+                        "valid": bool(e.valid[i]), "chaotic": bool(e.chaotic[i].any())}
+    front, best, start = [], [], 0
+    for r, idx in enumerate(fronts):
+        members = [{**record(start + j), "run": r, "search_worst_error": dict(zip(ws, map(float, -fitness[r, i])))}
+                   for j, i in enumerate(idx)]
+        start += len(idx)
+        front += members
+        best.append(min(members, key=lambda m: max(m["worst_error"].values()) if m["valid"] else np.inf))
+    authors = [{**record(len(ours.stiffness) + s), "seed": s + 1,
+                "recorded_worst_error": dict(zip(ws, map(float, -recorded[s])))} for s in range(len(recorded))]
+    minimax = lambda m: max(m["worst_error"].values()) if m["valid"] else np.inf
+    our_best, their_best = min(best, key=minimax), min(authors, key=minimax)
+    summary = {
+        "runs": runs, "population": config["population"], "generations": config["generations"],
+        "gate": config["gate"], "frequencies": ws, "confirm_replicas": config["confirm"],
+        "best_per_run": best, "authors": authors, "authors_provenance": provenance,
+        "our_best": our_best, "their_best": their_best,
+        "at_least_as_small_on_every_frequency": all(our_best["worst_error"][w] <= their_best["worst_error"][w]
+                                                    for w in ws),
+        "replica_runs": runs * config["population"] * config["generations"] * config["replicas"],
+        "search_seconds": float(sum(entry["seconds"] for entry in folder.log())),
+    }
+    run_folder.write_json(folder.out / "front.json", front)
+    run_folder.write_json(folder.out / "summary.json", summary)
+    for name, m in (("best", our_best), ("authors_best", their_best)):
+        i = next(j for j in range(len(both.stiffness)) if both.stiffness[j].tolist() == m["stiffness"]
+                 and both.inputs[j].tolist() == m["inputs"])
+        sem = e.gains_std[i] / np.sqrt(e.replicas)
+        folder.write(f"{name}.png", lambda file, i=i, sem=sem, m=m: plot.polycomputer(
+            both.stiffness[i], both.inputs[i], e.gains[i], sem, scene, config["gate"], file,
+            f"{name}: worst {config['gate']} error " + ", ".join(f"{m['worst_error'][w]:.2f} at w={w}" for w in ws)))
+    return summary
