@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran import measurement
+from jaxgran import materials, measurement
 
 # Measured on the authors' simulator (github AtoosaParsa/gecco-2022 at 342037e, folder AND-XOR), float64,
 # relaxed positions nudged by 1e-13 D: G11 and G01 at w = 10 of this genome move by percent, G10 by 1e-13.
@@ -31,12 +31,13 @@ def test_replica_zero_is_the_single_trajectory(short, random_genomes):
 
 def test_jitter_is_seeded_by_genome_and_replica(random_genomes):
     scene = jaxgran.physical()
-    bits = random_genomes[:4].astype(np.int8)
-    a = measurement.jitter(bits, scene, 3, 1e-10, seed=0)
-    b = measurement.jitter(bits[::-1], scene, 3, 1e-10, seed=0)[::-1]  # other positions in the batch
+    m = materials.as_materials(random_genomes[:4], scene)
+    reversed_m = materials.Materials(m.stiffness[::-1], m.inputs[::-1])
+    a = measurement.jitter(m, scene, 3, 1e-10, seed=0)
+    b = measurement.jitter(reversed_m, scene, 3, 1e-10, seed=0)[::-1]  # other positions in the batch
     np.testing.assert_array_equal(a, b)
     assert (a[:, 0] == 0).all() and (a[:, :, list(scene.input_disks)] == 0).all()
-    assert not np.array_equal(a, measurement.jitter(bits, scene, 3, 1e-10, seed=1))
+    assert not np.array_equal(a, measurement.jitter(m, scene, 3, 1e-10, seed=1))
     free = np.delete(a[:, 1:], list(scene.input_disks), axis=2)
     np.testing.assert_allclose(free.std(), 1e-10 * scene.diameter, rtol=0.1)
 

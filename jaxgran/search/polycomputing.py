@@ -156,7 +156,7 @@ def confirmed(m: Materials, scene: Scene, config: dict):
 def run(out: pathlib.Path, config: dict) -> dict:
     """AFPO runs of `config` (`default_config`) in run folder `out`, resumable after every generation;
     returns the summary (also `summary.json`; `front.json` the confirmed final fronts; figures)."""
-    with run_folder.hold(out, config) as folder:
+    with run_folder.hold(out, config, may_change=("generations",)) as folder:
         scene, runs, size = scene_of(config), config["runs"], config["population"]
         prob = problem(scene)
         f = len(scene.frequencies)

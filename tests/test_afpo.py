@@ -1,0 +1,142 @@
+"""AFPO in JAX against independent references: pymoo's non-dominated sorting, a plain-Python port of
+the authors' reduction loop, and the authors' genome rules; and the polycomputing run's resume."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+
+import jaxgran
+from jaxgran.search import afpo, polycomputing
+
+SCENE = jaxgran.gecco2023()
+PROBLEM = polycomputing.problem(SCENE)
+
+
+def _population(seed, n, ages=8):
+    rng = np.random.default_rng(seed)
+    genomes = polycomputing.Genome(jnp.asarray(rng.integers(10, 101, (n, 30)), jnp.int32),
+                                   jnp.asarray(np.tile([0, 1], (n, 1)), jnp.int32))
+    return genomes, rng.normal(size=(n, 2)), rng.integers(0, ages, n), np.arange(n)
+
+
+def test_reduction_keeps_every_non_dominated_genome_when_they_fit():
+    """Of 40 genomes reduced to 20, every one on pymoo's first front of (age, -fitness) survives, and the
+    survivors are 20 distinct genomes in their original order."""
+    for seed in range(5):
+        genomes, fitness, age, ids = _population(seed, 40)
+        front = NonDominatedSorting().do(np.column_stack([age, -fitness]), only_non_dominated_front=True)
+        assert len(front) <= 20
+        keep = np.asarray(afpo.reduce(jax.random.PRNGKey(seed), genomes, jnp.asarray(fitness), jnp.zeros((40, 2)),
+                                      jnp.asarray(age), jnp.asarray(ids), 20, PROBLEM))
+        assert len(set(keep)) == 20 and (np.diff(keep) > 0).all()
+        assert set(front) <= set(keep.tolist())
+
+
+def _reference_reduce(rng, tenths, fitness, age, ids, size):
+    """The authors' reducePopulation, in plain Python: random pairs, the dominated one removed; when
+    the front is crowded, a close pair (every stiffness within 2) drops the second (their tiebreak is
+    always equal), and after 2*size draws any pair drops its second."""
+    def dominates(i, j):
+        if age[i] > age[j] or (fitness[i] < fitness[j]).any():
+            return False
+        return age[i] < age[j] or (fitness[i] > fitness[j]).any() or ids[i] < ids[j]
+
+    alive = list(range(len(age)))
+    crowded = sum(not any(dominates(j, i) for j in alive if j != i) for i in alive) > size
+    count = 0
+    while len(alive) > size:
+        count += 1
+        a, b = rng.choice(len(alive), 2, replace=False)
+        i, j = alive[a], alive[b]
+        if dominates(i, j):
+            alive.remove(j)
+        elif dominates(j, i):
+            alive.remove(i)
+        elif crowded and (np.abs(tenths[i] - tenths[j]) <= 20).all():
+            alive.remove(j)
+        elif crowded and count > 2 * size:
+            alive.remove(j)
+    return alive
+
+
+@pytest.mark.parametrize("ages", [8, 1])  # a typical population; one with every age equal and a crowded front
+def test_reduction_survival_matches_the_authors_loop(ages):
+    """Each genome's survival frequency over 300 reductions, ours against the plain-Python port of theirs,
+    agrees within 5 standard errors of a frequency (with one age the front is crowded: the close-pair
+    and the 2*size rules decide)."""
+    n, size, trials = 16, 8, 300
+    genomes, fitness, age, ids = _population(7, n, ages)
+    genomes = genomes._replace(tenths=genomes.tenths // 4 + 40)  # stiffnesses close enough to meet the rule
+    if ages == 1:
+        fitness = np.column_stack([fitness[:, 0], -fitness[:, 0]])  # all mutually non-dominated
+    reduce = jax.jit(jax.vmap(lambda k: afpo.reduce(k, genomes, jnp.asarray(fitness), jnp.zeros((n, 2)),
+                                                    jnp.asarray(age), jnp.asarray(ids), size, PROBLEM)))
+    ours = np.zeros(n)
+    for keep in np.asarray(reduce(jax.random.split(jax.random.PRNGKey(0), trials))):
+        ours[keep] += 1 / trials
+    rng, theirs = np.random.default_rng(0), np.zeros(n)
+    for _ in range(trials):
+        theirs[_reference_reduce(rng, np.asarray(genomes.tenths), fitness, age, ids, size)] += 1 / trials
+    spread = np.sqrt(np.maximum(theirs * (1 - theirs), 0.25 / trials) * 2 / trials)
+    assert (np.abs(ours - theirs) <= 5 * spread).all(), (ours, theirs)
+
+
+def test_ask_children_age_with_their_parents_and_one_newcomer():
+    state = afpo.init(jax.random.PRNGKey(0), 10, PROBLEM, 2)
+    first = afpo.ask(jax.random.PRNGKey(1), state, PROBLEM)
+    np.testing.assert_array_equal(first.ids, np.arange(10))
+    state = afpo.tell(jax.random.PRNGKey(2), first, jnp.asarray(np.random.default_rng(0).normal(size=(10, 2))),
+                      state, PROBLEM)
+    state = state._replace(age=jnp.arange(10, dtype=jnp.int32))
+    children = afpo.ask(jax.random.PRNGKey(3), state, PROBLEM)
+    assert children.age[-1] == 0 and set(np.asarray(children.age[:-1]).tolist()) <= set(range(1, 11))
+    np.testing.assert_array_equal(children.ids, np.arange(10, 20))
+    told = afpo.tell(jax.random.PRNGKey(4), children, jnp.zeros((10, 2)), state, PROBLEM)
+    assert told.age.shape == (10,) and int(told.next_id) == 20 and int(told.generation) == 2
+
+
+def test_genomes_follow_the_authors_rules():
+    """Random genomes: stiffness 1.0..10.0 at 0.1, ports distinct and never the source or the output.
+    Mutations: 75 % move exactly one stiffness (by a nonzero step, within [1, 10]), the others exactly one
+    port (to a legal free disk), a and b evenly."""
+    keys = jax.random.split(jax.random.PRNGKey(5), 4000)
+    g = jax.vmap(PROBLEM.random)(keys)
+    tenths, ports = np.asarray(g.tenths), np.asarray(g.inputs)
+    assert tenths.min() >= 10 and tenths.max() <= 100 and len(np.unique(tenths)) == 91
+    assert (ports[:, 0] != ports[:, 1]).all() and not np.isin(ports, [3, 27]).any()
+    child = jax.vmap(PROBLEM.mutate)(jax.random.split(jax.random.PRNGKey(6), 4000), g)
+    moved_k = (np.asarray(child.tenths) != tenths).sum(1)
+    moved_p = (np.asarray(child.inputs) != ports).sum(1)
+    assert ((moved_k == 1) ^ (moved_p == 1)).all() and (moved_k + moved_p == 1).all()
+    assert abs((moved_k == 1).mean() - 0.75) < 0.03
+    assert abs((np.asarray(child.inputs)[:, 0] != ports[:, 0]).mean() - 0.125) < 0.02
+    c = np.asarray(child.inputs)
+    assert (c[:, 0] != c[:, 1]).all() and not np.isin(c, [3, 27]).any()
+    assert np.asarray(child.tenths).min() >= 10 and np.asarray(child.tenths).max() <= 100
+
+
+def test_best_is_the_authors_scan():
+    """`findBestGenome`: the first genome, replaced by any later one strictly better in every objective."""
+    fitness = jnp.array([[0.0, 0.0], [1.0, -1.0], [0.5, 0.5], [0.6, 0.5], [0.7, 0.6]])
+    state = afpo.State(None, fitness, fitness, jnp.zeros(5, jnp.int32), jnp.arange(5), jnp.int32(5), jnp.int32(1))
+    assert int(afpo.best(state)) == 4
+    assert int(afpo.best(state._replace(fitness=fitness[:4]))) == 2
+
+
+def test_polycomputing_run_resumes_and_extends_bit_for_bit(tmp_path):
+    """Two generations, then extended to three, end in the state a straight three-generation run reaches."""
+    config = polycomputing.default_config(runs=2, population=4, generations=2, confirm=2,
+                                          scene={"steps": 1000, "record_start": 500})
+    polycomputing.run(tmp_path / "a", config)
+    summary = polycomputing.run(tmp_path / "a", {**config, "generations": 3})
+    straight = polycomputing.run(tmp_path / "b", {**config, "generations": 3})
+    with np.load(tmp_path / "a" / "checkpoint.npz") as a, np.load(tmp_path / "b" / "checkpoint.npz") as b:
+        assert a.files == b.files and all(np.array_equal(a[k], b[k]) for k in a.files)
+    assert summary == {**straight, "search_seconds": summary["search_seconds"]}
+    assert len(summary["best_per_run"]) == 2 and len(summary["authors"]) == 5
+    front = json.loads((tmp_path / "a" / "front.json").read_text())
+    assert all(m["worst_error"]["10"] is None or 0 <= m["worst_error"]["10"] <= 1.5 for m in front)
