@@ -234,14 +234,16 @@ def wider_tables(scene: Scene) -> list[Scene]:
             scene.replace(candidate_shells=None)]
 
 
-def drive(m: Materials, positions: np.ndarray, plan: measurement.DrivePlan, scene: Scene,
+def drive(population, positions: np.ndarray, plan: measurement.DrivePlan, scene: Scene,
           n_devices: int | None = None) -> Runs:
-    """The runs of `plan` (`T` of them) for each of `G` `Materials`, with the exact fallback.
+    """The runs of `plan` (`T` of them) for each of `G` materials (`Materials`, or binary genomes), with
+    the exact fallback.
 
     Starting `positions [G, N, 2]`, or `[G, T, N, 2]` to start each run elsewhere (the replicas). Runs the guarded search could not prove complete are run again over a wider table
     (`wider_tables`), in calls over those runs only, until one is proven.
     """
     n_dev = _device_count(n_devices)
+    m = materials.as_materials(population, scene)
     g, t = len(m.stiffness), len(plan.w)
     positions = np.asarray(positions, np.float64)
     if positions.ndim == 3:

@@ -179,3 +179,25 @@ def test_authors_bests_fixture_reads_back():
     m, recorded, provenance = polycomputing.authors_bests(FIXTURE)
     assert m.stiffness.shape == (5, 30) and provenance["commit"].startswith("42c9840")
     assert ((m.stiffness * 10) % 1 == 0).all() and (recorded <= 0).all()
+
+
+def test_error_objective_gradient_matches_finite_differences():
+    """The smooth pair rule's minus mean NAND error at each tone: its value is `evaluate`'s (unrounded),
+    and its gradient in the stiffness fractions matches central differences (float64, step 1e-5) along
+    two random directions."""
+    from jaxgran.search import gradient
+
+    scene = jaxgran.gecco2023(pair_rule="harmonic", input_disks=(11, 26), steps=1200, record_start=600)
+    s = np.random.default_rng(3).uniform(0.2, 0.8, (1, 30))
+    m = materials.Materials(1 + 9 * s, np.array([[11, 26]]))
+    e = jaxgran.evaluate(m, scene, replicas=1)
+    expected = -measurement.gate_errors(e.replica_gains[:, 0], "NAND", None).mean
+    grad_fn = gradient.scalarised_grad_fn(scene, ("NAND", "NAND"), measure="error", remat=None)
+    weights = np.array([[0.5, 0.5]])
+    out, grad = grad_fn(s, weights)
+    np.testing.assert_allclose(np.asarray(out.value), expected, rtol=1e-9)
+    f = lambda x: float(np.sum(weights * np.asarray(gradient.objectives(x, scene, ("NAND", "NAND"), measure="error").value)))
+    for direction in np.random.default_rng(4).normal(size=(2, 1, 30)):
+        h = 1e-5
+        fd = (f(s + h * direction) - f(s - h * direction)) / (2 * h)
+        np.testing.assert_allclose(float(np.sum(np.asarray(grad) * direction)), fd, rtol=1e-5)

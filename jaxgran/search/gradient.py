@@ -19,7 +19,9 @@ Differentiable objectives (`objective_fn`), for the physical contact model:
   gradient miss a contact and the optimiser is told (the final designs are re-evaluated exactly).
 - Objectives: the gain ratios of `measurement.gateness` at each tone, as logarithms by default
   (`log=True`): scalarising log-objectives weighs relative changes, and one objective near 0 or very
-  large does not swamp the other.
+  large does not swamp the other. Or (`measure="error"`, for scenes with source disks: all four cases)
+  minus the mean gate error at each tone, unrounded (`measurement.gate_errors` with `decimals=None`: the
+  authors' rounding has no gradient).
 """
 
 from __future__ import annotations
@@ -69,11 +71,20 @@ class RelaxedObjectives(NamedTuple):
     ok: Array
 
 
-def objective_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True,
-                 remat: int = 100) -> Callable[[Array], RelaxedObjectives]:
-    """`f(s [B, N]) -> RelaxedObjectives`: the gain-ratio objectives of `functions` (one per tone of
-    `Scene.frequencies`) of continuous materials, differentiable in `s` (`jax.grad` of a scalar of it).
+MEASURES = ("ratio", "error")
+
+
+def objective_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True, remat: int = 100,
+                 measure: str = "ratio") -> Callable[[Array], RelaxedObjectives]:
+    """`f(s [B, N]) -> RelaxedObjectives`: the objectives of `functions` (one per tone of
+    `Scene.frequencies`) of continuous materials at the scene's ports, differentiable in `s` (`jax.grad`
+    of a scalar of it): gain ratios (`measure="ratio"`, logarithms when `log`), or minus the mean gate
+    error over the four cases (`"error"`, which needs source disks; `log` unused).
     """
+    if measure not in MEASURES:
+        raise ValueError(f"measure must be one of {MEASURES}, got {measure!r}")
+    if measure == "error" and not scene.source_disks:
+        raise ValueError("measure='error' reads all four cases: the scene needs source disks (gecco2023)")
     if scene.contact_model != "physical":
         raise ValueError("gradients are defined for the physical contact model (gecco2022's Verlet lists "
                          f"are discrete events), got contact_model={scene.contact_model!r}")
@@ -93,18 +104,24 @@ def objective_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True,
         out = run(rep(r), physics.stiffness(rep(s), scene), tile(w), tile(amplitudes), tile(bin0))
         magnitude = measurement.interpolate(physics.batch_first(out.bins[0]).reshape(b, n_runs, 2), fraction[:, 0],
                                             scene.window)
-        gains = measurement.gains(magnitude.reshape(b, len(scene.frequencies), len(measurement.DRIVEN)), scene)
-        value = jnp.stack([measurement.gateness(gains[:, i], g) for i, g in enumerate(functions)], axis=-1)
+        cases = measurement.measured_cases(scene)
+        gains = measurement.gains(magnitude.reshape(b, len(scene.frequencies), len(cases)), scene)
         ok = (sound & out.finite.reshape(b, n_runs).all(-1)
               & ~out.contacts.unproven.reshape(b, n_runs).any(-1))
+        if measure == "error":
+            value = jnp.stack([-measurement.gate_errors(gains[:, i], g, None).mean for i, g in enumerate(functions)], -1)
+            return RelaxedObjectives(value, ok)
+        driven = gains[..., len(cases) - len(measurement.DRIVEN):]
+        value = jnp.stack([measurement.gateness(driven[:, i], g) for i, g in enumerate(functions)], axis=-1)
         return RelaxedObjectives(jnp.log(value) if log else value, ok)
 
     return f
 
 
-def scalarised_grad_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True, remat: int = 100):
+def scalarised_grad_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True, remat: int = 100,
+                       measure: str = "ratio"):
     """Jitted `(s [B, N], weights [B, M]) -> (objectives RelaxedObjectives, d(sum_b w_b . f_b)/ds [B, N])`."""
-    f = objective_fn(scene, functions, log, remat)
+    f = objective_fn(scene, functions, log, remat, measure)
 
     def total(s, weights):
         out = f(s)
@@ -118,14 +135,14 @@ def scalarised_grad_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True,
     return value_and_grad
 
 
-@functools.partial(jax.jit, static_argnums=(1, 2, 3))
-def _objectives(s, scene, functions, log):
-    return objective_fn(scene, functions, log, remat=None)(s)
+@functools.partial(jax.jit, static_argnums=(1, 2, 3, 4))
+def _objectives(s, scene, functions, log, measure):
+    return objective_fn(scene, functions, log, remat=None, measure=measure)(s)
 
 
-def objectives(s, scene: Scene, functions=("AND", "XOR"), log: bool = True) -> RelaxedObjectives:
+def objectives(s, scene: Scene, functions=("AND", "XOR"), log: bool = True, measure: str = "ratio") -> RelaxedObjectives:
     """Forward-only relaxed objectives of `s [B, N]` (no tape), jitted."""
-    return _objectives(jnp.asarray(s), scene, tuple(functions), log)
+    return _objectives(jnp.asarray(s), scene, tuple(functions), log, measure)
 
 
 # ---- the optimiser -------------------------------------------------------------------------------

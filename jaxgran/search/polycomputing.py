@@ -40,8 +40,9 @@ class Genome(NamedTuple):
     inputs: jax.Array
 
 
-def problem(scene: Scene) -> afpo.Problem:
-    """The authors' genome operators on `scene`'s sheet (stiffness range `[k_soft, k_stiff]`)."""
+def problem(scene: Scene, move_ports: bool = True) -> afpo.Problem:
+    """The authors' genome operators on `scene`'s sheet (stiffness range `[k_soft, k_stiff]`);
+    `move_ports=False` keeps every genome at the scene's `input_disks` (every mutation moves a stiffness)."""
     n = scene.n_disks
     low, high = round(scene.k_soft * TENTHS), round(scene.k_stiff * TENTHS)
     reserved = np.zeros(n, bool)
@@ -56,7 +57,8 @@ def problem(scene: Scene) -> afpo.Problem:
         tenths = jnp.round(jax.random.uniform(k_k, (n,), minval=scene.k_soft, maxval=scene.k_stiff) * TENTHS)
         a = free_disk(k_a, jnp.zeros(n, bool))
         b = free_disk(k_b, disks == a)
-        return Genome(tenths.astype(jnp.int32), jnp.stack([a, b]))
+        ports = jnp.stack([a, b]) if move_ports else jnp.asarray(scene.input_disks, jnp.int32)
+        return Genome(tenths.astype(jnp.int32), ports)
 
     def mutate(key, g: Genome):
         k_kind, k_port, k_which, k_step = jax.random.split(key, 4)
@@ -72,7 +74,7 @@ def problem(scene: Scene) -> afpo.Problem:
         tenths, _ = jax.lax.while_loop(lambda c: ~changed(c), step, step((g.tenths, k_step)))
         port = free_disk(k_port, (disks == g.inputs[0]) | (disks == g.inputs[1]))
         inputs = g.inputs.at[jax.random.bernoulli(k_which).astype(jnp.int32)].set(port)
-        stiffness_move = jax.random.uniform(k_kind) < 0.75
+        stiffness_move = (jax.random.uniform(k_kind) < 0.75) | (not move_ports)
         return Genome(jnp.where(stiffness_move, tenths, g.tenths), jnp.where(stiffness_move, g.inputs, inputs))
 
     def close(a: Genome, b: Genome):
