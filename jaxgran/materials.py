@@ -78,7 +78,8 @@ def as_materials(population, scene: Scene) -> Materials:
 
 def fractions(m: Materials, scene: Scene) -> np.ndarray:
     """Each disk's stiffness fraction of the scene's range `[G, N]` (0: `k_soft`, 1: `k_stiff`; exact at
-    both ends), the variable of `physics.stiffness`."""
+    both ends), the variable of `physics.stiffness`. With `k_soft == k_stiff` every disk is the same
+    material (fraction 0), so no pair is "mixed" (`k_mix` applies between different disks only)."""
     span = scene.k_stiff - scene.k_soft
     return (m.stiffness - scene.k_soft) / (span if span > 0 else 1.0)
 
