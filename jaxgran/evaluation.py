@@ -196,7 +196,7 @@ def relax(population, scene: Scene | None = None, n_devices: int | None = None):
     """
     scene = Scene() if scene is None else scene
     config.require_dtype(scene)
-    s = materials.fractions(materials.as_materials(population, scene), scene).astype(scene.dtype)
+    s = materials.fractions(population, scene).astype(scene.dtype)
     n_dev = _device_count(n_devices)
     call = lambda sc: (lambda s: _relax_batch(s, sc, n_dev))
     relaxed, matrices = _blocks(call(scene), [s], per_device(RELAX_CHUNK, scene), n_dev)
@@ -249,7 +249,7 @@ def drive(population, positions: np.ndarray, plan: measurement.DrivePlan, scene:
     if positions.ndim == 3:
         positions = np.repeat(positions[:, None], t, axis=1)
     per_run = lambda a: np.broadcast_to(a, (g,) + a.shape).reshape((g * t,) + a.shape[1:])
-    items = [np.repeat(materials.fractions(m, scene).astype(scene.dtype), t, axis=0),
+    items = [np.repeat(materials.fractions(population, scene).astype(scene.dtype), t, axis=0),
              np.repeat(materials.ports(m, scene).astype(np.int32), t, axis=0), positions.reshape(g * t, -1, 2),
              per_run(plan.w), per_run(plan.amplitudes), per_run(plan.bin0)]
     call = lambda sc: (lambda *a: _drive_batch(*a, sc, n_dev))
@@ -280,19 +280,20 @@ def replica_settings(scene: Scene, replicas: int | None = None, jitter: float | 
     return int(replicas), float(jitter)
 
 
-def replica_runs(m: Materials, relaxed_positions: np.ndarray, plan: measurement.DrivePlan, scene: Scene,
+def replica_runs(population, relaxed_positions: np.ndarray, plan: measurement.DrivePlan, scene: Scene,
                  replicas: int, jitter: float, seed: int, n_devices: int | None = None, first_replica=0):
-    """The runs of `plan`, `replicas` times per `Materials` from the relaxed state plus its jitter
+    """The runs of `plan`, `replicas` times per material (`Materials`, or binary genomes) from the
+    relaxed state plus its jitter
     (replicas `first_replica, ...`: an int, or one per material `[G]`; `measurement.jitter`).
 
     Returns `(outputs [G, R, T, F], Runs with [G, R*T, ...] fields)`: outputs are the interpolated
     spectra at each run's tones, replica-major."""
     replicas, jitter = replica_settings(scene, replicas, jitter)
-    g, t = len(m.stiffness), len(plan.w)
-    start = relaxed_positions[:, None] + measurement.jitter(m, scene, replicas, jitter, seed, first_replica)
+    g, t = len(relaxed_positions), len(plan.w)
+    start = relaxed_positions[:, None] + measurement.jitter(population, scene, replicas, jitter, seed, first_replica)
     start = np.repeat(start, t, axis=1)  # [G, R*T, N, 2], replica-major
     tiled = measurement.DrivePlan(*[np.tile(a, (replicas,) + (1,) * (a.ndim - 1)) for a in plan])
-    runs = drive(m, start, tiled, scene, n_devices)
+    runs = drive(population, start, tiled, scene, n_devices)
     outputs = np.asarray(measurement.interpolate(runs.bins, tiled.fraction, scene.window))
     return outputs.reshape(g, replicas, t, -1), runs
 
@@ -318,9 +319,10 @@ def evaluate(population, scene: Scene | None = None, n_devices: int | None = Non
     m = materials.as_materials(population, scene)
     replicas, jitter = replica_settings(scene, replicas, jitter)
     check_memory(scene, len(m.stiffness), n_devices)
-    relaxed, freqs = relax(m, scene, n_devices)
+    relaxed, freqs = relax(population, scene, n_devices)
     plan = measurement.drive_plan(scene)
-    outputs, runs = replica_runs(m, relaxed.position, plan, scene, replicas, jitter, seed, n_devices, first_replica)
+    outputs, runs = replica_runs(population, relaxed.position, plan, scene, replicas, jitter, seed, n_devices,
+                                 first_replica)
     g, f, c = len(m.stiffness), len(scene.frequencies), len(measurement.measured_cases(scene))
     replica_gains = measurement.gains(outputs.reshape(g, replicas, f, c), scene)
     stats = measurement.replica_summary(replica_gains, 1, measurement.chaos_floor(scene, jitter))
@@ -333,7 +335,7 @@ def evaluate(population, scene: Scene | None = None, n_devices: int | None = Non
     stable = np.asarray(spectra.stable(freqs))
     resolved = runs.resolved.all(-1)
     valid = np.asarray(relaxed.converged) & stable & finite & resolved & objectives_ok
-    return Evaluation(materials.binary_genomes(m, scene), m, and_, xor_,
+    return Evaluation(materials.binary_genomes(population, scene), m, and_, xor_,
                       measurement.gateness_sem(replica_gains[:, :, 0, driven], "AND"),
                       measurement.gateness_sem(replica_gains[:, :, -1, driven], "XOR"), stats.mean, stats.std,
                       replica_gains, stats.chaotic, replicas, band, np.asarray(freqs), stable, relaxed, finite, resolved,

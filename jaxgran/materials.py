@@ -76,20 +76,26 @@ def as_materials(population, scene: Scene) -> Materials:
     return Materials(np.where(bits == 1, scene.k_stiff, scene.k_soft), np.tile(scene.input_disks, (len(bits), 1)))
 
 
-def fractions(m: Materials, scene: Scene) -> np.ndarray:
-    """Each disk's stiffness fraction of the scene's range `[G, N]` (0: `k_soft`, 1: `k_stiff`; exact at
-    both ends), the variable of `physics.stiffness`. With `k_soft == k_stiff` every disk is the same
-    material (fraction 0), so no pair is "mixed" (`k_mix` applies between different disks only)."""
+def fractions(population, scene: Scene) -> np.ndarray:
+    """Each disk's stiffness fraction of the scene's range `[G, N]` (0: `k_soft`, 1: `k_stiff`), the
+    variable of `physics.stiffness`: a binary genome's bits (so that soft and stiff stay two materials
+    even where `k_soft == k_stiff`, as the pair table has it), or of `Materials`, `(k - k_soft) /
+    (k_stiff - k_soft)` (exact at both ends; 0 when the range is one value)."""
+    if not isinstance(population, Materials):
+        return as_genomes(population, scene).astype(np.float64)
     span = scene.k_stiff - scene.k_soft
-    return (m.stiffness - scene.k_soft) / (span if span > 0 else 1.0)
+    return (population.stiffness - scene.k_soft) / (span if span > 0 else 1.0)
 
 
-def binary_genomes(m: Materials, scene: Scene) -> np.ndarray | None:
-    """int8 bits `[G, N]` when every material is a binary genome at the scene's ports, else None."""
-    binary = np.isin(m.stiffness, (scene.k_soft, scene.k_stiff)).all()
-    if not binary or not (m.inputs == np.asarray(scene.input_disks)).all():
+def binary_genomes(population, scene: Scene) -> np.ndarray | None:
+    """int8 bits `[G, N]`: the genomes given, or of `Materials` when every one is a binary genome at the
+    scene's ports; else None."""
+    if not isinstance(population, Materials):
+        return as_genomes(population, scene)
+    binary = np.isin(population.stiffness, (scene.k_soft, scene.k_stiff)).all()
+    if not binary or not (population.inputs == np.asarray(scene.input_disks)).all():
         return None
-    return (m.stiffness == scene.k_stiff).astype(np.int8)
+    return (population.stiffness == scene.k_stiff).astype(np.int8)
 
 
 def ports(m: Materials, scene: Scene) -> np.ndarray:
@@ -97,10 +103,12 @@ def ports(m: Materials, scene: Scene) -> np.ndarray:
     return np.concatenate([m.inputs, np.tile(np.array(scene.source_disks, np.int64), (len(m.inputs), 1))], axis=1)
 
 
-def key(m: Materials, i: int, scene: Scene) -> list[int]:
-    """Words that name material `i` (its replicas' noise is seeded by them): a binary genome at the scene's
-    ports, its packed bits (the paper's search); otherwise its stiffnesses' float64 words and its ports."""
-    k, inputs = m.stiffness[i], m.inputs[i]
-    if np.isin(k, (scene.k_soft, scene.k_stiff)).all() and (inputs == np.asarray(scene.input_disks)).all():
-        return np.packbits((k == scene.k_stiff).astype(np.uint8)).tolist()
-    return np.ascontiguousarray(k).view(np.uint32).tolist() + [int(p) for p in inputs]
+def keys(population, scene: Scene) -> list[list[int]]:
+    """Words that name each material (its replicas' noise is seeded by them): a binary genome at the
+    scene's ports, its packed bits (the paper's search); otherwise its stiffnesses' float64 words and
+    its ports."""
+    bits = binary_genomes(population, scene)
+    if bits is not None:
+        return [np.packbits(b.astype(np.uint8)).tolist() for b in bits]
+    return [np.ascontiguousarray(k).view(np.uint32).tolist() + [int(p) for p in inputs]
+            for k, inputs in zip(population.stiffness, population.inputs)]

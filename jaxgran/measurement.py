@@ -238,24 +238,25 @@ JITTER = {"float64": 1e-10, "float32": 1e-6}  # default replica jitter in disk d
 CHAOS_FACTOR = 1e3  # a case is chaotic when its replicas spread by more than this times `chaos_floor`
 
 
-def jitter(m, scene: Scene, replicas: int, size: float, seed: int, first=0) -> np.ndarray:
+def jitter(population, scene: Scene, replicas: int, size: float, seed: int, first=0) -> np.ndarray:
     """Initial displacements `[G, R, N, 2]` (float64) of replicas `first, ..., first + R - 1` of each
-    of the `Materials` `m` (`first`: an int, or one per material `[G]`), from the relaxed state.
+    material (`Materials`, or binary genomes; `first`: an int, or one per material `[G]`), from the
+    relaxed state.
 
     Every disk but the driven ones (inputs and sources) is displaced by normal noise of std
     `size * D` per component; replica 0 is never displaced. The noise of replica `r` of a material is
-    drawn from `SeedSequence([seed, r, N, *materials.key])` (a binary genome's key: its packed bits):
+    drawn from `SeedSequence([seed, r, N, *materials.keys])` (a binary genome's key: its packed bits):
     the same material gets the same replicas wherever, and in whatever batch, it is evaluated, and a
     search can add replicas to a material later.
     """
+    m = materials.as_materials(population, scene)
     g, n = m.stiffness.shape
     first = np.broadcast_to(np.asarray(first, int), (g,))
     out = np.zeros((g, replicas, n, 2))
     driven = materials.ports(m, scene)
-    for i in range(g):
+    for i, words in enumerate(materials.keys(population, scene)):
         free = np.ones(n, bool)
         free[driven[i]] = False
-        words = materials.key(m, i, scene)
         for j, r in enumerate(range(first[i], first[i] + replicas)):
             if r > 0:
                 rng = np.random.default_rng(np.random.SeedSequence([seed, r, n] + words))

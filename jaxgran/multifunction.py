@@ -66,8 +66,8 @@ def respond(genomes, scene: Scene | None = None, frequencies=None, drive: str = 
     plan = measurement.drive_plan(scene, drive)
     m = materials.as_materials(genomes, scene)
     replicas, jitter = evaluation.replica_settings(scene, replicas, jitter)
-    relaxed, freqs = evaluation.relax(m, scene, n_devices)
-    out, runs = evaluation.replica_runs(m, relaxed.position, plan, scene, replicas, jitter, seed, n_devices,
+    relaxed, freqs = evaluation.relax(genomes, scene, n_devices)
+    out, runs = evaluation.replica_runs(genomes, relaxed.position, plan, scene, replicas, jitter, seed, n_devices,
                                         first_replica)
     g, f, c = len(m.stiffness), len(scene.frequencies), len(measurement.measured_cases(scene))
     # superposed: one run per case, read at every tone, [G, R, case, tone]; sequential: runs (tone, case)
@@ -80,7 +80,8 @@ def respond(genomes, scene: Scene | None = None, frequencies=None, drive: str = 
     finite = runs.finite.all(-1)
     valid = (relaxed.converged & np.asarray(spectra.stable(freqs)) & finite & runs.resolved.all(-1)
              & np.isfinite(per_case).all((1, 2, 3)))
-    return Response(materials.binary_genomes(m, scene), m, np.array(scene.frequencies), drive, stats.mean, stats.std, per_case,
+    return Response(materials.binary_genomes(genomes, scene), m, np.array(scene.frequencies), drive, stats.mean,
+                    stats.std, per_case,
                     relaxed.converged, finite, runs.exact_fallback.any(-1), valid)
 
 
@@ -120,10 +121,10 @@ def traces(genome, scene: Scene | None = None, frequencies=None, drive: str = "s
     scene = _scene_with(Scene() if scene is None else scene, frequencies)
     plan = measurement.drive_plan(scene, drive, CASES)
     m = materials.as_materials(genome, scene)
-    relaxed, _ = evaluation.relax(m, scene)
+    relaxed, _ = evaluation.relax(genome, scene)
     n_runs = len(plan.w)
     r0 = np.repeat(relaxed.position[0][..., None], n_runs, -1)
-    s = materials.fractions(m, scene)[0]
+    s = materials.fractions(genome, scene)[0]
     k = physics.stiffness(np.repeat(s[:, None], n_runs, -1).astype(scene.dtype), scene)
     ports = np.repeat(materials.ports(m, scene)[0][:, None], n_runs, -1)
     out = physics.drive_fn(scene.replace(candidate_shells=None), record=True)(

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran import materials, physics, spectra
+from jaxgran import physics, spectra
 from jaxgran.evaluation import relax
 
 ATOL = {"float64": 1e-13, "float32": 1e-5}  # of relaxed positions, in a differently compiled loop
@@ -83,8 +83,8 @@ def test_default_fire_converges_to_minima_at_every_stiffness_ratio(ratio, paper_
     assert relaxed.steps[-1] == paper_all_stiff_steps
     assert np.asarray(spectra.stable(frequencies)).all()
     # the residual again, independently: -grad of the energy over every pair (jax-md soft_sphere)
-    s = materials.fractions(materials.as_materials(GENOMES, scene), scene)  # the materials FIRE relaxed
-    first = physics.batch_first(physics.stiffness(s.T, scene))
+    k = physics.stiffness(GENOMES.T.astype(float), scene)
+    first = physics.batch_first(k)
     gradient = jax.jit(jax.vmap(jax.grad(physics.energy_fn(scene))))(jnp.asarray(relaxed.position), first)
     residual = np.abs(np.asarray(gradient)).sum(axis=(1, 2))
     np.testing.assert_allclose(residual, relaxed.residual, rtol=0.02)
