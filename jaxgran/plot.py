@@ -25,25 +25,50 @@ def progress(objectives: np.ndarray, labels, path) -> None:
         ax.set_xlabel("generation")
         ax.set_ylabel(f"best {label}")
         ax.set_title(f"mean ± std over {best.shape[1]} runs", fontsize=9)
-    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1)  # nothing cut at the edges
+    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1, format="png")  # nothing cut at the edges
     plt.close(fig)
 
 
-def fronts(objectives: np.ndarray, labels, path) -> None:
+def population_progress(objectives: np.ndarray, labels, path) -> None:
+    """Fig. 3a as the paper draws it: each run's population mean (over its valid members) of each
+    objective per generation, then the mean and std of those over the runs, one panel per objective.
+
+    objectives: `[generations + 1, runs, population, M]` (`-inf` for invalid individuals); `labels [M]`.
+    """
+    ok = np.isfinite(objectives).all(-1, keepdims=True)
+    mean = np.where(ok, objectives, 0).sum(2) / np.maximum(ok.sum(2), 1)  # [G, runs, M]
+    gens = np.arange(len(mean))
+    m = mean.shape[-1]
+    fig, axes = plt.subplots(m, 1, figsize=(6, 2.6 * m), constrained_layout=True, squeeze=False)
+    for i, (ax, label) in enumerate(zip(axes[:, 0], labels)):
+        mu, sd = mean[..., i].mean(1), mean[..., i].std(1, ddof=1) if mean.shape[1] > 1 else 0 * mean[:, 0, i]
+        ax.plot(gens, mu, color="C0")
+        ax.fill_between(gens, mu - sd, mu + sd, color="C0", alpha=0.25)
+        ax.set_xlabel("generation")
+        ax.set_ylabel(f"population mean\n{label}")
+    axes[0, 0].set_title(f"mean ± std over {mean.shape[1]} runs", fontsize=9)
+    fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.1, format="png")
+    plt.close(fig)
+
+
+def fronts(objectives: np.ndarray, labels, path, chosen=None) -> None:
     """Fig. 3b: one run's population at the first, middle and last generation, in its first two
-    objectives. `objectives [G+1, mu, M]`, `labels [M]`."""
+    objectives. `objectives [G+1, mu, M]`, `labels [M]`; `chosen`: a point `(x, y)` marked as the
+    paper's magenta square."""
     fig, ax = plt.subplots(figsize=(5, 4.2), constrained_layout=True)
     last = len(objectives) - 1
     for g, marker in ((0, "o"), (last // 2, "s"), (last, "^")):
         f = objectives[g][np.isfinite(objectives[g]).all(-1)]
         ax.scatter(f[:, 0], f[:, 1], marker=marker, alpha=0.7, label=f"generation {g}")
+    if chosen is not None:
+        ax.scatter(*chosen, marker="s", s=90, facecolors="none", edgecolors="magenta", linewidths=2, label="chosen")
     ax.set_xlabel(labels[0])
     ax.set_ylabel(labels[1])
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.legend()
     ax.set_title("population of run 0")
-    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1)  # nothing cut at the edges
+    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1, format="png")  # nothing cut at the edges
     plt.close(fig)
 
 
@@ -75,7 +100,7 @@ def confirmed_front(front: list, names, labels, path) -> None:
                  + (f"; {invalid} invalid when confirmed" if invalid else ""), fontsize=8)
     if runs:
         ax.legend(fontsize=7)
-    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1)
+    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1, format="png")
     plt.close(fig)
 
 
@@ -98,12 +123,16 @@ def draw_material(ax, genome: str, scene: Scene, title: str = "") -> None:
     ax.set_title(title, fontsize=8)
 
 
-def pareto_configs(front: list, names, scene: Scene, path, limit: int = 12) -> None:
+def pareto_configs(front: list, names, scene: Scene, path, limit: int = 12, marks: dict | None = None) -> None:
     """Fig. 4: the final front's materials (records with `run`, `genome` and the objectives `names`,
     and their `confirmed` record where there is one, whose values are shown), at most `limit` of them,
-    evenly spread along the first objective."""
+    evenly spread along the first objective; `marks` `{genome: colour}` (always drawn) get a star of that
+    colour, as the paper marks its chosen solution and the two extremes."""
+    marks = marks or {}
     front = sorted(front, key=lambda d: d[names[0]])
-    front = [front[i] for i in np.unique(np.linspace(0, len(front) - 1, min(limit, len(front))).round().astype(int))]
+    keep = set(np.linspace(0, len(front) - 1, min(limit, len(front))).round().astype(int).tolist())
+    keep |= {i for i, d in enumerate(front) if d["genome"] in marks}
+    front = [front[i] for i in sorted(keep)]
     cols = min(4, max(1, len(front)))
     rows = max(1, -(-len(front) // cols))
     fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 2.3 * rows), squeeze=False, constrained_layout=True)
@@ -115,8 +144,10 @@ def pareto_configs(front: list, names, scene: Scene, path, limit: int = 12) -> N
         values = ", ".join(f"{n.split('@')[0].replace('ness', '').replace('_contrast', '').upper()} "
                            + (f"{shown[n]:.2f}" if shown.get(n) is not None else "invalid") for n in names)
         draw_material(ax, item["genome"], scene, f"run {item['run']}: {values}")
+        if item["genome"] in marks:
+            ax.plot([0.05], [0.9], marker="*", ms=14, color=marks[item["genome"]], transform=ax.transAxes)
     fig.suptitle("final Pareto front (dark = stiff, red = inputs, blue = output)", fontsize=9)
-    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1)  # nothing cut at the edges
+    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1, format="png")  # nothing cut at the edges
     plt.close(fig)
 
 
@@ -135,14 +166,16 @@ def histograms(result: dict, path) -> None:
         ax.set_ylabel("materials")
         ax.legend(fontsize=8)
     fig.suptitle(f"{valid.sum()} random materials", fontsize=10)
-    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1)  # nothing cut at the edges
+    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1, format="png")  # nothing cut at the edges
     plt.close(fig)
 
 
-def _response_axes(ax_time, ax_freq, trace: np.ndarray, scene: Scene, tones, color: str, label: str) -> None:
-    """The output's x displacement over the recorded window and its spectrum, tones marked."""
+def _response_axes(ax_time, ax_freq, trace: np.ndarray, scene: Scene, tones, color: str, label: str,
+                   shift: float = 0.0) -> None:
+    """The output's displacement along the drive axis over the recorded window (its time axis moved by
+    `shift`) and its spectrum, tones marked."""
     n = np.arange(scene.record_start, scene.steps)
-    ax_time.plot(n * scene.time_step, trace, color=color, lw=0.6)
+    ax_time.plot(n * scene.time_step + shift, trace, color=color, lw=0.6)
     ax_time.set_xlabel("time (simulation units)")
     ax_time.set_ylabel(f"{label}\noutput x - rest")
     spectrum = np.abs(np.fft.rfft(trace)) / scene.window
@@ -185,42 +218,52 @@ def design(genome: str, scene: Scene, path) -> dict:
         for f, (gate, color) in enumerate((("AND", "C0"), ("XOR", "C1"))):
             _response_axes(fig.add_subplot(grid[c + 1, 2 * f]), fig.add_subplot(grid[c + 1, 2 * f + 1]),
                            tr[f, c], scene, (tones[f],), color, f"{gate} at w={tones[f]:g}, case {case}")
-    fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.1)  # nothing cut at the edges
+    fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.1, format="png")  # nothing cut at the edges
     plt.close(fig)
     return {"genome": genome, "andness": float(result.andness[0]), "xorness": float(result.xorness[0])}
 
 
-def half_adder(genome: str, scene: Scene, path=None) -> dict:
-    """Fig. 6: the half adder under the superposed drive (each active input carries w1 + w2).
+def half_adder(genome: str, scene: Scene, path=None, drive: str = "superposed") -> dict:
+    """Fig. 6: the half adder, carry (AND) at w1 and sum (XOR) at w2. `drive="superposed"` (the paper's
+    description): each active input carries w1 + w2 in one run. `"sequential"` (the authors' plots): w1
+    alone, then w2 alone, each from the relaxed state, drawn one after the other.
 
     Top: the material and the input signal. Below, for each of the four input cases: the output's time
-    series and its spectrum, with the carry (w1) and sum (w2) readings marked. Written to `path`, or
-    with no `path` left open, so that a notebook shows it inline. Returns the report.
+    series and its spectrum, with the carry and sum readings marked. Written to `path` (a file name or a
+    binary file), or with no `path` left open, so that a notebook shows it inline. Returns the report.
     """
     from jaxgran import multifunction
 
     w1, w2 = scene.frequencies
-    report = multifunction.half_adder(multifunction.respond(genome, scene))[0]
-    tr = multifunction.traces(genome, scene)[0]  # [4, window]
+    report = multifunction.half_adder(multifunction.respond(genome, scene, drive=drive))[0]
+    tr = multifunction.traces(genome, scene, drive=drive)  # [1 or 2 tones, 4, window]
     fig = plt.figure(figsize=(11, 11), constrained_layout=True)
     grid = fig.add_gridspec(5, 2)
     draw_material(fig.add_subplot(grid[0, 0]), genome, scene,
-                  f"{genome}\ncarry contrast {report['carry_contrast']:.2f} (AND at w={w1:g}), "
+                  f"{genome}, {drive} drive\ncarry contrast {report['carry_contrast']:.2f} (AND at w={w1:g}), "
                   f"sum contrast {report['sum_contrast']:.2f} (XOR at w={w2:g})")
     ax = fig.add_subplot(grid[0, 1])
     t = np.arange(0, 400) * scene.time_step
-    ax.plot(t, scene.amplitude * (np.sin(w1 * t) + np.sin(w2 * t)), color="k", lw=0.8)
+    if drive == "superposed":
+        ax.plot(t, scene.amplitude * (np.sin(w1 * t) + np.sin(w2 * t)), color="k", lw=0.8)
+        ax.set_title(f"input: A (sin {w1:g}t + sin {w2:g}t), A = {scene.amplitude:g}", fontsize=9)
+    else:
+        ax.plot(t, scene.amplitude * np.sin(w1 * t), color="C0", lw=0.8)
+        ax.plot(t + t[-1], scene.amplitude * np.sin(w2 * t), color="C1", lw=0.8)
+        ax.set_title(f"input: A sin {w1:g}t, then (a run of its own) A sin {w2:g}t, A = {scene.amplitude:g}",
+                     fontsize=9)
     ax.set_xlabel("time (simulation units)")
     ax.set_ylabel("active input x - rest")
-    ax.set_title(f"input: A (sin {w1:g}t + sin {w2:g}t), A = {scene.amplitude:g}", fontsize=9)
     for c, case in enumerate(multifunction.CASES):
         ax_t, ax_f = fig.add_subplot(grid[c + 1, 0]), fig.add_subplot(grid[c + 1, 1])
-        _response_axes(ax_t, ax_f, tr[c], scene, (w1, w2), "C2", f"case {case}")
+        for f, color in zip(range(len(tr)), ("C2",) if len(tr) == 1 else ("C0", "C1")):
+            _response_axes(ax_t, ax_f, tr[f, c], scene, (w1, w2), color, f"case {case}",
+                           shift=f * scene.window * scene.time_step)
         truth = f"C={int(case == '11')} S={int(case in ('01', '10'))}"
         ax_f.set_title(f"case {case} (should read {truth}): carry {1e3 * report['carry'][case]:.3f}e-3, "
                        f"sum {1e3 * report['sum'][case]:.3f}e-3", fontsize=9)
     if path is not None:
-        fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.1)  # nothing cut at the edges
+        fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.1, format="png")  # nothing cut at the edges
         plt.close(fig)
     return report
 
@@ -260,5 +303,5 @@ def polycomputer(stiffness: np.ndarray, inputs, gains: np.ndarray, gains_sem: np
     bars.set_ylabel("gain out / (source + inputs)")
     bars.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, format="png")
     plt.close(fig)

@@ -1,12 +1,52 @@
-"""Random search: uniform random materials, scored in chunks so memory stays bounded."""
+"""Random search (docs/protocol.md, section 8): uniform random materials, scored in chunks so memory stays
+bounded, in a run folder like every search's (`run_folder`).
+
+Folder: `config.json` (settings and provenance), `samples.npz` (genomes, objectives and their standard
+errors, chaos flags), `front.json` (the samples' non-dominated materials in AND-ness and XOR-ness, and the
+best and worst of each histogram, each with its `confirmed` record: fresh replicas, `confirm`),
+`summary.json` (statistics beside the paper's, the chaotic share of each case, the front's hypervolume as
+sampled and as confirmed) and `histograms.png` (Fig. 3c).
+"""
 
 from __future__ import annotations
+
+import pathlib
+import time
 
 import numpy as np
 from tqdm import tqdm
 
+import jaxgran
 from jaxgran import measurement
-from jaxgran.evaluation import evaluate
+from jaxgran.evaluation import evaluate, replica_settings
+from jaxgran.search import confirm, nsga2, run_folder
+from jaxgran.search.hypervolume import hypervolume
+from jaxgran.search.objectives import Objective
+
+KEYS = ("andness", "xorness", "xorness_w1")  # the histograms: AND-ness at w1, XOR-ness at w2, XOR-ness at w1
+PAPER = {"andness": {"min": 0.026, "max": 7.88, "mean": 0.760},  # the paper's text, its Fig. 3c
+         "xorness_w1": {"min": 0.21, "max": 60.24, "mean": 1.622}}  # the authors drove XOR-ness at w = 7
+
+
+def default_config(**changes) -> dict:
+    """`samples` uniform random materials (seed `seed`) of `preset`, each measured with `replicas`
+    (default: the preset's, `evaluation.replica_settings`), the marked ones confirmed with `confirm` fresh
+    replicas (seed `seed + confirm.SEED_OFFSET`)."""
+    config = dict(samples=5000, seed=0, preset="physical", dtype=None, chunk=250, replicas=None,
+                  confirm=confirm.REPLICAS)
+    unknown = set(changes) - set(config)
+    if unknown:
+        raise ValueError(f"unknown random-search settings {sorted(unknown)}")
+    config.update(changes)
+    scene = jaxgran.preset(config["preset"], dtype=config["dtype"])
+    config["dtype"] = scene.dtype
+    config["replicas"] = replica_settings(scene, config["replicas"])[0]
+    for name in ("samples", "chunk"):
+        if not isinstance(config[name], int) or config[name] < 1:
+            raise ValueError(f"{name} must be an integer >= 1, got {config[name]!r}")
+    if not isinstance(config["confirm"], int) or config["confirm"] < 2:
+        raise ValueError(f"confirm must be an integer >= 2 (replicas, for a standard error), got {config['confirm']!r}")
+    return config
 
 
 def sample(samples: int, seed: int, scene, chunk: int = 250, replicas: int | None = None) -> dict:
@@ -36,6 +76,53 @@ def chaotic_share(result: dict, scene) -> dict:
 
 
 def statistics(values: np.ndarray, valid: np.ndarray) -> dict:
+    """Min, max, mean with its standard error over the materials, median, and where the extremes are."""
     v = values[valid]
-    return {"min": float(v.min()), "max": float(v.max()), "mean": float(v.mean()), "median": float(np.median(v)),
+    return {"min": float(v.min()), "max": float(v.max()), "mean": float(v.mean()),
+            "mean_sem": float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else None,
+            "median": float(np.median(v)),
             "argmin": int(np.flatnonzero(valid)[np.argmin(v)]), "argmax": int(np.flatnonzero(valid)[np.argmax(v)])}
+
+
+def run(out: pathlib.Path, config: dict) -> dict:
+    """Run the random search of `config` (`default_config`) in folder `out`; returns the summary. A
+    finished folder of the same settings is read back, not run again."""
+    from jaxgran import plot
+
+    with run_folder.hold(out, config) as folder:
+        if (out / "summary.json").exists():
+            return run_folder.read_json(out / "summary.json")
+        scene = jaxgran.preset(config["preset"], dtype=config["dtype"])
+        start = time.perf_counter()
+        result = sample(config["samples"], config["seed"], scene, config["chunk"], config["replicas"])
+        folder.write("samples.npz", lambda file: np.savez(file, **result))
+        valid = result["valid"]
+        summary = {key: statistics(result[key], valid) for key in KEYS}
+        f = np.where(valid[:, None], np.stack([result["andness"], result["xorness"]], -1), -np.inf)
+        on_front = nsga2.first_front(f)
+        marked = {f"{kind}_{key}": summary[key][f"arg{kind}"] for key in KEYS for kind in ("min", "max")}
+        chosen = sorted(set(on_front.tolist()) | set(marked.values()))
+        seed = config["seed"] + confirm.SEED_OFFSET
+        records = dict(zip(chosen, confirm.confirm(result["genomes"][chosen], scene, Objective(), config["confirm"],
+                                                   seed)))
+        xor_w1 = confirm.confirm(result["genomes"][chosen], scene.replace(frequencies=scene.frequencies[:1] * 2),
+                                 Objective(), config["confirm"], seed)  # the authors' XOR-ness, at w1
+        for i, c in zip(chosen, xor_w1):
+            records[i]["xorness_w1"], records[i]["xorness_w1_sem"] = c["xorness"], c["xorness_sem"]
+        point = lambda i: {"sample": int(i), "genome": "".join(map(str, result["genomes"][i])),
+                           **{k: float(result[k][i]) for k in KEYS}, "confirmed": records[i]}
+        front = [point(i) for i in on_front]
+        run_folder.write_json(out / "front.json", front)
+        confirmed = confirm.hypervolumes([p["confirmed"] for p in front], np.zeros(len(front)), 1,
+                                         ["andness", "xorness"])[0]
+        summary.update(
+            samples=config["samples"], invalid=int((~valid).sum()), preset=config["preset"], dtype=scene.dtype,
+            seed=config["seed"], replicas=config["replicas"], wall_seconds=time.perf_counter() - start,
+            chaotic_share=chaotic_share(result, scene) if config["replicas"] > 1 else None,
+            marked={name: point(i) for name, i in marked.items()},
+            front_hypervolume=hypervolume(f[on_front]), confirmed_front_hypervolume=confirmed,
+            confirmation={"replicas": config["confirm"], "seed": seed, "materials": len(chosen)},
+            paper=PAPER)
+        run_folder.write_json(out / "summary.json", summary)
+        folder.write("histograms.png", lambda file: plot.histograms(result, file))
+        return summary

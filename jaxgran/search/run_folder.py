@@ -20,7 +20,7 @@ import pathlib
 import platform
 import subprocess
 import sys
-import tempfile
+import secrets
 import time
 import zipfile
 from typing import BinaryIO, Callable, Iterator
@@ -59,10 +59,8 @@ def provenance() -> dict:
 def write_atomic(path: pathlib.Path, write: Callable[[BinaryIO], None]) -> None:
     """Replace `path` by what `write(file)` writes: into a new temporary file of the same folder, synced
     to disk, renamed over `path`, and the folder synced so that the rename is on disk too."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    umask = os.umask(0o022)
-    os.umask(umask)
-    os.fchmod(fd, 0o666 & ~umask)  # as an ordinary file, not mkstemp's owner-only 0600
+    tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(6)}.tmp"
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)  # an ordinary file: the umask applies
     try:
         with os.fdopen(fd, "wb") as file:
             write(file)
@@ -77,6 +75,11 @@ def write_atomic(path: pathlib.Path, write: Callable[[BinaryIO], None]) -> None:
         os.fsync(folder)
     finally:
         os.close(folder)
+
+
+def read_json(path: pathlib.Path):
+    """The JSON data of `path`."""
+    return json.loads(pathlib.Path(path).read_text())
 
 
 def write_json(path: pathlib.Path, data) -> None:
