@@ -1,19 +1,25 @@
-"""Speed against accuracy: what each setting costs and what it changes in the objectives.
+"""Speed against accuracy: what each knob costs and what it changes, against the exact path's own noise.
 
-    python benchmarks/speed_accuracy.py [--samples 1000] [--seed 0] [--out runs/speed-accuracy]
+    python benchmarks/speed_accuracy.py [--samples 500] [--replicas 16] [--seed 0] [--out runs/speed-accuracy]
 
-Every setting evaluates the same random genomes, one after the other in this process, as one batch
-(timed after a compile on a small batch). Against the reference (the physical preset in float64, the
-paper's protocol) it reports, for AND-ness and XOR-ness: the median and worst relative error, the
-Spearman rank correlation, and the Jaccard overlap of the non-dominated sets of the whole sample.
-A coarser `dt` keeps the simulated time (steps and record scaled), so the frequency bins stay the same.
-(All pairs instead of the guarded lattice-bond search is measured by `benchmarks/shortcuts.py`: at this
-batch it would take most of the benchmark's time.)
-Writes `table.md`, `results.json` and `time_vs_error.png`.
+The exact path is the physical preset in float64 (`dt = D/40`, 1e4 steps, FIRE's tolerance, every
+contact: its lattice-bond shortcut is proven at every guard and falls back to all pairs). Every setting
+evaluates the same `--samples` random materials with `--replicas` replicas each (its own replica seed),
+and the exact path is measured twice with independent seeds, A and B. Per setting:
+- cost: ms per evaluation (FIRE + 6 driven runs of one trajectory: the paper's protocol), timed on a
+  separate 1-replica call of the whole sample after a compile, one setting after the other in this
+  process; and the speed-up against the exact path's;
+- the regular gains' error: `|g - g_A| / g_A` of the replica-mean gains of the cases regular in A (not
+  flagged chaotic), median and worst over the valid materials;
+- the rank agreement: Spearman's rho of AND-ness and of XOR-ness (replica means) with A, on materials
+  valid in both.
+The noise floor is rho(A, B): two measurements of the exact path agree no better than that, so a setting
+whose rho is within 0.01 of it ranks materials as well as the exact path can. `fast` is chosen as the
+cheapest setting within 0.01 of the floor on both objectives (printed). Each setting is written as it
+ends (`results.json`); re-running the same command resumes. Writes `table.md` and `time_vs_rank.png`.
 """
 
 import argparse
-import json
 import pathlib
 import time
 
@@ -23,30 +29,33 @@ import jaxgran
 
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
 import jax  # noqa: E402
-from jaxgran.search import nsga2  # noqa: E402
+from jaxgran.search import run_folder  # noqa: E402
 
-REFERENCE = jaxgran.physical()
+EXACT = jaxgran.physical()
+TOLERANCE = 0.01  # how far below the noise floor a chosen setting's rank agreement may be
 
 
 def retimed(scene, factor: float, **changes):
-    """`scene` with `dt` times `factor` over the same simulated time."""
+    """`scene` with `dt` times `factor` over the same simulated time (steps and record scaled, so the
+    frequency bins stay the same)."""
     return scene.replace(dt=scene.time_step * factor, steps=round(scene.steps / factor),
                          record_start=round(scene.record_start / factor), **changes)
 
 
 SETTINGS = {
-    "reference (physical, float64, dt=D/40)": REFERENCE,
-    "float32": REFERENCE.replace(dtype="float32"),
-    "dt x2": retimed(REFERENCE, 2),
-    "dt x4": retimed(REFERENCE, 4),
-    "dt / 2": retimed(REFERENCE, 0.5),
-    "steps 6000 / record 3000": REFERENCE.replace(steps=6000, record_start=3000),
-    "steps 4000 / record 2000": REFERENCE.replace(steps=4000, record_start=2000),
-    "FIRE tolerance x1e3": REFERENCE.replace(fire_tolerance=REFERENCE.fire_tol * 1e3),
-    "gecco2022 contact model": jaxgran.gecco2022(),
-    "float32, dt x2": retimed(REFERENCE, 2, dtype="float32"),
-    "float32, dt x4": retimed(REFERENCE, 4, dtype="float32"),
-    "fast preset": jaxgran.fast(),
+    "dt x2": retimed(EXACT, 2),
+    "dt x4": retimed(EXACT, 4),
+    "record 6000 steps, from 3000": EXACT.replace(steps=6000, record_start=3000),
+    "record 4000 steps, from 2000": EXACT.replace(steps=4000, record_start=2000),
+    "FIRE tolerance x1e3": EXACT.replace(fire_tolerance=EXACT.fire_tol * 1e3),
+    "float32": EXACT.replace(dtype="float32"),
+    "contacts: the authors' list (gecco2022)": jaxgran.gecco2022(),
+    "float32, dt x2": retimed(EXACT, 2, dtype="float32"),
+    "float32, dt x4": retimed(EXACT, 4, dtype="float32"),
+    "dt x2, record 6000 from 3000": retimed(EXACT.replace(steps=6000, record_start=3000), 2),
+    "float32, dt x2, record 6000 from 3000": retimed(EXACT.replace(steps=6000, record_start=3000), 2,
+                                                     dtype="float32"),
+    "fast preset (2026-12-14)": jaxgran.fast(),
 }
 
 
@@ -55,80 +64,95 @@ def spearman(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.corrcoef(rank(a), rank(b))[0, 1])
 
 
-def front(f: np.ndarray) -> set:
-    return set(np.flatnonzero(np.asarray(nsga2.non_dominated_rank(f)) == 0).tolist())
-
-
-def measure(scene, genomes):
-    jaxgran.evaluate(genomes[:8], scene)  # compile
+def measure(scene, genomes, replicas: int, seed: int) -> dict:
+    """The setting's cost (1-replica call, after a compile) and its `replicas`-replica measurement."""
+    jaxgran.evaluate(genomes[:8], scene, replicas=1)
     start = time.perf_counter()
-    out = jaxgran.evaluate(genomes, scene)
-    return out, (time.perf_counter() - start) / len(genomes)
+    jaxgran.evaluate(genomes, scene, replicas=1)
+    seconds = (time.perf_counter() - start) / len(genomes)
+    out = jaxgran.evaluate(genomes, scene, replicas=replicas, seed=seed)
+    return {"ms_per_eval": 1e3 * seconds, "andness": out.andness, "xorness": out.xorness, "gains": out.gains,
+            "chaotic": out.chaotic, "valid": out.valid, "fallback": float(out.exact_fallback.mean())}
+
+
+def compare(m: dict, exact: dict) -> dict:
+    ok = m["valid"] & exact["valid"]
+    regular = ~exact["chaotic"] & ok[:, None, None]
+    err = np.abs(m["gains"][regular] / exact["gains"][regular] - 1)
+    return {"ms_per_eval": m["ms_per_eval"], "speedup": exact["ms_per_eval"] / m["ms_per_eval"],
+            "regular_gain_median_rel_error": float(np.median(err)), "regular_gain_worst_rel_error": float(err.max()),
+            "regular_cases": int(regular.sum()), "and_spearman": spearman(m["andness"][ok], exact["andness"][ok]),
+            "xor_spearman": spearman(m["xorness"][ok], exact["xorness"][ok]), "invalid": int((~m["valid"]).sum()),
+            "fallback": m["fallback"]}
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--samples", type=int, default=1000)
+    parser.add_argument("--samples", type=int, default=500)
+    parser.add_argument("--replicas", type=int, default=16)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--only", nargs="+", default=None, metavar="SETTING",
-                        help="measure only the settings whose names contain one of these (and the reference)")
+                        help="measure only the settings whose names contain one of these (and the exact path)")
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/speed-accuracy"))
     args = parser.parse_args()
-    args.out.mkdir(parents=True, exist_ok=True)
-    genomes = np.random.default_rng(args.seed).integers(0, 2, (args.samples, REFERENCE.n_disks))
-    rows, ref, ref_time = [], None, None
-    reference_name = next(iter(SETTINGS))
-    for name, scene in SETTINGS.items():
-        if args.only and name != reference_name and not any(o in name for o in args.only):
-            continue
-        out, seconds = measure(scene, genomes)
-        f = np.stack([out.andness, out.xorness], -1)
-        if ref is None:
-            ref, ref_time, ref_front = f, seconds, front(f)
-        ok = out.valid
-        err = np.abs(f[ok] / ref[ok] - 1)
-        row = {"setting": name, "ms_per_eval": 1e3 * seconds, "speedup": ref_time / seconds,
-               "invalid": int((~ok).sum()), "fallback": float(out.exact_fallback.mean())}
-        for i, obj in enumerate(("and", "xor")):
-            row[f"{obj}_median_rel_error"] = float(np.median(err[:, i]))
-            row[f"{obj}_worst_rel_error"] = float(err[:, i].max())
-            row[f"{obj}_spearman"] = spearman(f[ok, i], ref[ok, i])
-        fr = front(np.where(ok[:, None], f, -np.inf))
-        row["front_jaccard"] = len(fr & ref_front) / len(fr | ref_front)
-        rows.append(row)
-        print(json.dumps(row), flush=True)
+    config = {"samples": args.samples, "replicas": args.replicas, "seed": args.seed}
+    with run_folder.hold(args.out, config) as folder:
+        done = run_folder.read_json(args.out / "results.json") if (args.out / "results.json").exists() else {}
+        genomes = np.random.default_rng(args.seed).integers(0, 2, (args.samples, EXACT.n_disks))
+        cache = args.out / "exact.npz"  # the two exact measurements, which every comparison needs
+        if cache.exists():
+            with np.load(cache) as saved:
+                exact = [{k[2:]: saved[k] for k in saved.files if k.startswith(f"{i}_")} for i in "AB"]
+            for e in exact:
+                e["ms_per_eval"] = float(e["ms_per_eval"])
+        else:
+            exact = [measure(EXACT, genomes, args.replicas, args.seed + 1 + i) for i in range(2)]
+            folder.write("exact.npz", lambda f: np.savez(f, **{f"{n}_{k}": v for n, e in zip("AB", exact)
+                                                                 for k, v in e.items()}))
+        floor = {"and_spearman": spearman(*(e["andness"][exact[0]["valid"] & exact[1]["valid"]] for e in exact)),
+                 "xor_spearman": spearman(*(e["xorness"][exact[0]["valid"] & exact[1]["valid"]] for e in exact))}
+        done["exact path, seed B (the noise floor)"] = compare(exact[1], exact[0]) | floor
+        for i, (name, scene) in enumerate(SETTINGS.items()):
+            if name in done or (args.only and not any(o in name for o in args.only)):
+                continue
+            done[name] = compare(measure(scene, genomes, args.replicas, args.seed + 10 + i), exact[0])
+            run_folder.write_json(args.out / "results.json", done)
+            print(name, done[name], flush=True)
+        run_folder.write_json(args.out / "results.json", done)
+        within = lambda r: all(r[k] >= floor[k] - TOLERANCE for k in floor)
+        candidates = [n for n, r in done.items() if n in SETTINGS and within(r)]
+        chosen = min(candidates, key=lambda n: done[n]["ms_per_eval"], default=None)
+        lines = [f"{args.samples} random materials, {args.replicas} replicas each, seed {args.seed}, "
+                 f"{len(jax.devices())} devices; exact path {exact[0]['ms_per_eval']:.1f} ms per evaluation; noise "
+                 f"floor rho(A, B): AND-ness {floor['and_spearman']:.4f}, XOR-ness {floor['xor_spearman']:.4f}", "",
+                 "| setting | ms/eval | speed-up | regular gains: median / worst rel. error | AND-ness rho | "
+                 "XOR-ness rho | within 0.01 of the floor | invalid | fallback |", "|" + "---|" * 9]
+        for name, r in done.items():
+            lines.append(f"| {name} | {r['ms_per_eval']:.1f} | {r['speedup']:.2f}x | "
+                         f"{r['regular_gain_median_rel_error']:.1e} / {r['regular_gain_worst_rel_error']:.1e} | "
+                         f"{r['and_spearman']:.4f} | {r['xor_spearman']:.4f} | {'yes' if within(r) else 'no'} | "
+                         f"{r['invalid']} | {100 * r['fallback']:.1f}% |")
+        lines += ["", f"Cheapest setting within {TOLERANCE} of the floor on both: "
+                  + (f"{chosen} ({done[chosen]['speedup']:.2f}x)" if chosen else "none")]
+        table = "\n".join(lines)
+        folder.write("table.md", lambda f: f.write((table + "\n").encode()))
+        print(table)
 
-    head = ("| setting | ms/eval | speed-up | AND median / worst rel. error | AND Spearman | "
-            "XOR median / worst rel. error | XOR Spearman | front Jaccard | invalid | fallback |")
-    lines = [head, "|" + "---|" * 10]
-    for r in rows:
-        lines.append(f"| {r['setting']} | {r['ms_per_eval']:.1f} | {r['speedup']:.2f}x | "
-                     f"{r['and_median_rel_error']:.1e} / {r['and_worst_rel_error']:.1e} | {r['and_spearman']:.4f} | "
-                     f"{r['xor_median_rel_error']:.1e} / {r['xor_worst_rel_error']:.1e} | {r['xor_spearman']:.4f} | "
-                     f"{r['front_jaccard']:.2f} | {r['invalid']} | {100 * r['fallback']:.1f}% |")
-    table = "\n".join(lines)
-    (args.out / "table.md").write_text(f"{args.samples} random genomes, seed {args.seed}, "
-                                       f"devices {len(jax.devices())}\n\n{table}\n")
-    (args.out / "results.json").write_text(json.dumps(rows, indent=1))
-    print(table)
+        import matplotlib
 
-    import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7.5, 4.5), constrained_layout=True)
-    for i, r in enumerate(rows[1:]):
-        worst = max(r["and_median_rel_error"], r["xor_median_rel_error"])
-        ax.scatter(r["ms_per_eval"], max(worst, 1e-16), color=f"C{i % 10}", marker="os^D"[i // 10],
-                   label=r["setting"])
-    ax.axvline(rows[0]["ms_per_eval"], color="k", ls=":", label="reference time")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("time per evaluation (ms, FIRE + 6 driven runs)")
-    ax.set_ylabel("median relative error (worse of AND, XOR)")
-    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1, 0.5))
-    fig.savefig(args.out / "time_vs_error.png", dpi=120)
+        fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
+        for j, (name, r) in enumerate(done.items()):
+            ax.scatter(r["speedup"], min(r["and_spearman"], r["xor_spearman"]), color=f"C{j % 10}",
+                       marker="os^D"[j // 10], label=name)
+        ax.axhline(min(floor.values()), color="k", ls=":", label="noise floor (worse of the two)")
+        ax.axhline(min(floor.values()) - TOLERANCE, color="0.5", ls="--", label=f"floor - {TOLERANCE}")
+        ax.set_xlabel("speed-up against the exact path (per evaluation)")
+        ax.set_ylabel("rank agreement with the exact path\n(Spearman rho, worse of AND-ness and XOR-ness)")
+        ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1, 0.5))
+        folder.write("time_vs_rank.png", lambda f: fig.savefig(f, dpi=120, format="png"))
 
 
 if __name__ == "__main__":
