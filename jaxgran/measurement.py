@@ -225,9 +225,6 @@ def gains(outputs: Array, scene: Scene) -> Array:
     inputs = np.array([input_magnitude(scene, w, scene.tone_amplitude(i)) for i, w in enumerate(scene.frequencies)])
     sources = len(scene.source_disks) if scene.gain_reference == "driven" else 0
     driven = np.array([sum(int(bit) for bit in case) + sources for case in measured_cases(scene)])
-    if not driven.all():
-        raise ValueError("case 00 drives no disk the gain is referred to: with source disks, set "
-                         "Scene.gain_reference='driven'")
     return outputs / (inputs[:, None] * driven)
 
 

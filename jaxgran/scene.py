@@ -396,6 +396,9 @@ def _validate(s: Scene):
             raise ValueError(
                 f"Scene.frequencies: {w!r} must be in [{s.min_frequency:.4g}, {s.nyquist:.4g}] (one DFT bin "
                 f"up to the Nyquist limit of a {s.window}-sample record at dt = {s.time_step:.4g})")
+    if s.source_disks and s.gain_reference == "inputs":
+        raise ValueError("Scene.gain_reference must be 'driven' with source_disks: case 00 drives no input, so "
+                         f"a gain referred to the inputs divides by 0 (source_disks {s.source_disks})")
     disks = s.input_disks + s.source_disks + (s.output_disk,)
     if len(s.input_disks) != 2 or len(set(disks)) != len(disks):
         raise ValueError(f"Scene.input_disks must be two distinct disks, other than output_disk and the "

@@ -135,6 +135,7 @@ def test_bad_materials_are_refused_by_name(stiffness, inputs, message):
     (dict(gain_reference="output"), "gain_reference"), (dict(tone_amplitudes=(1e-3,)), "one amplitude per frequency"),
     (dict(tone_amplitudes=(1e-3, -1.0)), "tone_amplitudes"), (dict(source_disks=(27,)), "source_disks"),
     (dict(k_mixed=2.0), "k_mixed applies to pair_rule='table'"),
+    (dict(gain_reference="inputs"), "gain_reference must be 'driven' with source_disks"),
 ])
 def test_bad_scene_fields_are_refused_by_name(changes, message):
     with pytest.raises(ValueError, match=message):
@@ -150,6 +151,11 @@ def test_tone_amplitudes_scale_each_tone_and_refuse_a_superposed_drive():
     np.testing.assert_array_equal(plan.amplitudes[4:], plan.amplitudes[:4] / 2)
     with pytest.raises(ValueError, match="one amplitude for all tones"):
         measurement.drive_plan(scene, "superposed")
+    # a contrast search drives its tones superposed: refused when the search is set up, before any run
+    from jaxgran.search import experiment
+    with pytest.raises(ValueError, match="one amplitude for all tones"):
+        experiment.default_config(preset="gecco2023", functions=["AND", "XOR"], measure="contrast",
+                                  scene={"tone_amplitudes": [1e-3, 5e-4]})
 
 
 def test_gate_errors_worked_example():

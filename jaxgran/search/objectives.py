@@ -62,6 +62,8 @@ class Objective:
         if len(self.functions) != len(scene.frequencies):
             raise ValueError(f"functions {list(self.functions)} need one Scene.frequencies entry each, "
                              f"got frequencies {scene.frequencies}")
+        if self.measure == "contrast":  # superposed tones: one amplitude for all, refused before any run
+            measurement.drive_plan(scene, "superposed")
 
     def names(self, scene: Scene) -> list[str]:
         """Short names, `andness` ... for gains, `and_contrast` ... for contrasts (`@w` where repeated)."""

@@ -69,17 +69,18 @@ def pm_from(u_mutate: Array, u_delta: Array, x: Array, low: Array, high: Array, 
 
 
 def ask(key: Array, population: Array, low: Array, high: Array, params: Params = Params()) -> Array:
-    """Offspring `[mu, n]` of a population `[mu, n]`: `mu / 2` matings of uniform parents, each crossed
-    (SBX) with probability `params.crossover`, then each child mutated (PM) with probability
-    `params.mutation` (`mu` even)."""
+    """Offspring `[mu, n]` of a population `[mu, n]`: `ceil(mu / 2)` matings of uniform parents, each
+    crossed (SBX) with probability `params.crossover`, then each child mutated (PM) with probability
+    `params.mutation`; for odd `mu` the last mating's second child is dropped, as pymoo does."""
     mu, n = population.shape
+    pairs = (mu + 1) // 2
     keys = jax.random.split(key, 8)
-    a = population[jax.random.randint(keys[0], (mu // 2,), 0, mu)]
-    b = population[jax.random.randint(keys[1], (mu // 2,), 0, mu)]
-    u = lambda k: jax.random.uniform(k, (mu // 2, n), population.dtype)
+    a = population[jax.random.randint(keys[0], (pairs,), 0, mu)]
+    b = population[jax.random.randint(keys[1], (pairs,), 0, mu)]
+    u = lambda k: jax.random.uniform(k, (pairs, n), population.dtype)
     c1, c2 = sbx_from(u(keys[2]), u(keys[3]), u(keys[4]), a, b, low, high, params)
-    crossed = jax.random.uniform(keys[5], (mu // 2, 1)) < params.crossover
-    children = jnp.concatenate([jnp.where(crossed, c1, a), jnp.where(crossed, c2, b)])
+    crossed = jax.random.uniform(keys[5], (pairs, 1)) < params.crossover
+    children = jnp.concatenate([jnp.where(crossed, c1, a), jnp.where(crossed, c2, b)])[:mu]
     k_var, k_delta = jax.random.split(keys[6])
     uniforms = lambda k: jax.random.uniform(k, (mu, n), population.dtype)
     mutants = pm_from(uniforms(k_var), uniforms(k_delta), children, low, high, params)
