@@ -93,7 +93,7 @@ def side_by_side(sizes, repeats, n_devices):
         agree = np.isclose(jx.gains, nb.gains, rtol=1e-6, atol=0)
         print(f"{g:>7}  {ms['jaxgran']:>8.2f} ({med['jaxgran']:>6.2f})  {ms['numba']:>6.2f} ({med['numba']:>6.2f})  "
               f"{ms['jaxgran'] / ms['numba']:>13.2f}  {cpu['jaxgran']:>12.2f}, {cpu['numba']:>11.2f}  "
-              f"{int(jx.exact_fallback.sum()):>18}, {fallback_nb:>4} of {g:<4}  {agree.mean():>17.0%}", flush=True)
+              f"{int(jx.retried.sum()):>18}, {fallback_nb:>4} of {g:<4}  {agree.mean():>17.0%}", flush=True)
     if len(sizes) > 1:
         lo, hi = min(sizes), max(sizes)
         marginal = {k: 1e3 * (best[hi][k] - best[lo][k]) / (hi - lo) for k in ("jaxgran", "numba")}
@@ -118,7 +118,7 @@ def jax_seconds(genomes, scene, n_devices, repeats) -> tuple[float, int]:
         start = time.perf_counter()
         out = jax_evaluate(genomes, scene, n_devices)
         best = min(best, time.perf_counter() - start)
-        fallback = int(out.exact_fallback.sum())
+        fallback = int(out.retried.sum())
     return best, fallback
 
 

@@ -3,10 +3,12 @@ whether the two compute the same numbers.
 
     python benchmarks/gpu_check.py [--sizes 50 500 5000] [--quick]
 
-The default platform of this process (the GPU, when there is one) and a child process on the CPU
-(`JAX_PLATFORMS=cpu`, every core a device) each evaluate the same random genomes of the paper's sheet
-(physical preset, float64, one replica) at each population size, compiled once and then timed once,
-and print evaluations per second. Then both evaluate the first 50 genomes with 2 replicas: every
+A child process on the CPU (`JAX_PLATFORMS=cpu`, every core a device) and then, once it has ended,
+the default platform of this process (the GPU, when there is one; its calls hold
+`evaluation.ACCELERATOR_SCALE` times the CPU's items) each evaluate the same random genomes of the
+paper's sheet (physical preset, float64, one replica) at each population size, compiled once and then
+timed once, and print evaluations per second. The two never run at once, so neither times the other's
+load. Then both evaluate the first 50 genomes with 2 replicas: every
 driven case that neither calls chaotic must give the same gains to 1e-10 (relative) on both, and the
 script exits with status 1 where one does not. `--quick` shrinks the sizes and the runs for a dry run
 on a CPU-only machine (then both sides are CPUs). Written to finish in well under 10 minutes on one
@@ -57,12 +59,11 @@ def main():
         return 0
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "JAXGRAN_CPU_DEVICES")}
     command = [sys.executable, __file__, "--child", "--sizes", *map(str, args.sizes)] + (["--quick"] if args.quick else [])
-    child = subprocess.Popen(command, env=env | {"JAX_PLATFORMS": "cpu"}, stdout=subprocess.PIPE, text=True)
-    here = measure(sizes, args.quick)
-    out, _ = child.communicate()
+    child = subprocess.run(command, env=env | {"JAX_PLATFORMS": "cpu"}, stdout=subprocess.PIPE, text=True)
     if child.returncode:
         raise SystemExit(f"the CPU side failed (exit {child.returncode})")
-    cpu = json.loads(out.strip().splitlines()[-1])
+    cpu = json.loads(child.stdout.strip().splitlines()[-1])
+    here = measure(sizes, args.quick)
     print(f"{time.strftime('%Y-%m-%d %H:%M')}, jax {jax.__version__}: {here['platform']} against {cpu['platform']}")
     print(f"{'genomes':>7}  {'evaluations/s here':>18}  {'on the CPU':>10}  {'ratio':>6}")
     for size in sizes:

@@ -17,6 +17,7 @@
 """
 
 import argparse
+import inspect
 import time
 
 import jaxgran
@@ -68,8 +69,13 @@ def phases(scene, genomes, repeats):
         return wrapper
 
     originals = ev._relax_batch, ev._drive_batch, spectra.eigenfrequencies
-    ev._relax_batch = timed(originals[0], lambda s, sc, n: _label(sc, "FIRE + dynamical matrices"))
-    ev._drive_batch = timed(originals[1], lambda *a: _label(a[5], "driven runs"))
+
+    def scene_of(fn):  # the `scene` argument of a call to fn, by name
+        return lambda *a: inspect.signature(fn).bind(*a).arguments["scene"]
+
+    relax_scene, drive_scene = scene_of(originals[0]), scene_of(originals[1])
+    ev._relax_batch = timed(originals[0], lambda *a: _label(relax_scene(*a), "FIRE + dynamical matrices"))
+    ev._drive_batch = timed(originals[1], lambda *a: _label(drive_scene(*a), "driven runs"))
     spectra.eigenfrequencies = timed(originals[2], lambda m: "eigenvalues (eigvalsh)")
     try:
         rounds = []

@@ -53,7 +53,7 @@ def main():
                 seconds, out = timed(genomes, scene, devices, args.repeats)
                 rows.append((size, scene.n_disks, batch, devices, 1e3 * seconds / batch))
                 print(f"| {size} | {scene.n_disks} | {batch} | {6 * batch} | {devices} | {1e3 * seconds / batch:.1f} "
-                      f"| {out.exact_fallback.sum()}/{batch} |", flush=True)
+                      f"| {out.retried.sum()}/{batch} |", flush=True)
 
     import matplotlib
 

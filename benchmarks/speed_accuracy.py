@@ -72,7 +72,7 @@ def measure(scene, genomes, replicas: int, seed: int) -> dict:
     seconds = (time.perf_counter() - start) / len(genomes)
     out = jaxgran.evaluate(genomes, scene, replicas=replicas, seed=seed)
     return {"ms_per_eval": 1e3 * seconds, "andness": out.andness, "xorness": out.xorness, "gains": out.gains,
-            "chaotic": out.chaotic, "valid": out.valid, "fallback": float(out.exact_fallback.mean())}
+            "chaotic": out.chaotic, "valid": out.valid, "fallback": float(out.retried.mean())}
 
 
 def compare(m: dict, exact: dict) -> dict:

@@ -95,7 +95,7 @@ def vibrate(genome, scene: Scene, case: str = "11", w: float = 10.0) -> Vibratio
     if case not in measurement.DRIVEN:
         raise ValueError(f"case must be one of {', '.join(measurement.DRIVEN)} (00 drives nothing), got {case!r}")
     scene = scene.replace(frequencies=(float(w),))  # validates w against the record's DFT range
-    bits = materials.as_genomes(genome, scene)[0]
+    bits = materials.validate(genome, scene).bits[0]
     relaxed, _ = evaluation.relax(bits, scene)
     rest = np.asarray(relaxed.position[0])
     amplitudes = np.array([scene.amplitude * int(b) for b in case])
@@ -278,7 +278,7 @@ def _scene(args) -> Scene:
         if str(error).startswith("Scene.frequencies"):
             raise ValueError(f"--frequency {args.frequency:g}: {error}") from None
         raise
-    materials.as_genomes(args.genome, scene)
+    materials.validate(args.genome, scene)
     if args.frames < 2:
         raise ValueError(f"--frames must be at least 2, got {args.frames}")
     if args.fps < 1:

@@ -33,7 +33,7 @@ def main():
         for model in MODELS:
             out = jaxgran.evaluate(genomes[start:start + args.chunk], jaxgran.preset(model), replicas=1)
             for key, value in (("andness", out.andness), ("xorness", out.xorness), ("valid", out.valid),
-                               ("fallback", out.exact_fallback)):
+                               ("fallback", out.retried)):
                 results[model][key] += value.tolist()
     summary = {}
     for key in ("andness", "xorness"):
@@ -44,7 +44,7 @@ def main():
                         "median_relative_change": float(np.median(change)),
                         "median_change_where_changed": float(np.median(change[change > 1e-4])) if (change > 1e-4).any() else 0.0,
                         "max_relative_change": float(change.max())}
-    summary["physical_exact_fallback_fraction"] = float(np.mean(results["physical"]["fallback"]))
+    summary["physical_retried_fraction"] = float(np.mean(results["physical"]["fallback"]))
     summary["samples"] = args.samples
     args.out.mkdir(parents=True, exist_ok=True)
     record = {"summary": summary, "genomes": ["".join(map(str, g)) for g in genomes], "results": results}

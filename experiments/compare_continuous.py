@@ -19,9 +19,11 @@ errors and report their member of least `J`.
 - NSGA-II real-coded (`jaxgran.search.real_coded`: pymoo's SBX and polynomial mutation), population 20.
 
 The budget counts forward evaluations per seed (FIRE + 8 driven runs, one trajectory each). Each
-method's best is then measured on `--confirm` fresh replicas (not counted). Results per (method, seed)
-are written as they finish (`results.json`, resumable); `table.md` has the summary (mean and std,
-ddof=1, over seeds).
+method's best is then measured on `--confirm` fresh replicas (not counted). The run folder (`--out`)
+is held as every search's is: locked, refused if it holds another budget, confirmation or ports
+(`config.json`, with provenance); results per (method, seed) are written as they finish
+(`results.json`, resumed from); `table.md` has the summary (mean and std, ddof=1, over the seeds
+with a valid confirmed design).
 """
 
 import argparse
@@ -41,7 +43,7 @@ from evosax.algorithms import CMA_ES  # noqa: E402
 
 from jaxgran import measurement  # noqa: E402
 from jaxgran.materials import Materials  # noqa: E402
-from jaxgran.search import afpo, gradient, nsga2, polycomputing, real_coded, run_folder  # noqa: E402
+from jaxgran.search import afpo, confirm, gradient, nsga2, polycomputing, real_coded, run_folder  # noqa: E402
 
 GATES = ("NAND", "NAND")
 
@@ -149,6 +151,63 @@ def gradient_cost(scene, repeats: int = 2, batch: int = 16) -> float:
 METHODS = {"gradient": run_gradient, "cmaes": run_cmaes, "afpo": run_afpo, "nsga2": run_nsga2}
 
 
+def run(out: pathlib.Path, config: dict) -> dict:
+    """Every (method, seed) of `config` in run folder `out` (`run_folder.hold`: locked, refused if it
+    holds another budget, confirmation or ports; more seeds may be added), each written as it finishes;
+    returns the results (`results.json`; `table.md` the summary)."""
+    scene = jaxgran.gecco2023(pair_rule="harmonic", input_disks=tuple(config["inputs"]))
+    with run_folder.hold(out, config, may_change=("seeds",)) as folder:
+        path = out / "results.json"
+        results = run_folder.read_json(path) if path.exists() else {}
+        if "gradient_cost" not in results:
+            results["gradient_cost"] = gradient_cost(scene)
+        cost = results["gradient_cost"]
+        print(f"one gradient costs {cost:.2f} forward evaluations (measured)")
+        for name, method in METHODS.items():
+            for seed in range(config["seeds"]):
+                label = f"{name}/{seed}"
+                if label not in results:
+                    results[label] = confirmed_run(name, method, seed, config, scene, cost)
+                    run_folder.write_json(path, results)
+                    print(label, json.dumps({k: v for k, v in results[label].items() if k != "stiffness"}))
+        rows = ["| method | confirmed J (mean ± std over seeds) | worst error w=10 | worst error w=20 | wall s per seed "
+                "| seeds with no valid design |", "|---|---|---|---|---|---|"]
+        for name in METHODS:
+            runs = [results[f"{name}/{s}"] for s in range(config["seeds"])]
+            found = [r for r in runs if r["valid"]]
+            stat = lambda v: (f"{np.mean(v):.4f} ± {np.std(v, ddof=1):.4f}" if len(v) > 1 else
+                              f"{v[0]:.4f}" if v else "none")
+            rows.append(f"| {name} | {stat([r['J'] for r in found])} | {stat([r['worst_error'][0] for r in found])} | "
+                        f"{stat([r['worst_error'][1] for r in found])} | {np.mean([r['wall_s'] for r in runs]):.0f} | "
+                        f"{len(runs) - len(found)} |")
+        table = "\n".join(rows) + (f"\n\nbudget {config['budget']} forward evaluations per seed; one gradient = "
+                                   f"{cost:.2f}\n")
+        folder.write("table.md", lambda file: file.write(table.encode()))
+        print(table)
+        return results
+
+
+def confirmed_run(name, method, seed, config, scene, cost) -> dict:
+    """One method's search of one seed and its best confirmed on fresh replicas (`valid: False`, and no
+    numbers, where the search found no valid design)."""
+    began = time.time()
+    args = (seed, config["budget"], scene) + ((cost,) if name == "gradient" else ())
+    best, search_j = method(*args)
+    wall = time.time() - began
+    if best is None:
+        return {"search_J": None, "wall_s": wall, "valid": False}
+    e = jaxgran.evaluate(Materials(best[None], np.array([scene.input_disks])), scene, replicas=config["confirm"],
+                         seed=confirm.SEED_OFFSET + seed, first_replica=1)
+    unrounded = measurement.gate_errors(e.replica_gains[0], "NAND", None).mean.mean(-1)  # [R]
+    worst = measurement.gate_error_stats(e.replica_gains, "NAND")
+    valid = bool(e.valid[0]) and bool(np.isfinite(unrounded).all())
+    return {"search_J": search_j, "J": float(unrounded.mean()) if valid else None,
+            "J_sem": float(unrounded.std(ddof=1) / np.sqrt(len(unrounded))) if valid else None,
+            "worst_error": [float(v) if valid else None for v in worst.worst[0]],
+            "worst_error_sem": [float(v) if valid else None for v in worst.worst_sem[0]],
+            "stiffness": best.tolist(), "wall_s": wall, "valid": valid}
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--budget", type=int, default=1000)
@@ -157,42 +216,17 @@ def main():
     parser.add_argument("--inputs", default="11,26")
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/compare-continuous"))
     args = parser.parse_args()
-    scene = jaxgran.gecco2023(pair_rule="harmonic", input_disks=tuple(int(i) for i in args.inputs.split(",")))
-    args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / "results.json"
-    results = json.loads(path.read_text()) if path.exists() else {}
-    if "gradient_cost" not in results:
-        results["gradient_cost"] = gradient_cost(scene)
-    cost = results["gradient_cost"]
-    print(f"one gradient costs {cost:.2f} forward evaluations (measured)")
-    for name, method in METHODS.items():
-        for seed in range(args.seeds):
-            label = f"{name}/{seed}"
-            if label in results:
-                continue
-            began = time.time()
-            best, search_j = method(seed, args.budget, scene, cost) if name == "gradient" else method(seed, args.budget, scene)
-            wall = time.time() - began
-            e = jaxgran.evaluate(Materials(best[None], np.array([scene.input_disks])), scene, replicas=args.confirm,
-                                 seed=10_000 + seed, first_replica=1)
-            unrounded = measurement.gate_errors(e.replica_gains[0], "NAND", None).mean.mean(-1)  # [R]
-            worst = measurement.gate_error_stats(e.replica_gains, "NAND")
-            results[label] = {"search_J": search_j, "J": float(unrounded.mean()),
-                              "J_sem": float(unrounded.std(ddof=1) / np.sqrt(len(unrounded))),
-                              "worst_error": worst.worst[0].tolist(), "worst_error_sem": worst.worst_sem[0].tolist(),
-                              "stiffness": best.tolist(), "wall_s": wall, "valid": bool(e.valid[0])}
-            run_folder.write_json(path, results)
-            print(label, json.dumps({k: v for k, v in results[label].items() if k != "stiffness"}))
-    rows = ["| method | confirmed J (mean ± std over seeds) | worst error w=10 | worst error w=20 | wall s per seed |",
-            "|---|---|---|---|---|"]
-    for name in METHODS:
-        runs = [results[f"{name}/{s}"] for s in range(args.seeds)]
-        stat = lambda v: f"{np.mean(v):.4f} ± {np.std(v, ddof=1):.4f}" if len(v) > 1 else f"{v[0]:.4f}"
-        rows.append(f"| {name} | {stat([r['J'] for r in runs])} | {stat([r['worst_error'][0] for r in runs])} | "
-                    f"{stat([r['worst_error'][1] for r in runs])} | {np.mean([r['wall_s'] for r in runs]):.0f} |")
-    table = "\n".join(rows) + f"\n\nbudget {args.budget} forward evaluations per seed; one gradient = {cost:.2f}\n"
-    (args.out / "table.md").write_text(table)
-    print(table)
+    config = dict(budget=args.budget, seeds=args.seeds, confirm=args.confirm,
+                  inputs=[int(i) for i in args.inputs.split(",")])
+    for name in ("budget", "seeds"):
+        if config[name] < 1:
+            parser.error(f"--{name} must be >= 1, got {config[name]}")
+    if config["confirm"] < 2:
+        parser.error(f"--confirm must be >= 2 (a standard error), got {config['confirm']}")
+    try:
+        run(args.out, config)
+    except ValueError as error:
+        parser.exit(2, f"error: {error}\n")
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@ GIT_DIR: a clone (or bare mirror) of github.com/AtoosaParsa/gecco-2023. Their `b
 complete (records 0-499 and 500-999), a third unfinished. The final best of run 1 (record 499, the run
 their figures plot) is printed as JSON, with each file's blob id. A restricted unpickler allows numpy's
 array and scalar reconstruction and reads their `genome.GENOME` as a plain record; anything else is
-refused, so no code of theirs runs. `tests/fixtures/gecco2023_bests.json` holds this output, with the
+refused, so no code of theirs runs. `jaxgran/data/gecco2023_bests.json` holds this output, with the
 gains their simulator computes for each material (docs/protocol.md, "GECCO 2023").
 """
 

@@ -48,7 +48,7 @@ def main() -> int:
         scene = jaxgran.preset(args.preset, dtype=args.dtype)
         scene = scene.replace(**parse_assignments(scene, args.set))
         genome = args.genome or chosen(json.loads(args.front.read_text()), args.choose)["genome"]
-        materials.as_genomes(genome, scene)
+        materials.validate(genome, scene)
     except (ValueError, OSError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -71,7 +71,7 @@ def _numbers(text: str, kind, name: str) -> list:
 
 
 def _population(args, scene: Scene):
-    """Binary genomes, or `Materials` from --stiffness and --inputs."""
+    """The validated `Materials` of the binary GENOMEs (their bits kept), or of --stiffness and --inputs."""
     from jaxgran import materials
 
     if args.stiffness:
@@ -83,12 +83,12 @@ def _population(args, scene: Scene):
             raise ValueError(f"--inputs must be given once, or once per --stiffness ({len(k)}), got {len(inputs)}")
         if any(len(i) != 2 for i in inputs) or any(len(row) != scene.n_disks for row in k):
             raise ValueError(f"--stiffness takes {scene.n_disks} values and --inputs 2 disks")
-        return materials.from_stiffness(k, scene, inputs * (len(k) // len(inputs)))
+        return materials.validate(materials.Materials(k, inputs * (len(k) // len(inputs))), scene)
     if args.inputs:
         raise ValueError("--inputs goes with --stiffness (a binary GENOME uses the scene's ports)")
     if not args.genomes:
         raise ValueError("give at least one GENOME, or --stiffness")
-    return materials.as_materials(args.genomes, scene)
+    return materials.validate(args.genomes, scene)
 
 
 def _records(result, scene: Scene, gate: str) -> list[dict]:
@@ -123,7 +123,7 @@ def _records(result, scene: Scene, gate: str) -> list[dict]:
             "stable": bool(result.stable[i]),
             "finite": bool(result.finite[i]),
             "resolved": bool(result.resolved[i]),
-            "exact_fallback": bool(result.exact_fallback[i]),
+            "retried": bool(result.retried[i]),
             "valid": bool(result.valid[i]),
         })
     return records

@@ -63,12 +63,17 @@ def evaluate(genomes, scene: Scene | None = None, replicas: int | None = None, j
                          f"{jax.local_device_count()} of {jax.device_count()} on {jax.process_count()} "
                          "processes (set JAXGRAN_CPU_DEVICES to the same value on every host)")
     scene = Scene() if scene is None else scene
-    bits = materials.as_genomes(genomes, scene)
+    m = materials.validate(genomes, scene)
+    if m.bits is None:
+        raise ValueError("genomes must be binary genomes at the scene's ports (bits or '0'/'1' strings)")
+    bits = m.bits
     n_processes, rank = jax.process_count(), jax.process_index()
     per_process = -(-len(bits) // n_processes)  # L = ceil(G / P)
     padded = np.concatenate([bits, np.repeat(bits[:1], n_processes * per_process - len(bits), axis=0)])
     mine = padded[rank * per_process:(rank + 1) * per_process]
     local = evaluation.evaluate(mine, scene, n_devices=jax.local_device_count(), replicas=replicas,
                                 jitter=jitter, seed=seed)
-    gathered = multihost_utils.process_allgather(local._replace(replicas=None), tiled=True)  # per-genome leaves
-    return jax.tree.map(lambda leaf: np.asarray(leaf)[:len(bits)], gathered)._replace(replicas=local.replicas)
+    per_genome = local._replace(replicas=None, materials=None)  # every leaf left is per genome
+    gathered = multihost_utils.process_allgather(per_genome, tiled=True)
+    return jax.tree.map(lambda leaf: np.asarray(leaf)[:len(bits)], gathered)._replace(replicas=local.replicas,
+                                                                                      materials=m)

@@ -11,7 +11,7 @@ it goes that no other pair mattered: in the physical model that none came into c
 (`contacts.close_segment`), in gecco2022 that none entered the authors' Verlet list at any of its
 builds. The runs it cannot prove are run again over two, then three lattice shells, each with its own
 proof, and those still unproven with all pairs (`wider_tables`; calls over those runs only);
-`Evaluation.exact_fallback` says which genomes needed a re-run.
+`Evaluation.retried` says which genomes needed a re-run.
 """
 
 from __future__ import annotations
@@ -54,11 +54,13 @@ class Evaluation(NamedTuple):
       unproven: a contact outside the lattice bonds may have formed, so FIRE was re-run with all pairs).
     finite: bool `[G]`, every driven run stayed finite; resolved: bool `[G]`, the float type resolved the
       output's motion in every run (float32 may not, for tiny motions: `physics.DriveResult`).
-    exact_fallback: bool `[G]`, some driven run was re-run over a wider table (the lattice-shell shortcut
+    retried: bool `[G]`, some driven run was re-run over a wider table (the lattice-shell shortcut
       unproven: more shells, then all pairs, `wider_tables`).
     rebuilds: int `[G, R, F, C]`, Verlet-list rebuilds per run (gecco2022 model; 0 otherwise).
-    valid: bool `[G]`: relaxation converged to a stable minimum, runs finite and resolved, objectives finite
-      and positive.
+    sound: bool `[G]`: relaxation converged to a stable minimum, every run finite and resolved: the
+      simulation can be read, whatever is measured from it.
+    valid: bool `[G]`: sound, and AND-ness and XOR-ness finite and positive (the paper's objectives;
+      a search on other objectives judges its own from `sound`: `search.objectives`).
     """
 
     genomes: np.ndarray | None
@@ -78,8 +80,9 @@ class Evaluation(NamedTuple):
     relaxation: physics.Relaxation
     finite: np.ndarray
     resolved: np.ndarray
-    exact_fallback: np.ndarray
+    retried: np.ndarray
     rebuilds: np.ndarray
+    sound: np.ndarray
     valid: np.ndarray
 
 
@@ -99,11 +102,15 @@ def _sharded(fn, n_args: int, n_devices: int):
 RELAX_CHUNK = 8  # materials per device per FIRE call
 RUN_CHUNK = 64  # driven runs per device per call
 RETRY_RUN_CHUNKS = (16, 2, 1)  # re-runs per device per call over each of `wider_tables` (few runs need them)
+ACCELERATOR_SCALE = 64  # the sizes above times this on a GPU (one device, thousands of lanes): not measured
+# yet (no GPU lent); 64 puts 4096 runs in one drive call, 5000 genomes of the paper in 8 calls, not 470
 
 
 def per_device(items: int, scene: Scene) -> int:
-    """Items per device per call for `scene`: `items` (sized for 30 disks) scaled by 30 / its disks."""
-    return max(1, items * 30 // scene.n_disks)
+    """Items per device per call for `scene`: `items` (sized for 30 disks on a CPU core) scaled by 30 / its
+    disks, and by `ACCELERATOR_SCALE` where JAX's default backend is not the CPU."""
+    scale = 1 if jax.default_backend() == "cpu" else ACCELERATOR_SCALE
+    return max(1, items * scale * 30 // scene.n_disks)
 
 
 BASELINE_MEMORY = 2 ** 30  # bytes a jaxgran process holds before its arrays (JAX, XLA, compiled programs)
@@ -196,7 +203,7 @@ def relax(population, scene: Scene | None = None, n_devices: int | None = None):
     """
     scene = Scene() if scene is None else scene
     config.require_dtype(scene)
-    s = materials.fractions(population, scene).astype(scene.dtype)
+    s = materials.fractions(materials.validate(population, scene), scene).astype(scene.dtype)
     n_dev = _device_count(n_devices)
     call = lambda sc: (lambda s: _relax_batch(s, sc, n_dev))
     relaxed, matrices = _blocks(call(scene), [s], per_device(RELAX_CHUNK, scene), n_dev)
@@ -212,12 +219,12 @@ def relax(population, scene: Scene | None = None, n_devices: int | None = None):
 
 class Runs(NamedTuple):
     """Driven runs of `G` materials, `T` each: complex DFT bins `[G, T, F, 2]` (two per tone), finite,
-    exact_fallback (re-run over a wider table), Verlet-list rebuilds, resolved (the float type resolved
+    retried (re-run over a wider table), Verlet-list rebuilds, resolved (the float type resolved
     the output's motion, `physics.DriveResult`) `[G, T]` (numpy)."""
 
     bins: np.ndarray
     finite: np.ndarray
-    exact_fallback: np.ndarray
+    retried: np.ndarray
     rebuilds: np.ndarray
     resolved: np.ndarray
 
@@ -234,22 +241,21 @@ def wider_tables(scene: Scene) -> list[Scene]:
             scene.replace(candidate_shells=None)]
 
 
-def drive(population, positions: np.ndarray, plan: measurement.DrivePlan, scene: Scene,
+def drive(m: Materials, positions: np.ndarray, plan: measurement.DrivePlan, scene: Scene,
           n_devices: int | None = None) -> Runs:
-    """The runs of `plan` (`T` of them) for each of `G` materials (`Materials`, or binary genomes), with
-    the exact fallback.
+    """The runs of `plan` (`T` of them) for each of `G` materials (`Materials` validated for `scene`:
+    `materials.validate`), with the exact fallback.
 
     Starting `positions [G, N, 2]`, or `[G, T, N, 2]` to start each run elsewhere (the replicas). Runs the guarded search could not prove complete are run again over a wider table
     (`wider_tables`), in calls over those runs only, until one is proven.
     """
     n_dev = _device_count(n_devices)
-    m = materials.as_materials(population, scene)
-    g, t = len(m.stiffness), len(plan.w)
+    g, t = len(materials.require(m, scene).stiffness), len(plan.w)
     positions = np.asarray(positions, np.float64)
     if positions.ndim == 3:
         positions = np.repeat(positions[:, None], t, axis=1)
     per_run = lambda a: np.broadcast_to(a, (g,) + a.shape).reshape((g * t,) + a.shape[1:])
-    items = [np.repeat(materials.fractions(population, scene).astype(scene.dtype), t, axis=0),
+    items = [np.repeat(materials.fractions(m, scene).astype(scene.dtype), t, axis=0),
              np.repeat(materials.ports(m, scene).astype(np.int32), t, axis=0), positions.reshape(g * t, -1, 2),
              per_run(plan.w), per_run(plan.amplitudes), per_run(plan.bin0)]
     call = lambda sc: (lambda *a: _drive_batch(*a, sc, n_dev))
@@ -280,9 +286,9 @@ def replica_settings(scene: Scene, replicas: int | None = None, jitter: float | 
     return int(replicas), float(jitter)
 
 
-def replica_runs(population, relaxed_positions: np.ndarray, plan: measurement.DrivePlan, scene: Scene,
+def replica_runs(m: Materials, relaxed_positions: np.ndarray, plan: measurement.DrivePlan, scene: Scene,
                  replicas: int, jitter: float, seed: int, n_devices: int | None = None, first_replica=0):
-    """The runs of `plan`, `replicas` times per material (`Materials`, or binary genomes) from the
+    """The runs of `plan`, `replicas` times per material (`Materials` validated for `scene`) from the
     relaxed state plus its jitter
     (replicas `first_replica, ...`: an int, or one per material `[G]`; `measurement.jitter`).
 
@@ -290,10 +296,10 @@ def replica_runs(population, relaxed_positions: np.ndarray, plan: measurement.Dr
     spectra at each run's tones, replica-major."""
     replicas, jitter = replica_settings(scene, replicas, jitter)
     g, t = len(relaxed_positions), len(plan.w)
-    start = relaxed_positions[:, None] + measurement.jitter(population, scene, replicas, jitter, seed, first_replica)
+    start = relaxed_positions[:, None] + measurement.jitter(m, scene, replicas, jitter, seed, first_replica)
     start = np.repeat(start, t, axis=1)  # [G, R*T, N, 2], replica-major
     tiled = measurement.DrivePlan(*[np.tile(a, (replicas,) + (1,) * (a.ndim - 1)) for a in plan])
-    runs = drive(population, start, tiled, scene, n_devices)
+    runs = drive(m, start, tiled, scene, n_devices)
     outputs = np.asarray(measurement.interpolate(runs.bins, tiled.fraction, scene.window))
     return outputs.reshape(g, replicas, t, -1), runs
 
@@ -303,26 +309,25 @@ def evaluate(population, scene: Scene | None = None, n_devices: int | None = Non
     """Relax, drive and measure every material; see `Evaluation` for what comes back.
 
     Args:
-      population: `Materials` (`materials.from_stiffness`: stiffness `[G, N]`, inputs `[G, 2]`), or binary
-        genomes: bits `[G, N]` or `[N]` (1 = stiff), or strings of '0'/'1'.
+      population: `Materials` (stiffness `[G, N]`, inputs `[G, 2]`), or binary genomes: bits `[G, N]`
+        or `[N]` (1 = stiff), or strings of '0'/'1'; converted and validated once (`materials.validate`).
       scene: the `Scene` (default `Scene()`, the physical preset).
       n_devices: how many devices to split the population over (default all).
       replicas: runs per driven case (default `replica_settings`: 4, or 1 in gecco2022); replica 0
         is the unperturbed run, so `replicas=1` is the single trajectory of the paper's protocol.
       jitter: std of the replicas' initial displacements, in disk diameters (default
         `measurement.JITTER` of the scene's dtype; docs/chaos.md).
-      seed: seeds the jitter, with each material (`materials.key`) and the replica index.
+      seed: seeds the jitter, with each material's key (`Materials.keys`) and the replica index.
       first_replica: the index of the first replica run (an int, or one per genome `[G]`): a search
         adds replicas to a genome it has measured before (then replica 0 may be absent).
     """
     scene = Scene() if scene is None else scene
-    m = materials.as_materials(population, scene)
     replicas, jitter = replica_settings(scene, replicas, jitter)
+    m = materials.validate(population, scene)
     check_memory(scene, len(m.stiffness), n_devices)
-    relaxed, freqs = relax(population, scene, n_devices)
+    relaxed, freqs = relax(m, scene, n_devices)
     plan = measurement.drive_plan(scene)
-    outputs, runs = replica_runs(population, relaxed.position, plan, scene, replicas, jitter, seed, n_devices,
-                                 first_replica)
+    outputs, runs = replica_runs(m, relaxed.position, plan, scene, replicas, jitter, seed, n_devices, first_replica)
     g, f, c = len(m.stiffness), len(scene.frequencies), len(measurement.measured_cases(scene))
     replica_gains = measurement.gains(outputs.reshape(g, replicas, f, c), scene)
     stats = measurement.replica_summary(replica_gains, 1, measurement.chaos_floor(scene, jitter))
@@ -334,9 +339,10 @@ def evaluate(population, scene: Scene | None = None, n_devices: int | None = Non
     objectives_ok = np.isfinite(and_) & np.isfinite(xor_) & (and_ > 0) & (xor_ > 0)
     stable = np.asarray(spectra.stable(freqs))
     resolved = runs.resolved.all(-1)
-    valid = np.asarray(relaxed.converged) & stable & finite & resolved & objectives_ok
-    return Evaluation(materials.binary_genomes(population, scene), m, and_, xor_,
+    sound = np.asarray(relaxed.converged) & stable & finite & resolved
+    return Evaluation(m.bits, m, and_, xor_,
                       measurement.gateness_sem(replica_gains[:, :, 0, driven], "AND"),
                       measurement.gateness_sem(replica_gains[:, :, -1, driven], "XOR"), stats.mean, stats.std,
                       replica_gains, stats.chaotic, replicas, band, np.asarray(freqs), stable, relaxed, finite, resolved,
-                      runs.exact_fallback.any(-1), runs.rebuilds.reshape(g, replicas, f, c), valid)
+                      runs.retried.any(-1), runs.rebuilds.reshape(g, replicas, f, c), sound,
+                      sound & objectives_ok)

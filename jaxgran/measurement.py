@@ -7,10 +7,12 @@ the material rests at its FIRE minimum, its output is 0, and it is never simulat
 on `DRIVEN` (01, 10, 11), in that order. With source disks (GECCO 2023), which are driven in every
 case, all four cases are measured (`measured_cases`).
 
-An output is the output disk's x-displacement spectrum at a drive frequency `w`: `|DFT|/window` of the
-recorded window, linearly interpolated between the two bins around `w` (`frequency_bins`,
-`interpolate`). A gain is that output over the same interpolated spectrum of a driven input's own
-signal, per driven input (`gains`). How well a material computes a gate:
+An output is the spectrum of the output disk's displacement along the drive axis (`Scene.drive_axis`:
+x by default, as in the paper) at a drive frequency `w`: `|DFT|/window` of the recorded window,
+linearly interpolated between the two bins around `w` (`frequency_bins`, `interpolate`). A gain is that
+output over the same interpolated spectrum of one input's drive signal, times the number of disks
+driven in the case (the inputs set to 1, and the sources too with `gain_reference="driven"`): `gains`.
+How well a material computes a gate:
 
 - `gateness(gains, gate)`: the mean gain of the driven cases whose output must be 1 over the mean gain
   of those that must be 0 (the paper's AND-ness `G11 / ((G01 + G10)/2)` and XOR-ness, its inverse).
@@ -235,28 +237,28 @@ JITTER = {"float64": 1e-10, "float32": 1e-6}  # default replica jitter in disk d
 CHAOS_FACTOR = 1e3  # a case is chaotic when its replicas spread by more than this times `chaos_floor`
 
 
-def jitter(population, scene: Scene, replicas: int, size: float, seed: int, first=0) -> np.ndarray:
+def jitter(m, scene: Scene, replicas: int, size: float, seed: int, first=0) -> np.ndarray:
     """Initial displacements `[G, R, N, 2]` (float64) of replicas `first, ..., first + R - 1` of each
-    material (`Materials`, or binary genomes; `first`: an int, or one per material `[G]`), from the
+    material (`Materials` validated for `scene`; `first`: an int, or one per material `[G]`), from the
     relaxed state.
 
     Every disk but the driven ones (inputs and sources) is displaced by normal noise of std
     `size * D` per component; replica 0 is never displaced. The noise of replica `r` of a material is
-    drawn from `SeedSequence([seed, r, N, *materials.keys])` (a binary genome's key: its packed bits):
+    drawn from `SeedSequence([seed, r, N, *key])` with the material's own key (`Materials.keys`: a
+    binary genome's packed bits):
     the same material gets the same replicas wherever, and in whatever batch, it is evaluated, and a
     search can add replicas to a material later.
     """
-    m = materials.as_materials(population, scene)
-    g, n = m.stiffness.shape
+    g, n = materials.require(m, scene).stiffness.shape
     first = np.broadcast_to(np.asarray(first, int), (g,))
     out = np.zeros((g, replicas, n, 2))
     driven = materials.ports(m, scene)
-    for i, words in enumerate(materials.keys(population, scene)):
+    for i, words in enumerate(m.keys):
         free = np.ones(n, bool)
         free[driven[i]] = False
         for j, r in enumerate(range(first[i], first[i] + replicas)):
             if r > 0:
-                rng = np.random.default_rng(np.random.SeedSequence([seed, r, n] + words))
+                rng = np.random.default_rng(np.random.SeedSequence([seed, r, n, *words]))
                 out[i, j, free] = rng.normal(0.0, size * scene.diameter, (int(free.sum()), 2))
     return out
 

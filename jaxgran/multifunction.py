@@ -30,8 +30,9 @@ class Response(NamedTuple):
     """Outputs of `G` materials at `F` tones, `R` replicas: `replica_outputs [G, R, F, 4]` (cases
     `CASES`), their mean `outputs` and sample std `outputs_std [G, F, 4]` (NaN for one replica);
     `genomes` (int8 bits, or None unless every material is a binary genome at the scene's ports) and
-    `materials`; per material `converged` (FIRE), `finite` (every run), `exact_fallback` (some run re-run with all pairs),
-    `valid` (converged to a stable minimum, every run finite and resolved, every output finite). `frequencies [F]`, `drive` as asked."""
+    `materials`; per material `converged` (FIRE), `finite` (every run), `retried` (some run re-run over
+    a wider table, `evaluation.wider_tables`), `valid` (converged to a stable minimum, every run finite
+    and resolved, every output finite). `frequencies [F]`, `drive` as asked."""
 
     genomes: np.ndarray | None
     materials: materials.Materials
@@ -42,7 +43,7 @@ class Response(NamedTuple):
     replica_outputs: np.ndarray
     converged: np.ndarray
     finite: np.ndarray
-    exact_fallback: np.ndarray
+    retried: np.ndarray
     valid: np.ndarray
 
 
@@ -64,10 +65,10 @@ def respond(genomes, scene: Scene | None = None, frequencies=None, drive: str = 
     """
     scene = _scene_with(Scene() if scene is None else scene, frequencies)
     plan = measurement.drive_plan(scene, drive)
-    m = materials.as_materials(genomes, scene)
     replicas, jitter = evaluation.replica_settings(scene, replicas, jitter)
-    relaxed, freqs = evaluation.relax(genomes, scene, n_devices)
-    out, runs = evaluation.replica_runs(genomes, relaxed.position, plan, scene, replicas, jitter, seed, n_devices,
+    m = materials.validate(genomes, scene)
+    relaxed, freqs = evaluation.relax(m, scene, n_devices)
+    out, runs = evaluation.replica_runs(m, relaxed.position, plan, scene, replicas, jitter, seed, n_devices,
                                         first_replica)
     g, f, c = len(m.stiffness), len(scene.frequencies), len(measurement.measured_cases(scene))
     # superposed: one run per case, read at every tone, [G, R, case, tone]; sequential: runs (tone, case)
@@ -80,9 +81,9 @@ def respond(genomes, scene: Scene | None = None, frequencies=None, drive: str = 
     finite = runs.finite.all(-1)
     valid = (relaxed.converged & np.asarray(spectra.stable(freqs)) & finite & runs.resolved.all(-1)
              & np.isfinite(per_case).all((1, 2, 3)))
-    return Response(materials.binary_genomes(genomes, scene), m, np.array(scene.frequencies), drive, stats.mean,
+    return Response(m.bits, m, np.array(scene.frequencies), drive, stats.mean,
                     stats.std, per_case,
-                    relaxed.converged, finite, runs.exact_fallback.any(-1), valid)
+                    relaxed.converged, finite, runs.retried.any(-1), valid)
 
 
 def half_adder(response: Response) -> list[dict]:
@@ -120,11 +121,11 @@ def traces(genome, scene: Scene | None = None, frequencies=None, drive: str = "s
     computed, no jitter. Returns `[T, 4, window]`: `T = 1` superposed, one per tone sequential."""
     scene = _scene_with(Scene() if scene is None else scene, frequencies)
     plan = measurement.drive_plan(scene, drive, CASES)
-    m = materials.as_materials(genome, scene)
-    relaxed, _ = evaluation.relax(genome, scene)
+    m = materials.validate(genome, scene)
+    relaxed, _ = evaluation.relax(m, scene)
     n_runs = len(plan.w)
     r0 = np.repeat(relaxed.position[0][..., None], n_runs, -1)
-    s = materials.fractions(genome, scene)[0]
+    s = materials.fractions(m, scene)[0]
     k = physics.stiffness(np.repeat(s[:, None], n_runs, -1).astype(scene.dtype), scene)
     ports = np.repeat(materials.ports(m, scene)[0][:, None], n_runs, -1)
     out = physics.drive_fn(scene.replace(candidate_shells=None), record=True)(

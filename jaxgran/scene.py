@@ -134,7 +134,9 @@ class Scene:
 
     @property
     def k_mix(self) -> float:
-        """Stiffness of a soft-stiff pair."""
+        """Stiffness of a soft-stiff pair in the pair table (`pair_rule="table"`, and `"authors"` at binary
+        disks): `k_mixed`, or in series by default. The harmonic rule does not use it: its soft-stiff pair
+        is `2 k_soft k_stiff / (k_soft + k_stiff)`, twice this default."""
         if self.k_mixed is not None:
             return self.k_mixed
         return self.k_soft * self.k_stiff / (self.k_soft + self.k_stiff)

@@ -140,3 +140,51 @@ def test_polycomputing_run_resumes_and_extends_bit_for_bit(tmp_path):
     assert len(summary["best_per_run"]) == 2 and len(summary["authors"]) == 5
     front = json.loads((tmp_path / "a" / "front.json").read_text())
     assert all(m["worst_error"]["10"] is None or 0 <= m["worst_error"]["10"] <= 1.5 for m in front)
+    fewer = polycomputing.run(tmp_path / "b", {**config, "generations": 2})  # asks for fewer: reports what ran
+    assert fewer["generations"] == 3 and fewer["replica_runs"] == summary["replica_runs"]
+
+
+def test_polycomputing_run_with_no_valid_material_reports_none(tmp_path, monkeypatch):
+    """A run whose every material is invalid ends with no best (None), not an error; the authors' bests
+    are still confirmed beside it."""
+    monkeypatch.setattr(polycomputing, "objectives", lambda e, gate: np.full((len(e.valid), 2), -np.inf))
+    config = polycomputing.default_config(runs=1, population=4, generations=1, confirm=2,
+                                          scene={"steps": 1000, "record_start": 500})
+    summary = polycomputing.run(tmp_path, config)
+    assert summary["best_per_run"] == [None] and summary["our_best"] is None
+    assert summary["at_least_as_small_on_every_frequency"] is False and len(summary["authors"]) == 5
+    assert json.loads((tmp_path / "front.json").read_text()) == []
+
+
+@pytest.mark.parametrize("changes, message", [
+    (dict(confirm_seed=0), "confirm_seed must differ from seed"),
+    (dict(scene={"k_stiff": 1.0}), "scene.k_stiff must exceed scene.k_soft"),
+    (dict(scene={"k_soft": 1.05}), "scene.k_soft must lie on the genome's 0.1 grid"),
+    (dict(preset="gecco2022"), "the scene needs source disks"),
+])
+def test_polycomputing_refuses_bad_settings_before_any_folder(tmp_path, changes, message):
+    """Each bad setting is refused by name, by `default_config` and by `run` before it writes anything,
+    so that the corrected retry starts clean; `problem` refuses a range no mutation could move in."""
+    with pytest.raises(ValueError, match=message):
+        polycomputing.default_config(**changes)
+    with pytest.raises(ValueError, match=message):
+        polycomputing.run(tmp_path / "run", {**polycomputing.default_config(), **changes})
+    assert not (tmp_path / "run").exists()
+    if "k_stiff" in changes.get("scene", {}):
+        with pytest.raises(ValueError, match=message):
+            polycomputing.problem(jaxgran.preset("gecco2023", **changes["scene"]))
+
+
+def test_close_pairs_compare_stiffness_as_the_authors_floats():
+    """The authors' rule, `abs(k_a - k_b) <= 2` on their float stiffnesses (tenths / 10 in float64): of
+    the pairs of grid values exactly 2.0 apart in decimal, those where float rounding puts them
+    above 2 (3.1 and 1.1: 2.0000000000000004) are not close, as in their code; integer tenths would
+    call every one close."""
+    tenths = np.arange(10, 101)
+    a, b = np.meshgrid(tenths, tenths)
+    a, b = a[np.abs(a - b) == 20], b[np.abs(a - b) == 20]
+    theirs = np.array([abs(x / 10 - y / 10) <= 2 for x, y in zip(a.tolist(), b.tolist())])
+    genome = lambda t: polycomputing.Genome(jnp.full((30,), t, jnp.int32), jnp.array([11, 26], jnp.int32))
+    ours = np.array([bool(PROBLEM.close(genome(x), genome(y))) for x, y in zip(a, b)])
+    np.testing.assert_array_equal(ours, theirs)
+    assert 0 < (~theirs).sum() < len(theirs)  # some pairs 2.0 apart are not close in floats, most are

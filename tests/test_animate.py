@@ -25,7 +25,7 @@ spec.loader.exec_module(animate)
 def test_trajectory_is_drive_fns(preset, case):
     """Every disk recorded; the output disk's x is drive_fn's record with all pairs (Verlet list too)."""
     scene = jaxgran.preset(preset, steps=600, record_start=300, frequencies=(10.0,))
-    bits = materials.as_genomes(GENOME, scene)[0]
+    bits = materials.validate(GENOME, scene).bits[0]
     rest = evaluation.relax(bits, scene)[0].position[0]
     k = physics.stiffness(bits.astype(scene.dtype), scene)
     amplitudes = np.array([scene.amplitude * int(b) for b in case])

@@ -7,16 +7,19 @@ link targets and dates are removed, a digit is left that follows no letter or un
 `gecco2022` are names, `0.54x` and `w = 10` are numbers). Such an item must
 - name a command: a code span that starts with `python ` (e.g. `python experiments/chaos_study.py
   --samples 1000`), and every `.py` file that command names must exist;
-- name a date, YYYY-MM-DD, itself or through a history header. A history header is a paragraph that says
-  "measured at stop N (YYYY-MM-DD...)"; it dates the bullets that follow it, up to the next paragraph, as
-  history. It needs no command of its own, but only dates: the bullets under it still name their commands.
-A new number without both fails, as does a history paragraph that is not a header.
+- name a date, YYYY-MM-DD, and a commit ("commit 1a2b3c4", 7 to 40 hex digits, a commit of this
+  repository), itself or through a history header. A history header is a paragraph that starts
+  "History: measured YYYY-MM-DD... at commit 1a2b3c4"; it dates the bullets that follow it, up to the
+  next paragraph, as history. It needs no command of its own: the bullets under it still name theirs.
+A new number without all three fails, as does a history paragraph that is not a header. No page of
+the project names a session ("stop N"): dates and commits are what a reader can use.
 
 Every relative link of README.md (`[text](path)`, images included) must point to an existing file, and a
 `#fragment` into a markdown file to one of its headings (GitHub's anchors)."""
 
 import pathlib
 import re
+import subprocess
 
 import pytest
 
@@ -27,7 +30,9 @@ DATE = re.compile(r"\b\d{4}-\d{2}-\d{2}")
 CODE = re.compile(r"`([^`]+)`")
 LINK = re.compile(r"!?\[([^\]]*)\]\(([^)\s]+)\)")
 NUMBER = re.compile(r"(?<![A-Za-z_\d])\d")
-HISTORY = re.compile(r"measured at stop \d+ \((\d{4}-\d{2}-\d{2})")
+COMMIT = re.compile(r"\bcommit `?([0-9a-f]{7,40})\b")
+HISTORY = re.compile(r"^History: measured (\d{4}-\d{2}-\d{2})\S* at commit `?([0-9a-f]{7,40})\b")
+SESSION = re.compile(r"\bstops? \d+\b", re.I)
 
 
 def section(text: str, title: str) -> str:
@@ -98,8 +103,9 @@ def problems(body: str) -> list[str]:
         head = text[:70] + "..."
         if not commands(text):
             found.append(f"no `python ...` command: {head}")
-        if not DATE.search(text) and history is None:
-            found.append(f"no date (YYYY-MM-DD), and no 'measured at stop N (date)' header above: {head}")
+        if not (DATE.search(text) and COMMIT.search(text)) and history is None:
+            found.append(f"no date (YYYY-MM-DD) and commit ('commit 1a2b3c4'), and no 'History: measured "
+                         f"YYYY-MM-DD at commit 1a2b3c4' header above: {head}")
         for command in commands(text):
             for script in re.findall(r"[\w./-]+\.py\b", command):
                 if not (ROOT / script).is_file():
@@ -114,16 +120,19 @@ def test_what_it_found_names_a_date_and_a_command_for_each_number():
 
 @pytest.mark.parametrize("text, broken", [
     ("A plain claim with no number.\n", False),
-    ("**Speed** (2026-12-16, `python benchmarks/bench_evaluate.py`). It is 2x faster.\n", False),
+    ("**Speed** (2026-12-16, commit 4e07d10, `python benchmarks/bench_evaluate.py`). It is 2x faster.\n", False),
     ("**Speed**: it is 2x faster.\n", True),                                             # no date, no command
-    ("**Speed** (2026-12-16). It is 2x faster.\n", True),                                # no command
-    ("**Speed** (`python benchmarks/bench_evaluate.py`). It is 2x faster.\n", True),      # no date
-    ("**Speed** (2026-12-16, `python benchmarks/no_such_script.py`). 2x.\n", True),      # missing script
-    ("The rest was measured at stop 8 (2026-12-13/14).\n\n- Fast: `python -m jaxgran evaluate`, 2x.\n", False),
-    ("The rest was measured at stop 8 (2026-12-13/14).\n\n- Fast: 2x.\n", True),          # header gives no command
-    ("The rest was measured at stop 8 (2026-12-13/14).\n\nAn aside.\n\n- `python -m jaxgran`: 2x.\n", True),
+    ("**Speed** (2026-12-16, commit 4e07d10). It is 2x faster.\n", True),                # no command
+    ("**Speed** (commit 4e07d10, `python benchmarks/bench_evaluate.py`). It is 2x.\n", True),  # no date
+    ("**Speed** (2026-12-16, `python benchmarks/bench_evaluate.py`). It is 2x faster.\n", True),  # no commit
+    ("**Speed** (2026-12-16, commit 4e07d10, `python benchmarks/no_such_script.py`). 2x.\n", True),  # missing
+    ("History: measured 2026-12-13/14 at commit 80b4458.\n\n- Fast: `python -m jaxgran evaluate`, 2x.\n", False),
+    ("History: measured 2026-12-13/14 at commit 80b4458.\n\n- Fast: 2x.\n", True),   # header gives no command
+    ("History: measured 2026-12-13/14 at commit 80b4458.\n\nAn aside.\n\n- `python -m jaxgran`: 2x.\n", True),
+    ("Measured 2026-12-13/14.\n\n- Fast: `python -m jaxgran evaluate`, 2x.\n", True),  # not a header
     ("- Uses `gecco2022` and w1, `python -m jaxgran evaluate`.\n", False),             # names, not numbers
-    ("- At w = 10 it is chaotic, `python -m jaxgran evaluate`,\n  measured on\n  2026-12-16.\n", False),
+    ("- At w = 10 it is chaotic, `python -m jaxgran evaluate`,\n  measured on\n  2026-12-16 (commit\n"
+     "  4e07d10).\n", False),
 ])
 def test_the_rule_catches_unsourced_numbers(text, broken):
     assert bool(problems(text)) == broken, problems(text)
@@ -154,3 +163,22 @@ def test_readme_relative_links_point_to_existing_files():
         elif fragment and file.suffix == ".md" and fragment not in anchors(file):
             broken.append(f"{target} (no such heading)")
     assert not broken, broken
+
+
+def test_every_commit_named_in_what_it_found_is_one_of_this_repository():
+    body = section(README.read_text(), "What it found")
+    named = set(COMMIT.findall(body)) | {m.group(2) for m in map(HISTORY.search, body.splitlines()) if m}
+    assert named, "What it found names no commit"
+    missing = [c for c in sorted(named) if subprocess.run(["git", "-C", str(ROOT), "cat-file", "-e", f"{c}^{{commit}}"],
+                                                          capture_output=True).returncode != 0]
+    assert not missing, f"commits named in README.md's What it found that this repository does not hold: {missing}"
+
+
+def test_no_page_names_a_session():
+    pages = [README, *sorted((ROOT / "docs").glob("*.md")), *sorted((ROOT / "tests").glob("*.py")),
+             *sorted((ROOT / "jaxgran").rglob("*.py")), *sorted((ROOT / "experiments").glob("*.py")),
+             *sorted((ROOT / "benchmarks").glob("*.py"))]
+    this = pathlib.Path(__file__).resolve()
+    found = [f"{p.relative_to(ROOT)}:{i + 1}: {line.strip()[:80]}" for p in pages if p.resolve() != this
+             for i, line in enumerate(p.read_text().splitlines()) if SESSION.search(line)]
+    assert not found, "name dates and commits, not sessions:\n" + "\n".join(found)

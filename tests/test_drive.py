@@ -207,5 +207,5 @@ def test_unproven_runs_fall_back_to_all_pairs(short, random_genomes, changes):
     plan = measurement.drive_plan(scene)
     guarded = evaluation.drive(random_genomes, relaxed.position, plan, scene)
     exact = evaluation.drive(random_genomes, relaxed.position, plan, scene.replace(candidate_shells=None))
-    assert guarded.exact_fallback.any() and not exact.exact_fallback.any()
+    assert guarded.retried.any() and not exact.retried.any()
     np.testing.assert_allclose(guarded.bins, exact.bins, rtol=1e-12, atol=0)

@@ -29,7 +29,7 @@ def test_guarded_contacts_equal_all_pairs(short, random_genomes):
     # steps instead of 10, so the bound on the moves is loose): runs fall back to all pairs, and still match
     loud = short.replace(amplitude=0.03, guard_interval=500)
     coarse = jaxgran.evaluate(random_genomes[:4], loud, replicas=1)
-    assert coarse.exact_fallback.any()
+    assert coarse.retried.any()
     exact = jaxgran.evaluate(random_genomes[:4], loud.replace(candidate_shells=None), replicas=1)
     np.testing.assert_allclose(coarse.gains, exact.gains, rtol=1e-10)
 
@@ -43,7 +43,7 @@ def test_gecco2022_lattice_bonds_with_list_check_equal_all_pairs(random_genomes)
     exact = jaxgran.evaluate(random_genomes, scene.replace(candidate_shells=None))
     np.testing.assert_array_equal(fast.gains, exact.gains)
     np.testing.assert_array_equal(fast.rebuilds, exact.rebuilds)
-    assert fast.exact_fallback.any() and not fast.exact_fallback.all()
+    assert fast.retried.any() and not fast.retried.all()
 
 
 def test_batched_equals_one_at_a_time(short, random_genomes):

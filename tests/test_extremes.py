@@ -180,7 +180,7 @@ def test_amplitudes_linear_regime_and_loose_contacts():
         assert (e.gains > 0).all()
     np.testing.assert_allclose(runs[1e-5].gains, runs[1e-4].gains, rtol=1e-2)
     assert np.abs(runs[0.05].gains / runs[1e-4].gains - 1).max() > 0.5
-    assert not runs[1e-5].exact_fallback.any() and runs[0.05].exact_fallback.any()
+    assert not runs[1e-5].retried.any() and runs[0.05].retried.any()
 
 
 # ---- frequency ---------------------------------------------------------------------------------

@@ -1,11 +1,10 @@
 """The GECCO 2023 model: continuous stiffness, evolved ports, a source disk, against the authors' simulator.
 
-The reference values (tests/fixtures/gecco2023_bests.json) come from running the authors' own code on
+The reference values (jaxgran/data/gecco2023_bests.json) come from running the authors' own code on
 their five final bests and two uniform sheets (provenance in the file); nothing here derives them.
 """
 
 import json
-import pathlib
 import subprocess
 import sys
 
@@ -16,7 +15,7 @@ import jaxgran
 from jaxgran import materials, measurement, multifunction, physics
 from jaxgran.search import polycomputing
 
-FIXTURE = pathlib.Path(__file__).parent / "fixtures" / "gecco2023_bests.json"
+FIXTURE = polycomputing.AUTHORS_BESTS
 REFERENCE = json.loads(FIXTURE.read_text())
 CASES = ("00", "01", "10", "11")
 
@@ -127,7 +126,7 @@ def test_drive_axis_y_reads_y():
 ])
 def test_bad_materials_are_refused_by_name(stiffness, inputs, message):
     with pytest.raises(ValueError, match=message):
-        materials.from_stiffness(stiffness, jaxgran.gecco2023(), inputs)
+        materials.validate(materials.Materials(stiffness, inputs), jaxgran.gecco2023())
 
 
 @pytest.mark.parametrize("changes, message", [
@@ -207,3 +206,14 @@ def test_error_objective_gradient_matches_finite_differences():
         h = 1e-5
         fd = (f(s + h * direction) - f(s - h * direction)) / (2 * h)
         np.testing.assert_allclose(float(np.sum(np.asarray(grad) * direction)), fd, rtol=1e-5)
+
+
+def test_gate_error_objectives_ask_a_sound_simulation_not_positive_gateness(evaluated):
+    """The polycomputing objectives score every material that simulated soundly, as the authors' code
+    does; AND-ness and XOR-ness (what `Evaluation.valid` asks to be positive) play no part."""
+    e, _ = evaluated
+    without_gateness = e._replace(valid=np.zeros_like(e.valid), andness=np.full_like(e.andness, -1.0))
+    np.testing.assert_array_equal(polycomputing.objectives(without_gateness), polycomputing.objectives(e))
+    assert np.isfinite(polycomputing.objectives(e)).all() and e.sound.all()
+    unsound = e._replace(sound=np.arange(len(e.sound)) % 2 == 0)
+    assert np.isneginf(polycomputing.objectives(unsound)[1::2]).all()

@@ -8,9 +8,12 @@ path (relax, drive, measure, JSON) in about 40 s on 2 cores, most of it compilat
 
 import json
 import math
+import os
 import pathlib
+import shutil
 import subprocess
 import sys
+import zipfile
 
 import pytest
 
@@ -40,3 +43,28 @@ def test_script_evaluates_a_tiny_sheet():
     (record,) = json.loads(out.stdout)
     assert record["genome"] == "101101" and record["replicas"] == 1
     assert math.isfinite(record["andness"]) and math.isfinite(record["xorness"])
+
+
+@pytest.mark.slow  # builds a wheel and installs it (~90 s on 2 cores)
+def test_the_wheel_carries_the_data_a_polycomputing_run_reads(tmp_path):
+    """A wheel built from this checkout holds `jaxgran/data/gecco2023_bests.json`, and jaxgran installed
+    from it (not editable, no checkout beside it) reads the authors' bests there, as a polycomputing run
+    does when it ends."""
+    root, source = pathlib.Path(__file__).resolve().parents[1], tmp_path / "source"  # built in a copy: no build/ here
+    shutil.copytree(root, source, ignore=shutil.ignore_patterns(".*", "runs", "build", "*.egg-info", "__pycache__",
+                                                                "docs", "notebooks"))
+    built = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path), str(source)],
+                           capture_output=True, text=True, timeout=600)
+    assert built.returncode == 0, built.stderr
+    (wheel,) = tmp_path.glob("jaxgran-*.whl")
+    assert "jaxgran/data/gecco2023_bests.json" in zipfile.ZipFile(wheel).namelist()
+    target = tmp_path / "site"
+    installed = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target),
+                                str(wheel)], capture_output=True, text=True, timeout=600)
+    assert installed.returncode == 0, installed.stderr
+    read = ("from jaxgran.search import polycomputing as p; m, fitness, _ = p.authors_bests(p.AUTHORS_BESTS); "
+            "print(p.AUTHORS_BESTS, fitness.shape)")
+    out = subprocess.run([sys.executable, "-c", read], capture_output=True, text=True, timeout=600, cwd=tmp_path,
+                         env={**os.environ, "PYTHONPATH": str(target)})
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith(str(target)) and out.stdout.strip().endswith("(5, 2)"), out.stdout

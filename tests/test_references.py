@@ -159,7 +159,7 @@ def test_gecco2022_verlet_rebuilds_equal_numpy(random_genomes):
     scene = jaxgran.gecco2022(steps=3000, record_start=1500, amplitude=0.03)
     genomes = random_genomes[[0, 2]]
     e = jaxgran.evaluate(genomes, scene, replicas=1)
-    assert (e.rebuilds > 0).all() and e.exact_fallback.all(), (e.rebuilds, e.exact_fallback)
+    assert (e.rebuilds > 0).all() and e.retried.all(), (e.rebuilds, e.retried)
     for g, genome in enumerate(genomes):
         gains, rebuilds = numpy_gains(e.relaxation.position[g], genome, scene, verlet_list=True)
         np.testing.assert_array_equal(e.rebuilds[g, 0], rebuilds)

@@ -31,8 +31,8 @@ def test_replica_zero_is_the_single_trajectory(short, random_genomes):
 
 def test_jitter_is_seeded_by_genome_and_replica(random_genomes):
     scene = jaxgran.physical()
-    m = materials.as_materials(random_genomes[:4], scene)
-    reversed_m = materials.Materials(m.stiffness[::-1], m.inputs[::-1])
+    m = materials.validate(random_genomes[:4], scene)
+    reversed_m = materials.validate(random_genomes[:4][::-1], scene)
     a = measurement.jitter(m, scene, 3, 1e-10, seed=0)
     b = measurement.jitter(reversed_m, scene, 3, 1e-10, seed=0)[::-1]  # other positions in the batch
     np.testing.assert_array_equal(a, b)
@@ -105,7 +105,7 @@ for size in sizes:
     for name in ("replica_gains", "eigenfrequencies"):
         assert np.array_equal(getattr(part, name), getattr(whole, name)[:size]), (size, name)
     assert np.array_equal(part.relaxation.position, whole.relaxation.position[:size]), size
-print(json.dumps({"gains": whole.replica_gains.tolist(), "fallback": whole.exact_fallback.tolist(),
+print(json.dumps({"gains": whole.replica_gains.tolist(), "fallback": whole.retried.tolist(),
                   "chaotic": whole.chaotic.tolist()}))
 """
 

@@ -96,7 +96,7 @@ def test_contact_model_comparison_evaluates_only_what_it_compares(tmp_path, monk
         assert replicas == 1  # both models on single trajectories
         evaluated.append(scene)
         ones = np.ones(len(genomes))
-        return types.SimpleNamespace(andness=ones, xorness=ones, valid=ones > 0, exact_fallback=ones < 0)
+        return types.SimpleNamespace(andness=ones, xorness=ones, valid=ones > 0, retried=ones < 0)
 
     monkeypatch.setattr(jaxgran, "evaluate", evaluate)
     monkeypatch.setattr(sys, "argv", ["compare_contact_models.py", "--samples", "3", "--chunk", "2",
@@ -142,3 +142,19 @@ def test_random_search_scores_what_evaluate_scores(tiny):
 
     stats = random_search.statistics(np.array([3.0, 1.0, 2.0, 0.0]), np.array([True, True, True, False]))
     assert stats == {"min": 1.0, "max": 3.0, "mean": 2.0, "median": 2.0, "argmin": 1, "argmax": 0}
+
+
+def test_continuous_comparison_holds_its_folder_and_keeps_a_seed_with_nothing_valid(tmp_path, monkeypatch, capsys):
+    """compare_continuous.py: a seed whose search found no valid design is recorded as such (the table
+    says so, the summary skips it), and a rerun in the same folder with another budget is refused
+    instead of reusing the old results; more seeds may be added."""
+    script = experiment_script("compare_continuous")
+    monkeypatch.setattr(script, "gradient_cost", lambda scene: 2.0)
+    monkeypatch.setattr(script, "METHODS", {"nothing": lambda seed, budget, scene: (None, np.inf)})
+    config = dict(budget=10, seeds=1, confirm=2, inputs=[11, 26])
+    results = script.run(tmp_path, config)
+    assert results["nothing/0"]["valid"] is False and results["gradient_cost"] == 2.0
+    assert "| nothing | none | none | none |" in (tmp_path / "table.md").read_text()
+    with pytest.raises(ValueError, match="other settings"):
+        script.run(tmp_path, {**config, "budget": 20})
+    assert set(script.run(tmp_path, {**config, "seeds": 2})) == {"gradient_cost", "nothing/0", "nothing/1"}

@@ -84,7 +84,7 @@ class Objective:
         settings = dict(replicas=replicas, seed=seed, first_replica=first_replica)
         if self.measure == "gain":
             out = evaluation.evaluate(genomes, scene, **settings)
-            return out.replica_gains, out.relaxation.converged & out.stable & out.finite & out.resolved
+            return out.replica_gains, out.sound
         out = multifunction.respond(genomes, scene, **settings)
         return out.replica_outputs, out.valid
 

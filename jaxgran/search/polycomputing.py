@@ -6,7 +6,8 @@ integers 10..100, so that it is exact) and the two input disks (any but the outp
 Their operators (`problem`): a random genome rounds a uniform stiffness to 0.1 and draws distinct
 ports; a mutation (probability 0.75) moves one disk's stiffness by a normal step of std 0.1, rounded
 and clipped, drawn again until it changes, or else moves one port (a or b, evenly) to a free disk; two
-genomes are close when no stiffness differs by more than 2. The objectives (maximised) are minus the
+genomes are close when no stiffness differs by more than 2 (compared as the authors' float64
+stiffnesses, so 3.1 and 1.1, 2.0000000000000004 apart, are not). The objectives (maximised) are minus the
 worst gate error at each frequency (`measurement.gate_errors`); invalid materials get `-inf`.
 AFPO's close-pair rule compares the authors' `nandness`, which their parallel evaluation never sets
 (it stays 0 in every genome they saved), so it always keeps the first genome of the pair; `run` does
@@ -28,7 +29,7 @@ from tqdm import tqdm
 from jaxgran import evaluation, measurement, plot
 from jaxgran.materials import Materials
 from jaxgran.scene import Scene, preset
-from jaxgran.search import afpo, nsga2, run_folder
+from jaxgran.search import afpo, confirm, nsga2, run_folder
 
 TENTHS = 10  # stiffness resolution: 0.1
 
@@ -40,9 +41,22 @@ class Genome(NamedTuple):
     inputs: jax.Array
 
 
+def check_stiffness_range(scene: Scene) -> None:
+    """Refuse a stiffness range that is not an interval of the 0.1 grid with two points at least: off
+    the grid a genome cannot hold it, and at `k_soft == k_stiff` no mutation could move a stiffness."""
+    for name in ("k_soft", "k_stiff"):
+        value = getattr(scene, name)
+        if abs(value * TENTHS - round(value * TENTHS)) > 1e-9:
+            raise ValueError(f"scene.{name} must lie on the genome's 0.1 grid, got {value!r}")
+    if round(scene.k_stiff * TENTHS) <= round(scene.k_soft * TENTHS):
+        raise ValueError(f"scene.k_stiff must exceed scene.k_soft for a stiffness genome, got "
+                         f"k_soft={scene.k_soft!r} and k_stiff={scene.k_stiff!r}")
+
+
 def problem(scene: Scene, move_ports: bool = True) -> afpo.Problem:
     """The authors' genome operators on `scene`'s sheet (stiffness range `[k_soft, k_stiff]`);
     `move_ports=False` keeps every genome at the scene's `input_disks` (every mutation moves a stiffness)."""
+    check_stiffness_range(scene)
     n = scene.n_disks
     low, high = round(scene.k_soft * TENTHS), round(scene.k_stiff * TENTHS)
     reserved = np.zeros(n, bool)
@@ -77,8 +91,12 @@ def problem(scene: Scene, move_ports: bool = True) -> afpo.Problem:
         stiffness_move = (jax.random.uniform(k_kind) < 0.75) | (not move_ports)
         return Genome(jnp.where(stiffness_move, tenths, g.tenths), jnp.where(stiffness_move, g.inputs, inputs))
 
+    # the authors' float64 stiffness of each number of tenths, divided by numpy (XLA would multiply by a
+    # rounded 0.1 and miss the nearest double): close pairs compare these, as theirs do (3.1 - 1.1 > 2)
+    stiffness = jnp.asarray(np.arange(high + 1) / TENTHS, jnp.float64)
+
     def close(a: Genome, b: Genome):
-        return jnp.all(jnp.abs(a.tenths - b.tenths) <= 2 * TENTHS)
+        return jnp.all(jnp.abs(stiffness[a.tenths] - stiffness[b.tenths]) <= 2.0)
 
     return afpo.Problem(random, mutate, close)
 
@@ -90,14 +108,16 @@ def materials(genomes: Genome) -> Materials:
 
 
 def objectives(evaluation, gate: str = "NAND") -> np.ndarray:
-    """Minus the worst gate error at each frequency `[G, F]` (maximised; `-inf` for invalid materials),
-    from an `Evaluation` on a scene with source disks (all four cases)."""
+    """Minus the worst gate error at each frequency `[G, F]` (maximised), from an `Evaluation` on a scene
+    with source disks (all four cases); `-inf` where the simulation is not `sound` or an error is not
+    finite. AND-ness and XOR-ness play no part (`Evaluation.valid` would ask them to be positive), as
+    in the authors' code, which scores every material it could simulate."""
     errors = measurement.gate_error_stats(evaluation.replica_gains, gate)
-    return np.where(evaluation.valid[:, None] & np.isfinite(errors.worst), -errors.worst, -np.inf)
+    return np.where(evaluation.sound[:, None] & np.isfinite(errors.worst), -errors.worst, -np.inf)
 
 
 def authors_bests(path: pathlib.Path) -> tuple[Materials, np.ndarray, dict]:
-    """The authors' final bests (`tests/fixtures/gecco2023_bests.json`): their `Materials`, their
+    """The authors' final bests (`jaxgran/data/gecco2023_bests.json`): their `Materials`, their
     recorded objectives `[5, 2]` and the file's provenance."""
     data = json.loads(pathlib.Path(path).read_text())
     bests = [data["seeds"][s] for s in sorted(data["seeds"], key=int)]
@@ -105,14 +125,15 @@ def authors_bests(path: pathlib.Path) -> tuple[Materials, np.ndarray, dict]:
     return m, np.array([b["fitnesses"] for b in bests]), data["provenance"]
 
 
-AUTHORS_BESTS = pathlib.Path(__file__).resolve().parents[2] / "tests" / "fixtures" / "gecco2023_bests.json"
+AUTHORS_BESTS = pathlib.Path(__file__).resolve().parents[1] / "data" / "gecco2023_bests.json"  # package data
 
 
 def default_config(**changes) -> dict:
     """The authors' exp3 settings: 5 AFPO runs of 100 genomes for 500 generations (the first population
     included), one NAND per frequency of the gecco2023 preset, each new material measured once (their
     protocol); the final populations confirmed with `confirm` fresh replicas (seed `confirm_seed`,
-    default seed + 10000). `scene`: Scene field changes to the preset."""
+    default seed + `confirm.SEED_OFFSET`, never the search's own). `scene`: Scene field changes to the
+    preset. Every setting, the scene included, is checked here, before a run folder is made."""
     config = dict(runs=5, population=100, generations=500, seed=0, gate="NAND", preset="gecco2023", dtype=None,
                   replicas=1, confirm=8, confirm_seed=None, scene={})
     unknown = set(changes) - set(config)
@@ -124,15 +145,26 @@ def default_config(**changes) -> dict:
             raise ValueError(f"{name} must be an integer >= 1, got {config[name]!r}")
     if config["population"] < 2 or config["confirm"] < 2:
         raise ValueError("population and confirm must be at least 2")
+    if config["confirm_seed"] == config["seed"]:
+        raise ValueError(f"confirm_seed must differ from seed ({config['seed']}): confirmation replicas are "
+                         f"fresh ones, never the search's own")
     measurement.truth_table(config["gate"])
+    scene_of(config)
     return config
 
 
+def _confirm_seed(config: dict) -> int:
+    return config["seed"] + confirm.SEED_OFFSET if config["confirm_seed"] is None else config["confirm_seed"]
+
+
 def scene_of(config: dict) -> Scene:
+    """The run's scene, refused where the authors' genome cannot live on it: no source disks, or a
+    stiffness range off the 0.1 grid (`check_stiffness_range`)."""
     scene = preset(config["preset"], dtype=config["dtype"], **config["scene"])
     if not scene.source_disks:
         raise ValueError(f"polycomputing measures all four cases: the scene needs source disks, preset "
                          f"{config['preset']!r} has none")
+    check_stiffness_range(scene)
     return scene
 
 
@@ -149,8 +181,7 @@ def _restore(template: afpo.State, saved: dict) -> afpo.State:
 def confirmed(m: Materials, scene: Scene, config: dict):
     """`(GateErrorStats, Evaluation)` of `m` on `confirm` fresh replicas (replica 0, the search's own run,
     excluded)."""
-    seed = config["seed"] + 10_000 if config["confirm_seed"] is None else config["confirm_seed"]
-    e = evaluation.evaluate(m, scene, replicas=config["confirm"], seed=seed, first_replica=1)
+    e = evaluation.evaluate(m, scene, replicas=config["confirm"], seed=_confirm_seed(config), first_replica=1)
     stats = measurement.gate_error_stats(e.replica_gains, config["gate"])
     return stats, e
 
@@ -158,8 +189,8 @@ def confirmed(m: Materials, scene: Scene, config: dict):
 def run(out: pathlib.Path, config: dict) -> dict:
     """AFPO runs of `config` (`default_config`) in run folder `out`, resumable after every generation;
     returns the summary (also `summary.json`; `front.json` the confirmed final fronts; figures)."""
+    scene, runs, size = scene_of(default_config(**config)), config["runs"], config["population"]
     with run_folder.hold(out, config, may_change=("generations",)) as folder:
-        scene, runs, size = scene_of(config), config["runs"], config["population"]
         prob = problem(scene)
         f = len(scene.frequencies)
         keys = jax.random.split(jax.random.PRNGKey(config["seed"]), runs)
@@ -188,9 +219,11 @@ def run(out: pathlib.Path, config: dict) -> dict:
 
 def _finish(folder, states: afpo.State, scene: Scene, config: dict) -> dict:
     """Confirm each run's final front on fitness (age aside), pick each run's best (the smallest
-    confirmed worst error over the frequencies), set them beside the authors' five bests (confirmed
-    alike), and write `front.json`, `summary.json` and the figures."""
+    confirmed worst error over the frequencies; None for a run with no valid material), set them beside
+    the authors' five bests (confirmed alike), and write `front.json`, `summary.json` and the figures.
+    Counts are those of the state (a resume may ask for fewer generations than were run)."""
     runs, ws = config["runs"], [format(w, "g") for w in scene.frequencies]
+    generations = int(np.asarray(states.generation)[0])
     fitness = np.asarray(states.fitness)
     fronts = [nsga2.first_front(fitness[r]) for r in range(runs)]
     genomes = jax.tree.map(np.asarray, states.genomes)
@@ -204,31 +237,35 @@ def _finish(folder, states: afpo.State, scene: Scene, config: dict) -> dict:
     record = lambda i: {"stiffness": both.stiffness[i].tolist(), "inputs": both.inputs[i].tolist(),
                         "worst_error": per_w(stats.worst, i), "worst_error_sem": per_w(stats.worst_sem, i),
                         "mean_error": per_w(stats.mean, i), "mean_error_sem": per_w(stats.mean_sem, i),
-                        "valid": bool(e.valid[i]), "chaotic": bool(e.chaotic[i].any())}
+                        "valid": bool(e.sound[i]) and bool(np.isfinite(stats.worst[i]).all()),
+                        "chaotic": bool(e.chaotic[i].any())}
+    minimax = lambda m: max(m["worst_error"].values()) if m["valid"] else np.inf
     front, best, start = [], [], 0
     for r, idx in enumerate(fronts):
         members = [{**record(start + j), "run": r, "search_worst_error": dict(zip(ws, map(float, -fitness[r, i])))}
                    for j, i in enumerate(idx)]
         start += len(idx)
         front += members
-        best.append(min(members, key=lambda m: max(m["worst_error"].values()) if m["valid"] else np.inf))
+        best.append(min(members, key=minimax) if members else None)
     authors = [{**record(len(ours.stiffness) + s), "seed": s + 1,
                 "recorded_worst_error": dict(zip(ws, map(float, -recorded[s])))} for s in range(len(recorded))]
-    minimax = lambda m: max(m["worst_error"].values()) if m["valid"] else np.inf
-    our_best, their_best = min(best, key=minimax), min(authors, key=minimax)
+    found = [m for m in best if m is not None]
+    our_best, their_best = min(found, key=minimax) if found else None, min(authors, key=minimax)
     summary = {
-        "runs": runs, "population": config["population"], "generations": config["generations"],
+        "runs": runs, "population": config["population"], "generations": generations,
         "gate": config["gate"], "frequencies": ws, "confirm_replicas": config["confirm"],
         "best_per_run": best, "authors": authors, "authors_provenance": provenance,
         "our_best": our_best, "their_best": their_best,
-        "at_least_as_small_on_every_frequency": all(our_best["worst_error"][w] <= their_best["worst_error"][w]
-                                                    for w in ws),
-        "replica_runs": runs * config["population"] * config["generations"] * config["replicas"],
+        "at_least_as_small_on_every_frequency": our_best is not None and all(
+            our_best["worst_error"][w] <= their_best["worst_error"][w] for w in ws),
+        "replica_runs": runs * config["population"] * generations * config["replicas"],
         "search_seconds": float(sum(entry["seconds"] for entry in folder.log())),
     }
     run_folder.write_json(folder.out / "front.json", front)
     run_folder.write_json(folder.out / "summary.json", summary)
     for name, m in (("best", our_best), ("authors_best", their_best)):
+        if m is None:
+            continue
         i = next(j for j in range(len(both.stiffness)) if both.stiffness[j].tolist() == m["stiffness"]
                  and both.inputs[j].tolist() == m["inputs"])
         sem = e.gains_std[i] / np.sqrt(e.replicas)

@@ -1,0 +1,62 @@
+"""Every script in benchmarks/ and experiments/ runs, so that none rots unseen (the slow tier).
+
+Each one runs at a tiny size in a subprocess, in a temporary folder, and must exit 0. A script that
+needs what a test machine lacks (numba, several processes, the authors' code) runs `--help` instead,
+which still imports it and builds its command line; `NOT_SCRIPTS` names the files that are modules.
+"""
+
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SHORT = ["--set", "steps=1000", "--set", "record_start=500"]  # a 1000-step record, window 500
+GENOME = "110100001011110111010000001000"
+TINY = {
+    "benchmarks/bench_evaluate.py": ["--help"],  # numba
+    "benchmarks/bench_replicas.py": ["--genomes", "2", "--repeats", "1"],
+    "benchmarks/dynamic_ports.py": ["--genomes", "2", "--repeats", "1"],
+    "benchmarks/gpu_check.py": ["--quick"],
+    "benchmarks/gradient_check.py": ["--points", "2", "--steps", "300"],
+    "benchmarks/phases.py": ["--genomes", "2", "--repeats", "1"],
+    "benchmarks/profile_drive.py": ["--sizes", "2x3", "--runs", "2", "--steps", "200", "--repeats", "1"],
+    "benchmarks/scaling.py": ["--sizes", "3x2", "--batches", "1", "--repeats", "1", "--out", "{tmp}/scaling"],
+    "benchmarks/shortcuts.py": ["--genomes", "2"],
+    "benchmarks/speed_accuracy.py": ["--samples", "4", "--replicas", "2", "--only", "dt x2", "--out", "{tmp}/sa"],
+    "experiments/animate.py": ["--genome", GENOME, "--frames", "3", "--out", "{tmp}/a.gif", *SHORT],
+    "experiments/chaos_study.py": ["--samples", "3", "--replicas", "2", "--out", "{tmp}/chaos"],
+    "experiments/compare_contact_models.py": ["--samples", "3", "--out", "{tmp}/contacts"],
+    "experiments/compare_continuous.py": ["--help"],  # a gradient of the whole gecco2023 run: minutes
+    "experiments/compare_search.py": ["--help"],  # the same; tests/test_search_health.py runs its parts
+    "experiments/contrast_robustness.py": [GENOME],
+    "experiments/evaluate_cluster.py": ["--help"],  # several processes
+    "experiments/extract_gecco2023_bests.py": ["--help"],  # the authors' repository
+    "experiments/judge_with_authors.py": ["--help"],  # the authors' code
+    "experiments/plot_design.py": ["--genome", GENOME, "--out", "{tmp}/figures", *SHORT],
+    "experiments/reproduce_paper.py": ["--tiny", "--out", "{tmp}/paper", "--docs", "{tmp}/docs/paper"],
+    "experiments/run_nsga2.py": ["--population", "4", "--generations", "1", "--runs", "1", "--confirm", "2",
+                                 "--out", "{tmp}/nsga2", *SHORT],
+    "experiments/run_polycomputing.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",
+                                         "--out", "{tmp}/poly", *SHORT],
+    "experiments/run_random_search.py": ["--samples", "4", "--confirm", "2", "--out", "{tmp}/random"],
+    "experiments/run_relax.py": ["--designs", "1", "--steps", "2", "--no-log", "--out", "{tmp}/relax", *SHORT],
+    "experiments/winners_curse.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",
+                                     "--out", "{tmp}/curse", *SHORT],
+}
+NOT_SCRIPTS = {"benchmarks/numba_reference.py": "the numba port, a module (tests/test_numba_reference.py)"}
+
+
+def test_every_script_has_a_tiny_command():
+    scripts = {str(p.relative_to(ROOT)) for d in ("benchmarks", "experiments") for p in (ROOT / d).glob("*.py")}
+    assert scripts == set(TINY) | set(NOT_SCRIPTS), scripts ^ (set(TINY) | set(NOT_SCRIPTS))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("script", sorted(TINY))
+def test_script_runs_at_a_tiny_size(script, tmp_path):
+    args = [a.format(tmp=tmp_path) for a in TINY[script]]
+    out = subprocess.run([sys.executable, str(ROOT / script), *args], capture_output=True, text=True, timeout=900,
+                         cwd=tmp_path)
+    assert out.returncode == 0, f"{script} {' '.join(args)}\n{out.stdout[-2000:]}\n{out.stderr[-4000:]}"
