@@ -24,6 +24,7 @@ import sys
 import time
 
 import numpy as np
+from tqdm import tqdm
 
 AMPLITUDE, STEPS, FREQUENCIES = 1e-2, 1e4, (7.0, 10.0)
 CASES = {"01": (0.0, AMPLITUDE), "10": (AMPLITUDE, 0.0), "11": (AMPLITUDE, AMPLITUDE)}  # (input 1, input 2)
@@ -134,10 +135,11 @@ def main() -> int:
     genomes = [g for g, _ in materials]
     start = time.perf_counter()
     with multiprocessing.get_context("spawn").Pool(args.workers, initializer=sys.path.insert, initargs=(0, str(code))) as pool:
-        relaxed = pool.map(_their_fire, genomes)
+        relaxed = list(tqdm(pool.imap(_their_fire, genomes), total=len(genomes), desc="their FIRE"))
         tasks = [(g, *_nudged(g, x, y, d), w, c) for g, (x, y) in zip(genomes, relaxed) for d in range(args.draws)
                  for w in FREQUENCIES for c in CASES]
-        theirs = np.array(pool.map(_their_gain, tasks)).reshape(len(genomes), args.draws, len(FREQUENCIES), len(CASES))
+        gains = list(tqdm(pool.imap(_their_gain, tasks), total=len(tasks), desc="their driven runs"))
+        theirs = np.array(gains).reshape(len(genomes), args.draws, len(FREQUENCIES), len(CASES))
     their_seconds = time.perf_counter() - start
     ours = jaxgran.evaluate(genomes, jaxgran.gecco2022(), replicas=args.replicas, jitter=NUDGE,
                             seed=confirm.SEED_OFFSET)

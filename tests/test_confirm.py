@@ -93,17 +93,15 @@ def test_the_lower_confidence_bound_is_students_and_keeps_a_valid_material_valid
         lcb_quantile(1.0, 3)
 
 
-def test_an_unresolved_run_makes_the_gain_objective_invalid(monkeypatch):
-    """A run the float type did not resolve (float32, tiny motion) leaves the material's gain objective
-    invalid, as it leaves `Evaluation.valid`."""
-    from types import SimpleNamespace
-
-    from jaxgran import evaluation
-
-    fake = SimpleNamespace(replica_gains=np.ones((2, 1, 2, 3)), relaxation=SimpleNamespace(converged=np.ones(2, bool)),
-                           stable=np.ones(2, bool), finite=np.ones(2, bool), resolved=np.array([True, False]))
-    monkeypatch.setattr(evaluation, "evaluate", lambda genomes, scene, **settings: fake)
-    values, sound = Objective().sample(np.zeros((2, 30), np.int8), jaxgran.physical(), 1)
-    assert sound.tolist() == [True, False]
-    f, _ = Objective().score(values, sound)
-    assert np.isfinite(f[0]).all() and np.isneginf(f[1]).all()
+def test_gain_scores_are_the_papers_ratios_and_an_unsound_material_scores_minus_infinity():
+    """`score` of replica gains `[G, R, F, 3]` (cases 01, 10, 11): AND-ness G11 / ((G01 + G10) / 2) at the
+    first tone and XOR-ness ((G01 + G10) / 2) / G11 at the second, of the replica-mean gains (the paper's
+    equations, written here); a material whose simulation is not `sound` (FIRE unconverged, unstable, a
+    run not finite or not resolved by its float type) gets -inf in every objective, whatever its gains."""
+    gains = np.random.default_rng(3).uniform(0.2, 2.0, (3, 4, 2, 3))
+    mean = gains.mean(1)
+    andness = mean[:, 0, 2] / ((mean[:, 0, 0] + mean[:, 0, 1]) / 2)
+    xorness = ((mean[:, 1, 0] + mean[:, 1, 1]) / 2) / mean[:, 1, 2]
+    f, _ = Objective().score(gains, np.array([True, False, True]))
+    np.testing.assert_allclose(f[[0, 2]], np.stack([andness, xorness], -1)[[0, 2]], rtol=1e-13)
+    assert np.isneginf(f[1]).all()

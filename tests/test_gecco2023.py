@@ -180,10 +180,15 @@ def test_command_line_gives_gains_and_errors_with_sems():
     assert bad.returncode == 2 and "source" in bad.stderr and not bad.stdout
 
 
-def test_authors_bests_fixture_reads_back():
+def test_authors_bests_read_back_in_seed_order():
+    """The loader gives the file's five bests in seed order 1..5 (as numbers, not strings), each one's
+    stiffness, ports and recorded fitness, and the file's provenance."""
     m, recorded, provenance = polycomputing.authors_bests(FIXTURE)
-    assert m.stiffness.shape == (5, 30) and provenance["commit"].startswith("42c9840")
-    assert ((m.stiffness * 10) % 1 == 0).all() and (recorded <= 0).all()
+    seeds = [REFERENCE["seeds"][str(s)] for s in range(1, 6)]
+    np.testing.assert_array_equal(m.stiffness, [s["stiffness"] for s in seeds])
+    np.testing.assert_array_equal(m.inputs, [s["inputs"] for s in seeds])
+    np.testing.assert_array_equal(recorded, [s["fitnesses"] for s in seeds])
+    assert provenance == REFERENCE["provenance"] and provenance["commit"].startswith("42c9840")
 
 
 def test_error_objective_gradient_matches_finite_differences():

@@ -13,6 +13,16 @@ import pytest
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
+def area(points) -> float:
+    """The area dominated by maximised points `(a, b)` above the origin: a sweep over `a`, written here."""
+    hv, best_b = 0.0, 0.0
+    points = sorted(points, reverse=True)
+    for i, (a, b) in enumerate(points):
+        best_b = max(best_b, b)
+        hv += (a - (points[i + 1][0] if i + 1 < len(points) else 0.0)) * best_b
+    return hv
+
+
 @pytest.mark.slow
 def test_winners_curse_study_end_to_end(tmp_path):
     cmd = [sys.executable, str(ROOT / "experiments" / "winners_curse.py"), "--runs", "2", "--population", "6",
@@ -31,5 +41,12 @@ def test_winners_curse_study_end_to_end(tmp_path):
         front = json.loads((tmp_path / name / "front.json").read_text())
         assert len(front) == t["front_points"] > 0 and all(p["confirmed"]["replicas"] == 3 for p in front)
         assert len(t["confirmed_hypervolume"]["per_run"]) == 2  # a run without a valid point counts as 0
-    assert 0 <= guarded["against_paper"]["p_value"] <= 1
+    per_run = {}
+    for name in table:  # each run's confirmed hypervolume, from its front's confirmed points, by hand
+        front = json.loads((tmp_path / name / "front.json").read_text())
+        per_run[name] = [area([(p["confirmed"]["andness"], p["confirmed"]["xorness"]) for p in front
+                               if p["run"] == r and p["confirmed"]["valid"]]) for r in range(2)]
+        np.testing.assert_allclose(table[name]["confirmed_hypervolume"]["per_run"], per_run[name], rtol=1e-12)
+    u = sum((x > y) + 0.5 * (x == y) for x in per_run["guarded"] for y in per_run["paper"])
+    assert guarded["against_paper"]["mann_whitney_u"] == u and 0 < guarded["against_paper"]["p_value"] <= 1
     assert "| paper |" in done.stdout and "| guarded |" in done.stdout

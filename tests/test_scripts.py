@@ -35,7 +35,7 @@ TINY = {
     "experiments/extract_gecco2023_bests.py": ["--help"],  # the authors' repository
     "experiments/judge_with_authors.py": ["--help"],  # the authors' code
     "experiments/plot_design.py": ["--genome", GENOME, "--out", "{tmp}/figures", *SHORT],
-    "experiments/reproduce_paper.py": ["--tiny", "--out", "{tmp}/paper", "--docs", "{tmp}/docs/paper"],
+    "experiments/reproduce_paper.py": ["--help"],  # tests/test_paper.py runs it, at its tiny size, in process
     "experiments/run_nsga2.py": ["--population", "4", "--generations", "1", "--runs", "1", "--confirm", "2",
                                  "--out", "{tmp}/nsga2", *SHORT],
     "experiments/run_polycomputing.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",

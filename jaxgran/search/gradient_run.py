@@ -153,6 +153,6 @@ def _finish(folder, config, w, rounded, genomes, f, confirmed, history, moved, p
         bx.plot(w[i, 0] * np.log(history[:, i, 0]) + w[i, 1] * np.log(history[:, i, 1]), lw=0.8)
     bx.set_xlabel("Adam step")
     bx.set_ylabel("weighted log-objective of each design")
-    fig.savefig(out / "front.png", dpi=120)
+    folder.write("front.png", lambda file: fig.savefig(file, dpi=120, format="png"))  # atomic, as every file
     plt.close(fig)
     return summary

@@ -324,8 +324,21 @@ def _winners_curse(d: pathlib.Path) -> list[str]:
         lines.append(f"| {n} | " + ", ".join(f"{p[n]:.4g}" for p in top) + " | "
                      + ", ".join(_pm(p["confirmed"][n], p["confirmed"][f"{n}_sem"], 4) for p in top) + " |")
     shv, chv = summary["search_hypervolume"], summary["confirmed_hypervolume"]
-    return lines + ["", f"Hypervolume (reference 0, mean ± std over 5 runs): {shv['mean']:.4g} ± {shv['std']:.3g} as "
-                        f"the search measured it, {chv['mean']:.4g} ± {chv['std']:.3g} confirmed."]
+    lines += ["", f"Hypervolume (reference 0, mean ± std over 5 runs): {shv['mean']:.4g} ± {shv['std']:.3g} as "
+                  f"the search measured it, {chv['mean']:.4g} ± {chv['std']:.3g} confirmed.", "",
+              "The paper's single-draw bests that its text states are the random search's largest values (its "
+              "Fig. 4 labels are in the figure only). Beside ours, each a single draw of 5000 and then confirmed:",
+              "", "| random search's largest | the paper (single draw) | ours: single draw | ours: confirmed mean ± sem |",
+              "|---|---|---|---|"]
+    random_summary = run_folder.read_json(d / "random" / "summary.json")
+    for key, label in (("andness", "AND-ness, w = 7"), ("xorness_w1", "XOR-ness, w = 7 (the authors')")):
+        marked = random_summary["marked"].get(f"max_{key}")
+        if marked is None:
+            continue
+        c = marked["confirmed"]
+        lines.append(f"| {label} | {random_summary['paper'][key]['max']} | {marked[key]:.4g} | "
+                     f"{_pm(c.get(key), c.get(key + '_sem'), 4)} |")
+    return lines
 
 
 def _half_adder_search(d: pathlib.Path) -> list[str]:

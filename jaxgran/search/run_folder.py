@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import functools
 import json
 import os
 import pathlib
@@ -31,24 +32,35 @@ CONFIG, CHECKPOINT, LOCK, LOG = "config.json", "checkpoint.npz", "lock", "genera
 PROVENANCE = "provenance"  # the key of config.json that records where each session came from
 
 
+@functools.cache
+def source() -> tuple[str, bool | None]:
+    """`(commit, dirty)` of the checkout this process's jaxgran came from, read once, at the first call
+    (jaxgran is imported by then): a long run records the code it runs, not a commit made while it ran.
+    "unknown" and None outside a git checkout."""
+    root = pathlib.Path(__file__).resolve().parents[2]
+    git = lambda *a: subprocess.run(["git", "-C", str(root), *a], capture_output=True, text=True, timeout=10)
+    try:
+        head = git("rev-parse", "HEAD")
+        if head.returncode != 0:
+            return "unknown", None
+        return head.stdout.strip(), bool(git("status", "--porcelain", "--untracked-files=no").stdout.strip())
+    except (OSError, subprocess.SubprocessError):
+        return "unknown", None
+
+
+source()  # at import: the code this process loaded
+
+
 def provenance() -> dict:
-    """Where this process comes from: jaxgran's version and git commit ("unknown" outside a checkout;
-    `dirty`: uncommitted changes), jax and jaxlib versions, the JAX devices (count and kind), Python,
-    the host and the command line."""
+    """Where this process comes from: jaxgran's version and git commit (`source`: "unknown" outside a
+    checkout; `dirty`: uncommitted changes), jax and jaxlib versions, the JAX devices (count and kind),
+    Python, the host and the command line."""
     import jax
     import jaxlib
 
     from jaxgran import __version__
 
-    root = pathlib.Path(__file__).resolve().parents[2]
-    git = lambda *a: subprocess.run(["git", "-C", str(root), *a], capture_output=True, text=True, timeout=10)
-    try:
-        head = git("rev-parse", "HEAD")
-        commit = head.stdout.strip() if head.returncode == 0 else "unknown"
-        changes = git("status", "--porcelain", "--untracked-files=no").stdout if head.returncode == 0 else None
-        dirty = None if changes is None else bool(changes.strip())
-    except (OSError, subprocess.SubprocessError):
-        commit, dirty = "unknown", None
+    commit, dirty = source()
     devices = jax.devices()
     return {"jaxgran": __version__, "commit": commit, "dirty": dirty, "jax": jax.__version__,
             "jaxlib": jaxlib.__version__, "devices": len(devices), "device_kind": devices[0].device_kind,
