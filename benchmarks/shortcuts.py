@@ -22,7 +22,7 @@ import jaxgran
 
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
 import jax  # noqa: E402
-from jaxgran import evaluation, measurement, physics  # noqa: E402
+from jaxgran import evaluation, materials, measurement, physics  # noqa: E402
 
 
 def best_of(fn, repeats=2):
@@ -40,7 +40,7 @@ def main():
     parser.add_argument("--genomes", type=int, default=50)
     args = parser.parse_args()
     scene = jaxgran.physical()
-    genomes = np.random.default_rng(0).integers(0, 2, (args.genomes, scene.n_disks))
+    genomes = materials.validate(np.random.default_rng(0).integers(0, 2, (args.genomes, scene.n_disks)), scene)
     relaxed, _ = evaluation.relax(genomes, scene)
     plan = measurement.drive_plan(scene)
     w, amps, bin0, _ = plan
@@ -52,8 +52,9 @@ def main():
     for name in ("physical", "gecco2022"):
         sc = jaxgran.preset(name)
         r, _ = evaluation.relax(genomes, sc)
-        guarded = best_of(lambda: evaluation.drive(genomes, r.position, plan, sc))
-        exact = best_of(lambda: evaluation.drive(genomes, r.position, plan, sc.replace(candidate_shells=None)))
+        m = materials.validate(genomes, sc)
+        guarded = best_of(lambda: evaluation.drive(m, r.position, plan, sc))
+        exact = best_of(lambda: evaluation.drive(m, r.position, plan, sc.replace(candidate_shells=None)))
         fire = best_of(lambda: evaluation.relax(genomes, sc))
         fire_all = best_of(lambda: evaluation.relax(genomes, sc.replace(candidate_shells=None)))
         print(f"3. {name} FIRE (+ spectrum): lattice bonds {1e3 * fire / args.genomes:.1f} ms/genome, all pairs "

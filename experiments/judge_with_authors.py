@@ -6,8 +6,8 @@
 PATH is a checkout of github AtoosaParsa/gecco-2022 (its `AND-XOR` folder is imported, unchanged; it
 is never part of jaxgran). Four materials of the reproduction's gecco2022 NSGA-II front (run 0, the
 run of Figs. 3b and 4) are measured by both codes: the two extremes (largest AND-ness, largest
-XOR-ness, search values), the chosen material of Figs. 5 and 6, and the front member nearest the middle
-of the others by AND-ness. Theirs: their FIRE, then `--draws` trajectories per frequency and case: the
+XOR-ness, search values), the chosen material of Figs. 5 and 6, and front members from the middle of
+the others by AND-ness until four are distinct. Theirs: their FIRE, then `--draws` trajectories per frequency and case: the
 unperturbed relaxed state, and that state with every disk but the inputs displaced by normal noise of
 std 1e-10 D (the same nudge for the six runs of a draw; docs/chaos.md). Their gain is computed as their
 `evaluate` computes it. Ours: `--replicas` replicas of `jaxgran.evaluate` in gecco2022 (replica 0
@@ -100,8 +100,8 @@ def pick(front: list, chosen: str) -> list:
               max(run0, key=lambda p: p["xorness"])["genome"]: "largest XOR-ness"}
     picked.setdefault(chosen, "chosen (Figs. 5, 6)")
     rest = [p for p in run0 if p["genome"] not in picked]
-    if rest:
-        picked[rest[len(rest) // 2]["genome"]] = "middle of the rest"
+    while rest and len(picked) < 4:  # four distinct materials where the front has them
+        picked[rest.pop(len(rest) // 2)["genome"]] = "middle of the rest"
     return list(picked.items())
 
 

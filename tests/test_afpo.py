@@ -23,6 +23,7 @@ def _population(seed, n, ages=8):
     return genomes, rng.normal(size=(n, 2)), rng.integers(0, ages, n), np.arange(n)
 
 
+@pytest.mark.slow  # many compiled reductions: half a minute or more on 2 cores
 def test_reduction_keeps_every_non_dominated_genome_when_they_fit():
     """Of 40 genomes reduced to 20, every one on pymoo's first front of (age, -fitness) survives, and the
     survivors are 20 distinct genomes in their original order."""
@@ -85,6 +86,7 @@ def test_reduction_survival_matches_the_authors_loop(ages):
     assert (np.abs(ours - theirs) <= 5 * spread).all(), (ours, theirs)
 
 
+@pytest.mark.slow  # compiles the polycomputing operators: half a minute or more on 2 cores
 def test_ask_children_age_with_their_parents_and_one_newcomer():
     state = afpo.init(jax.random.PRNGKey(0), 10, PROBLEM, 2)
     first = afpo.ask(jax.random.PRNGKey(1), state, PROBLEM)
@@ -99,6 +101,7 @@ def test_ask_children_age_with_their_parents_and_one_newcomer():
     assert told.age.shape == (10,) and int(told.next_id) == 20 and int(told.generation) == 2
 
 
+@pytest.mark.slow  # 4000 genomes through the compiled operators: half a minute or more on 2 cores
 def test_genomes_follow_the_authors_rules():
     """Random genomes: stiffness 1.0..10.0 at 0.1, ports distinct and never the source or the output.
     Mutations: 75 % move exactly one stiffness (by a nonzero step, within [1, 10]), the others exactly one
@@ -127,6 +130,7 @@ def test_best_is_the_authors_scan():
     assert int(afpo.best(state._replace(fitness=fitness[:4]))) == 2
 
 
+@pytest.mark.slow  # three tiny AFPO runs and their confirmations: half a minute or more on 2 cores
 def test_polycomputing_run_resumes_and_extends_bit_for_bit(tmp_path):
     """Two generations, then extended to three, end in the state a straight three-generation run reaches."""
     config = polycomputing.default_config(runs=2, population=4, generations=2, confirm=2,
@@ -144,6 +148,7 @@ def test_polycomputing_run_resumes_and_extends_bit_for_bit(tmp_path):
     assert fewer["generations"] == 3 and fewer["replica_runs"] == summary["replica_runs"]
 
 
+@pytest.mark.slow  # a tiny AFPO run and its confirmation: half a minute or more on 2 cores
 def test_polycomputing_run_with_no_valid_material_reports_none(tmp_path, monkeypatch):
     """A run whose every material is invalid ends with no best (None), not an error; the authors' bests
     are still confirmed beside it."""

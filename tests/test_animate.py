@@ -21,6 +21,7 @@ animate = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(animate)
 
 
+@pytest.mark.slow  # recorded trajectories: half a minute or more on 2 cores
 @pytest.mark.parametrize("preset, case", [("physical", "11"), ("gecco2022", "01")])
 def test_trajectory_is_drive_fns(preset, case):
     """Every disk recorded; the output disk's x is drive_fn's record with all pairs (Verlet list too)."""

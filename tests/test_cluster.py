@@ -119,6 +119,7 @@ class FakeProcesses:
         return jax.tree.map(join, *parts)
 
 
+@pytest.mark.slow  # three processes: half a minute or more on 2 cores
 def test_uneven_population_over_three_processes(genomes, scene, expected, monkeypatch):
     """5 genomes on 3 processes: `L = ceil(5/3) = 2` rows each, the last process evaluates genome 4 and
     one padding row (a repeat of genome 0); every process ends with the 5 genomes' results, equal to

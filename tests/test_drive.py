@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran import contacts, evaluation, measurement, physics
+from jaxgran import contacts, evaluation, materials, measurement, physics
 from jaxgran.scene import sheet
 
 UNIFORM = np.array([[0] * 30, [1] * 30])
@@ -103,6 +103,7 @@ def test_offsets_agree_with_absolute_positions_in_float64():
     np.testing.assert_allclose(offsets, plain, rtol=1e-12)
 
 
+@pytest.mark.slow  # driven runs in three float types: half a minute or more on 2 cores
 def test_float32_resolves_small_drives(short, random_genomes):
     """Drive amplitude 1e-5 (1e-4 D): float32 against float64 from the same (float64) relaxed state.
     The offset frame keeps the gains within 1e-4 (median) and 1e-2 (worst) of float64 (measured here on
@@ -205,7 +206,8 @@ def test_unproven_runs_fall_back_to_all_pairs(short, random_genomes, changes):
     scene = short.replace(**changes)
     relaxed, _ = evaluation.relax(random_genomes, scene)
     plan = measurement.drive_plan(scene)
-    guarded = evaluation.drive(random_genomes, relaxed.position, plan, scene)
-    exact = evaluation.drive(random_genomes, relaxed.position, plan, scene.replace(candidate_shells=None))
+    m = materials.validate(random_genomes, scene)
+    guarded = evaluation.drive(m, relaxed.position, plan, scene)
+    exact = evaluation.drive(m, relaxed.position, plan, scene.replace(candidate_shells=None))
     assert guarded.retried.any() and not exact.retried.any()
     np.testing.assert_allclose(guarded.bins, exact.bins, rtol=1e-12, atol=0)

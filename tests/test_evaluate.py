@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran import evaluation, measurement
+from jaxgran import evaluation, materials, measurement
 
 
 @pytest.mark.slow
@@ -54,6 +54,7 @@ def test_batched_equals_one_at_a_time(short, random_genomes):
         np.testing.assert_allclose(one.band_gap.start[0], batch.band_gap.start[i], rtol=1e-10)
 
 
+@pytest.mark.slow  # evaluations in both float types: half a minute or more on 2 cores
 def test_float32_agrees_with_float64_on_regular_cases(short, random_genomes):
     """float32 against float64 at amplitude 1e-4, where every case is linear and regular (no chaos to
     amplify rounding). Two error sources, measured apart on these genomes:
@@ -73,7 +74,7 @@ def test_float32_agrees_with_float64_on_regular_cases(short, random_genomes):
     assert f32.relaxation.position.dtype == np.float32 and f64.relaxation.position.dtype == np.float64
 
     plan = measurement.drive_plan(single)
-    runs = evaluation.drive(genomes, f64.relaxation.position, plan, single)
+    runs = evaluation.drive(materials.validate(genomes, single), f64.relaxation.position, plan, single)
     assert runs.finite.all()
     outputs = np.asarray(measurement.interpolate(runs.bins, plan.fraction, single.window))  # [G, T, 1]
     run_only = measurement.gains(outputs.reshape(len(genomes), len(single.frequencies), 3), single)

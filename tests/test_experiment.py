@@ -94,6 +94,7 @@ def hold_lock(folder: pathlib.Path):
     return lock
 
 
+@pytest.mark.slow  # command-line subprocesses: half a minute or more on 2 cores
 def test_a_second_run_on_a_folder_in_use_is_refused(tmp_path):
     """While a run holds the folder, a second one (NSGA-II or gradient, in this process or from the
     command line) is refused before it writes anything; released, the folder can be held again."""
@@ -226,6 +227,7 @@ def test_the_fast_preset_is_float32_unless_a_dtype_is_given(monkeypatch, capsys)
 TINY = dict(sheet_fields(3, 4), steps=1000, record_start=500)  # a 3 x 4 sheet, a short record: sizes only
 
 
+@pytest.mark.slow  # several NSGA-II runs: half a minute or more on 2 cores
 def test_resume_extend_and_budget_in_process(tmp_path):
     """The fast subset's resume: a guarded search run for 2 generations and extended to 3 equals one
     run for 3, bit for bit; a budget stops at the first generation that reaches it, and the summary

@@ -19,6 +19,7 @@ def assert_relaxations_equal(a: physics.Relaxation, b: physics.Relaxation):
         np.testing.assert_array_equal(np.asarray(getattr(a, name)), np.asarray(getattr(b, name)), err_msg=name)
 
 
+@pytest.mark.slow  # FIRE stepped by hand in Python: half a minute or more on 2 cores
 @pytest.mark.parametrize("dtype", ["float64", "float32"])
 def test_stepping_by_hand_is_relax(dtype):
     """`step_fn` in a Python loop for `n` steps is `relax_fn` capped at `n` steps, and to the end it is
@@ -101,6 +102,7 @@ def test_default_fire_step_is_the_authors_at_their_stiffnesses():
     assert stiff.replace(fire_dt0=1e-3).fire_dt_initial == 1e-3
 
 
+@pytest.mark.slow  # FIRE over all pairs: half a minute or more on 2 cores
 def test_gecco2022_list_beyond_the_lattice_bonds_is_checked():
     """With `verlet_cutoff*D` past the second neighbours (`sqrt(3)*d0`, cutoff 1.64), the authors' FIRE list
     holds pairs outside the lattice bonds: FIRE over the bonds reports every material `unproven`, and

@@ -106,6 +106,7 @@ def test_evolved_ports_and_source_drive_the_named_disks():
     np.testing.assert_allclose(response.outputs[0] / (inputs[:, None] * drivers), g[0], rtol=1e-12)
 
 
+@pytest.mark.slow  # two evaluations of their scene: half a minute or more on 2 cores
 def test_drive_axis_y_reads_y():
     """Along y the inputs move in y and the output is read in y: a different measurement, still finite."""
     scene = jaxgran.gecco2023(steps=2000, record_start=1000)
@@ -164,6 +165,7 @@ def test_gate_errors_worked_example():
     np.testing.assert_allclose(errors.worst, 0.5, rtol=1e-12)
 
 
+@pytest.mark.slow  # command-line subprocesses: half a minute or more on 2 cores
 def test_command_line_gives_gains_and_errors_with_sems():
     seed = REFERENCE["seeds"]["1"]
     cmd = [sys.executable, "-m", "jaxgran", "evaluate", "--preset", "gecco2023",
@@ -191,6 +193,7 @@ def test_authors_bests_read_back_in_seed_order():
     assert provenance == REFERENCE["provenance"] and provenance["commit"].startswith("42c9840")
 
 
+@pytest.mark.slow  # a gradient and four finite differences: half a minute or more on 2 cores
 def test_error_objective_gradient_matches_finite_differences():
     """The smooth pair rule's minus mean NAND error at each tone: its value is `evaluate`'s (unrounded),
     and its gradient in the stiffness fractions matches central differences (float64, step 1e-5) along

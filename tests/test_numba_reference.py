@@ -10,6 +10,7 @@ import pathlib
 import sys
 
 import numpy as np
+import pytest
 
 import jaxgran
 from jaxgran import measurement
@@ -33,6 +34,7 @@ def _compare(ref, out, rtol):
     np.testing.assert_allclose(ref.eigenfrequencies[modes], out.eigenfrequencies[modes], rtol=1e-10)
 
 
+@pytest.mark.slow  # numba compiles the port: half a minute or more on 2 cores
 def test_linear_drive_agrees_to_rounding(short, random_genomes):
     scene = short.replace(amplitude=1e-5)
     genomes = np.concatenate([UNIFORM, random_genomes[:3]])

@@ -1,5 +1,6 @@
 """SBX and polynomial mutation against pymoo's own functions, fed the same uniform draws."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from pymoo.operators.crossover.sbx import cross_sbx
@@ -54,21 +55,22 @@ def test_polynomial_mutation_matches_pymoo():
 
 def _copies(kids, pop):
     """For each child, the index of the population member it equals exactly, or -1."""
-    same = (np.asarray(kids)[:, None, :] == np.asarray(pop)[None]).all(-1)
-    return np.where(same.any(1), same.argmax(1), -1)
+    members = {row.tobytes(): i for i, row in enumerate(np.asarray(pop))}
+    return np.array([members.get(row.tobytes(), -1) for row in np.asarray(kids)])
+
+
+ASK = jax.jit(real_coded.ask)  # compiled once per population shape
 
 
 def test_ask_pairs_uniform_parents_and_keeps_odd_sizes():
     """Without crossover or mutation every child copies a parent: the parents are uniform over the
     population (chi-square), the two children of a mating are independent draws, and an odd population
     gets as many children as members."""
-    import jax
-
     rng = np.random.default_rng(2)
     low, high = jnp.ones(30), jnp.full(30, 10.0)
     pop = jnp.asarray(rng.uniform(1, 10, (20, 30)))
     copy = real_coded.Params(crossover=0.0, mutation=0.0)
-    parents = np.concatenate([_copies(real_coded.ask(jax.random.PRNGKey(i), pop, low, high, copy), pop)
+    parents = np.concatenate([_copies(ASK(jax.random.PRNGKey(i), pop, low, high, copy), pop)
                               for i in range(100)])
     assert (parents >= 0).all()
     counts = np.bincount(parents, minlength=20)  # 2000 draws over 20 members: 100 expected each
@@ -76,7 +78,7 @@ def test_ask_pairs_uniform_parents_and_keeps_odd_sizes():
     matings = parents.reshape(100, 2, 10)  # per call: first children, then second children
     assert (matings[:, 0] == matings[:, 1]).mean() < 0.1  # 1000 matings, 1/20 expected to draw one parent twice
     for mu in (1, 7, 19):
-        odd = real_coded.ask(jax.random.PRNGKey(mu), pop[:mu], low, high)
+        odd = ASK(jax.random.PRNGKey(mu), pop[:mu], low, high)
         assert odd.shape == (mu, 30) and float(odd.min()) >= 1 and float(odd.max()) <= 10
 
 
@@ -85,12 +87,10 @@ def test_ask_crosses_and_mutates_at_its_rates():
     with probability 0.5, so a crossed mating of two distinct parents changes both children), and
     `mutation` alone (0.9 per child, then each variable with probability 1/30: 0.9 (1 - (29/30)^30) =
     0.574). 4000 children each, so the binomial standard error is under 0.008."""
-    import jax
-
     rng = np.random.default_rng(3)
     low, high = jnp.ones(30), jnp.full(30, 10.0)
     pop = jnp.asarray(rng.uniform(1, 10, (4000, 30)))
-    changed = lambda params: (_copies(real_coded.ask(jax.random.PRNGKey(4), pop, low, high, params), pop) < 0).mean()
+    changed = lambda params: (_copies(ASK(jax.random.PRNGKey(4), pop, low, high, params), pop) < 0).mean()
     assert abs(changed(real_coded.Params(mutation=0.0)) - 0.9) < 0.03
     assert abs(changed(real_coded.Params(crossover=0.0)) - 0.9 * (1 - (29 / 30) ** 30)) < 0.03
     assert changed(real_coded.Params(crossover=0.0, mutation=0.0)) == 0

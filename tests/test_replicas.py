@@ -123,6 +123,7 @@ def invariance(devices, sizes):
     return results
 
 
+@pytest.mark.slow  # two subprocesses that compile: half a minute or more on 2 cores
 def test_alone_and_in_a_batch_on_one_and_three_devices():
     """The fast subset's check: alone and in a batch of 5, on 1 and 3 devices."""
     results = invariance((1, 3), [1, 5])

@@ -107,6 +107,7 @@ def test_contact_model_comparison_evaluates_only_what_it_compares(tmp_path, monk
 
 
 # ---- CMA-ES and random search ----------------------------------------------------------------------
+@pytest.mark.slow  # a CMA-ES run: half a minute or more on 2 cores
 def test_cmaes_finds_the_optimum_of_a_known_relaxed_objective(tiny, monkeypatch):
     """Relaxed objectives replaced by `-|s - t_j|^2` with a known binary optimum `t_j` per objective,
     unsound (`ok` False) where `s_0 > 0.5`: weight (1, 0) rounds to `t_1` with bit 0 forced to 0
@@ -141,7 +142,9 @@ def test_random_search_scores_what_evaluate_scores(tiny):
         np.testing.assert_allclose(out[name], getattr(e, name), rtol=1e-12)
 
     stats = random_search.statistics(np.array([3.0, 1.0, 2.0, 0.0]), np.array([True, True, True, False]))
+    sem = stats.pop("mean_sem")  # the std (ddof=1) of 3, 1, 2 is 1: its standard error 1/sqrt(3)
     assert stats == {"min": 1.0, "max": 3.0, "mean": 2.0, "median": 2.0, "argmin": 1, "argmax": 0}
+    assert sem == pytest.approx(1 / np.sqrt(3), rel=1e-14)
 
 
 def test_continuous_comparison_holds_its_folder_and_keeps_a_seed_with_nothing_valid(tmp_path, monkeypatch, capsys):

@@ -37,9 +37,10 @@ PARTS = ("nsga2", "random", "design", "half_adder")
 DESIGN_REPLICAS, HALF_ADDER_REPLICAS = 16, 32
 SEED = 0
 TIMING = "timing.json"  # in `out`: each part's wall seconds, the date and commit it ended at
-RULE = ("of run 0's final front (the run of Fig. 3b), the material valid when confirmed whose smaller "
-        "normalised confirmed objective (each divided by the largest of that front) is largest: a middle "
-        "solution, high in both")
+RULE = ("of run 0's final front (the run of Fig. 3b) less its two extremes (the largest AND-ness and the "
+        "largest XOR-ness as the search measured them, the paper's green and red stars), the material valid "
+        "when confirmed whose smaller normalised confirmed objective (each divided by the largest of the "
+        "front's confirmed values) is largest: a middle solution, high in both")
 
 
 TINY = dict(population=6, generations=2, runs=2, samples=24, confirm=2)  # `tiny=True`: a smoke test's sizes
@@ -61,12 +62,15 @@ def configs(preset: str, tiny: bool = False) -> dict:
 
 
 def choose(front: list) -> dict:
-    """The chosen material of a gain front (`RULE`)."""
-    points = [p for p in front if p["run"] == 0 and p["confirmed"]["valid"]]
-    if not points:
+    """The chosen material of a gain front (`RULE`); an extreme only where the front has nothing else."""
+    run0 = [p for p in front if p["run"] == 0]
+    extremes = {max(run0, key=lambda p: p[n])["genome"] for n in ("andness", "xorness")} if run0 else set()
+    valid = [p for p in run0 if p["confirmed"]["valid"]]
+    if not valid:
         raise ValueError("run 0's final front has no material valid when confirmed: nothing to choose")
-    top = {n: max(p["confirmed"][n] for p in points) for n in ("andness", "xorness")}
-    return max(points, key=lambda p: min(p["confirmed"][n] / top[n] for n in top))
+    top = {n: max(p["confirmed"][n] for p in valid) for n in ("andness", "xorness")}
+    middle = [p for p in valid if p["genome"] not in extremes] or valid
+    return max(middle, key=lambda p: min(p["confirmed"][n] / top[n] for n in top))
 
 
 def _design(out: pathlib.Path, config: dict, front_path: pathlib.Path) -> dict:
@@ -161,6 +165,8 @@ def export(out: pathlib.Path, docs: pathlib.Path, presets=PRESETS) -> None:
                     np.savez_compressed(target / "samples.npz", valid=samples["valid"],
                                         **{k: samples[k].astype(np.float32) for k in random_search.KEYS})
         nsga2_docs = docs / preset / "nsga2"
+        if not all((docs / preset / part / "summary.json").exists() for part in ("nsga2", "design")):
+            continue  # the figures below need the search and the chosen material
         scene = jaxgran.preset(preset)
         front = run_folder.read_json(nsga2_docs / "front.json")
         design = run_folder.read_json(docs / preset / "design" / "summary.json")
@@ -373,6 +379,12 @@ def _authors(d: pathlib.Path) -> list[str]:
     return lines + ["", f"Verdict: {a['verdict']}."]
 
 
+def _machine(docs: pathlib.Path) -> str:
+    """The first part's machine, from its provenance: devices and host."""
+    record = run_folder.read_json(docs / PRESETS[0] / PARTS[0] / "config.json")["provenance"][0]
+    return f"{record['devices']} {record['platform'].upper()} devices, host {record['host']}"
+
+
 def page(docs: pathlib.Path) -> str:
     """docs/paper.md, from the files `export` wrote into `docs` alone."""
     rel = docs.name
@@ -389,14 +401,20 @@ def page(docs: pathlib.Path) -> str:
              "misses a contact. The search measures each new material once (one trajectory), as the paper did; "
              "many driven cases are chaotic (docs/chaos.md), so a search value is one draw, and every front is "
              "confirmed with fresh replicas (`confirmed`). Errors: sem over replicas unless said otherwise.", "",
-             f"Whole reproduction: {total / 60:.1f} min of wall time on a 2-core machine, ended {ended[:10]}, "
+             f"Whole reproduction: {total / 60:.1f} min of wall time, summed over its parts, on the machine it ran "
+             f"on ({_machine(docs)}; the wall time includes whatever else ran there), ended {ended[:10]}, "
              f"commit(s) {', '.join(c[:7] for c in commits)}. Per part:", "",
-             "| part | wall time (min) | ended | commit |", "|---|---|---|---|"]
-    for name, t in timing.items():
-        lines.append(f"| {name} | {t['wall_seconds'] / 60:.1f} | {t['ended'][:16]} | {t['commit'][:7]} |")
+             "| part | wall time (min) | ended | commit | note |", "|---|---|---|---|---|"]
+    for name in [f"{p}/{part}" for p in PRESETS for part in PARTS if f"{p}/{part}" in timing]:
+        t = timing[name]
+        lines.append(f"| {name} | {t['wall_seconds'] / 60:.1f} | {t['ended'][:16]} | {t['commit'][:7]} |"
+                     + (f" {t['note']} |" if "note" in t else " |"))
     for preset in PRESETS:
         d = docs / preset
-        if not (d / "nsga2" / "front.json").exists():
+        missing = [part for part in PARTS if not (d / part / "summary.json").exists()]
+        if missing:
+            lines += ["", f"## The `{preset}` model", "", f"Not finished yet: {', '.join(missing)} (the command "
+                      "resumes there)."]
             continue
         random_summary = run_folder.read_json(d / "random" / "summary.json")
         img = lambda part, name: f"![{name}]({rel}/{preset}/{part}/{name})"
