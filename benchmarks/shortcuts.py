@@ -63,7 +63,7 @@ def main():
               f"{1e3 * exact / args.genomes:.1f} ms/genome: {exact / guarded:.1f}x faster")
     runs = 6 * args.genomes
     r0 = np.repeat(relaxed.position.transpose(1, 2, 0), 6, axis=-1)
-    k = physics.stiffness(np.repeat(genomes.T, 6, axis=-1).astype(float), scene.replace(candidate_shells=None))
+    k = physics.stiffness(np.repeat(genomes.bits.T, 6, axis=-1).astype(float), scene.replace(candidate_shells=None))
     wt, at, bt = (np.tile(x.T, (1, args.genomes)) for x in (w, amps, bin0))
     online = jax.jit(lambda r, k: physics.drive_fn(scene.replace(candidate_shells=None))(r, k, wt, at, bt).bins)
     stored = jax.jit(lambda r, k: jax.numpy.fft.rfft(

@@ -15,7 +15,7 @@ import json
 import jaxgran
 
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
-from jaxgran import multifunction  # noqa: E402
+from jaxgran import measurement, multifunction  # noqa: E402
 
 
 def variants(frequencies):
@@ -41,7 +41,7 @@ def main():
     table = {}
     for name, (scene, drive) in variants(args.frequencies).items():
         out = multifunction.respond(args.genomes, scene, drive=drive).outputs
-        table[name] = [[float(multifunction.contrast(o[i], g)) for i, g in enumerate(args.functions)] for o in out]
+        table[name] = [[float(measurement.contrast(o[i], g)) for i, g in enumerate(args.functions)] for o in out]
     if args.json:
         print(json.dumps({"genomes": args.genomes, "functions": args.functions, "contrasts": table}, indent=1))
         return
