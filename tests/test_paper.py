@@ -51,7 +51,8 @@ def test_the_reproduction_runs_every_part_resumes_and_refuses_other_settings(tmp
     for heading in ("## The `gecco2022` model", "## The `physical` model", "### Fig. 3c: random search",
                     "### Figs. 5 and 6: the chosen material", "### The winner's curse"):
         assert heading in text
-    assert text.count("Verdict") >= 2 * 4
+    # per model: Figs. 3a, 3b and 4 ("Verdict:"), Fig. 3c's column, Fig. 5's and Fig. 6's lines
+    assert text.lower().count("verdict") >= 2 * 6
     capsys.readouterr()
     again = paper.run(out, tiny=True)  # everything finished: read back, nothing run, nothing timed again
     assert again == timing and capsys.readouterr().out.count("finished, checked") == 2 * len(paper.PARTS)
