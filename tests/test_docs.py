@@ -169,6 +169,10 @@ def test_every_commit_named_in_what_it_found_is_one_of_this_repository():
     body = section(README.read_text(), "What it found")
     named = set(COMMIT.findall(body)) | {m.group(2) for m in map(HISTORY.search, body.splitlines()) if m}
     assert named, "What it found names no commit"
+    shallow = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--is-shallow-repository"], capture_output=True,
+                             text=True).stdout.strip()
+    if shallow == "true":  # said in the test report, with its reason: a shallow clone cannot check this
+        pytest.skip("a shallow clone holds no history to find the named commits in")
     missing = [c for c in sorted(named) if subprocess.run(["git", "-C", str(ROOT), "cat-file", "-e", f"{c}^{{commit}}"],
                                                           capture_output=True).returncode != 0]
     assert not missing, f"commits named in README.md's What it found that this repository does not hold: {missing}"
