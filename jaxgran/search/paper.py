@@ -320,7 +320,7 @@ def _fig56(d: pathlib.Path) -> list[str]:
     return lines
 
 
-def _winners_curse(d: pathlib.Path) -> list[str]:
+def _winners_curse(d: pathlib.Path, random_summary: dict) -> list[str]:
     front = run_folder.read_json(d / "nsga2" / "front.json")
     summary = run_folder.read_json(d / "nsga2" / "summary.json")
     lines = ["| objective | search's best single draws (top 3 of all fronts) | their confirmed means ± sem |",
@@ -336,7 +336,6 @@ def _winners_curse(d: pathlib.Path) -> list[str]:
               "Fig. 4 labels are in the figure only). Beside ours, each a single draw of 5000 and then confirmed:",
               "", "| random search's largest | the paper (single draw) | ours: single draw | ours: confirmed mean ± sem |",
               "|---|---|---|---|"]
-    random_summary = run_folder.read_json(d / "random" / "summary.json")
     for key, label in (("andness", "AND-ness, w = 7"), ("xorness_w1", "XOR-ness, w = 7 (the authors')")):
         marked = random_summary["marked"].get(f"max_{key}")
         if marked is None:
@@ -429,7 +428,7 @@ def page(docs: pathlib.Path) -> str:
                   *_fig56(d),
                   "", "### The winner's curse", "",
                   "The paper reports single draws (its Fig. 4 labels, its random-search extremes); so does our search. "
-                  "Here they are beside their confirmed means.", "", *_winners_curse(d),
+                  "Here they are beside their confirmed means.", "", *_winners_curse(d, random_summary),
                   "", "### The half-adder search (beyond the paper)", "", *_half_adder_search(d)]
         if preset == "gecco2022":
             lines += ["", "### The authors' simulator as the judge", "", *_authors(d)]
