@@ -126,8 +126,8 @@ def candidate_pairs(scene: Scene) -> PairTable:
     """The pairs whose forces the driven runs compute.
 
     `candidate_shells=None`: every pair. Otherwise the lattice pairs within `candidate_shells`
-    neighbour shells, a shortcut proven complete during every run: in the physical model by
-    `close_segment`, in gecco2022 at every build of the authors' list (no other pair was listed).
+    neighbour shells, a shortcut proven complete during every driven run by `close_segment`, in both
+    contact models (FIRE in gecco2022: at the build of its one list, no other pair was on it).
     """
     if scene.candidate_shells is None:
         return all_pairs(scene.n_disks)
@@ -139,12 +139,14 @@ class Contacts(NamedTuple):
     """Which candidate pairs feel forces, and what proves the others stayed apart.
 
     mask: bool `[P, *B]`, the gecco2022 Verlet list over the candidate pairs (None: every candidate).
-    reference: `[N, 2, *B]`, positions when the record was built (offsets, for a record in a `Frame`).
-    max_move2: `[N, *B]`, the square of each disk's largest displacement since that build (squares: no
+    reference: `[N, 2, *B]`, positions when the record was built or its guard segment began (offsets, for
+      a record in a `Frame`).
+    max_move2: `[N, *B]`, the square of each disk's largest displacement since `reference` (squares: no
       square root per step; `sqrt(max(d^2))` is `max(|d|)` bit for bit).
     rebuilds: int `[*B]`, Verlet-list rebuilds (gecco2022).
-    unproven: bool `[*B]`, a pair outside the candidate table may have touched (physical model) or
-      entered the Verlet list (gecco2022).
+    unproven: bool `[*B]`, a pair outside the candidate table may have touched (`close_segment`) or, at
+      the build `contacts_at` checks, been on the Verlet list (gecco2022).
+    built: `[N, 2, *B]`, gecco2022: positions at the list's last build (None in the physical model).
     """
 
     mask: Optional[Array]
@@ -152,6 +154,7 @@ class Contacts(NamedTuple):
     max_move2: Array
     rebuilds: Array
     unproven: Array
+    built: Optional[Array] = None
 
 
 class Frame(NamedTuple):
@@ -195,31 +198,38 @@ def precise_dtype(dtype) -> np.dtype:
 def contacts_at(scene: Scene, r: Array, table: PairTable, others: Optional["Unlisted"] = None,
                 frame: Optional[Frame] = None) -> Contacts:
     """A fresh record at `r [N, 2, *B]` (offsets, in `frame`) for the pairs of `table`: in gecco2022 the
-    authors' list (pairs closer than `verlet_cutoff*D`), and `unproven` where a pair of `others` (outside
-    `table`) may be that close too; every pair of `table` in the physical model."""
+    authors' list (pairs closer than `verlet_cutoff*D`), and, given `others` (the pairs outside `table`),
+    `unproven` where one of them may be that close too; every pair of `table` in the physical model."""
     batch = r.shape[2:]
-    mask, unproven = None, jnp.zeros(batch, bool)
+    zeros = jnp.zeros(r.shape[:1] + batch, r.dtype)
+    mask, unproven, built = None, jnp.zeros(batch, bool), None
     if scene.contact_model == "gecco2022":
-        cutoff = scene.verlet_cutoff * scene.diameter
-        mask = jnp.hypot(*pair_separations(scene, r, table, None if frame is None else frame.pairs)) < cutoff
+        mask, built = _listed(scene, r, table, frame), r
         if others is not None and len(others.i):
-            unproven = ~_apart(scene, others, r, jnp.zeros(r.shape[:1] + batch, r.dtype), cutoff, frame)
-    return Contacts(mask, r, jnp.zeros(r.shape[:1] + batch, r.dtype), jnp.zeros(batch, jnp.int32), unproven)
+            unproven = ~_apart(scene, others, r, zeros, scene.verlet_cutoff * scene.diameter, frame)
+    return Contacts(mask, r, zeros, jnp.zeros(batch, jnp.int32), unproven, built)
 
 
-def track(scene: Scene, c: Contacts, r: Array, table: PairTable, others: "Unlisted",
-          frame: Optional[Frame] = None) -> Contacts:
-    """Update the record after a move to `r` (offsets, in `frame`); the gecco2022 list rebuilds after a
-    whole skin's move (computed only in the steps where some run of the batch rebuilds)."""
-    move2 = jnp.sum((r - c.reference) ** 2, axis=1)
+def _listed(scene: Scene, r: Array, table: PairTable, frame: Optional[Frame]) -> Array:
+    """bool `[P, *B]`: the authors' list over `table` at `r`: pairs closer than `verlet_cutoff*D`, compared in
+    squares as the authors compare them (and as the forces square the same separations: XLA computes
+    them once in a step)."""
+    dx, dy = pair_separations(scene, r, table, None if frame is None else frame.pairs)
+    return dx * dx + dy * dy < (scene.verlet_cutoff * scene.diameter) ** 2
+
+
+def track(scene: Scene, c: Contacts, r: Array, table: PairTable, frame: Optional[Frame] = None) -> Contacts:
+    """Update the record after a move to `r` (offsets, in `frame`): each disk's largest move since
+    `reference`; in gecco2022 the list rebuilds after a whole skin's move since `built` (computed only in
+    the steps where some run of the batch rebuilds)."""
+    c = c._replace(max_move2=jnp.maximum(c.max_move2, jnp.sum((r - c.reference) ** 2, axis=1)))
     if scene.contact_model != "gecco2022":
-        return c._replace(max_move2=jnp.maximum(c.max_move2, move2))
-    rebuild = jnp.sqrt(jnp.max(move2, axis=0)) >= scene.verlet_skin * scene.diameter
+        return c
+    rebuild = jnp.sqrt(jnp.max(jnp.sum((r - c.built) ** 2, axis=1), axis=0)) >= scene.verlet_skin * scene.diameter
 
     def rebuilt(c: Contacts) -> Contacts:
-        fresh = contacts_at(scene, r, table, others, frame)
-        return Contacts(jnp.where(rebuild, fresh.mask, c.mask), jnp.where(rebuild, r, c.reference),
-                        c.max_move2, c.rebuilds + rebuild, c.unproven | (rebuild & fresh.unproven))
+        return c._replace(mask=jnp.where(rebuild, _listed(scene, r, table, frame), c.mask),
+                          built=jnp.where(rebuild, r, c.built), rebuilds=c.rebuilds + rebuild)
 
     return jax.lax.cond(jnp.any(rebuild), rebuilt, lambda c: c, c)
 
@@ -295,4 +305,4 @@ def close_segment(scene: Scene, others: Unlisted, c: Contacts, r: Array, frame: 
     where no contact was missed.
     """
     apart = _apart(scene, others, c.reference, jnp.sqrt(c.max_move2), scene.diameter * (1 + 1e-9), frame)
-    return Contacts(c.mask, r, jnp.zeros_like(c.max_move2), c.rebuilds, c.unproven | ~apart)
+    return c._replace(reference=r, max_move2=jnp.zeros_like(c.max_move2), unproven=c.unproven | ~apart)

@@ -7,9 +7,8 @@ with `jax.shard_map` (every CPU core is a device, see `jaxgran/__init__.py`); ea
 genomes independently, so results do not depend on the number of devices beyond rounding.
 
 With `Scene.candidate_shells` set, each driven run computes the lattice-shell pairs only and proves as
-it goes that no other pair mattered: in the physical model that none came into contact
-(`contacts.close_segment`), in gecco2022 that none entered the authors' Verlet list at any of its
-builds. The runs it cannot prove are run again over two, then three lattice shells, each with its own
+it goes that no other pair came into contact (`contacts.close_segment`), so none felt a force (in
+gecco2022 a pair feels one only if it touches and is on the authors' Verlet list). The runs it cannot prove are run again over two, then three lattice shells, each with its own
 proof, and those still unproven with all pairs (`wider_tables`; calls over those runs only);
 `Evaluation.retried` says which genomes needed a re-run.
 """

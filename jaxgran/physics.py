@@ -383,8 +383,10 @@ def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Opt
       [P, *B]`, one per port; 0 holds the disk at rest);
       forces at `x` over `candidate_pairs(scene)`, `a = (F - drag*v_old)/mass`; `v += (a_old + a)*dt/2`.
       Step `n` driven by `sum_f sin(w_f*n*dt)` is the paper's protocol (`drive_fn`).
-    - `close_fn(state) -> DriveState`: ends a segment of the contact guard (`close_segment`, in the
-      physical model with a partial table; else the identity). `contacts.unproven` covers the steps up to
+    - `close_fn(state) -> DriveState`: ends a segment of the contact guard (`close_segment`, with a
+      partial table; else the identity): in both contact models it proves that no pair outside the table
+      touched, so none could feel a force (in gecco2022 a pair feels one if it touches and is on the
+      authors' list; over all pairs, the same sums with zeros between). `contacts.unproven` covers the steps up to
       the last close: `drive_fn` closes one every `Scene.guard_interval` steps and at the end.
 
     offsets: compute forces from the displacements and the rest separations and wall overlaps of `r0`,
@@ -399,7 +401,7 @@ def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Opt
     table = candidate_pairs(scene)
     others = unlisted_pairs(scene, table)
     forces = force_fn(scene, table, once=True)
-    guarded = len(others.i) > 0 and scene.contact_model != "gecco2022"
+    guarded = len(others.i) > 0
     dt, drag, mass = scene.time_step, scene.drag, scene.mass
     origin = jnp.asarray(r0, precise_dtype(dtype))
     frame = offset_frame(scene, origin, table, others, dtype) if offsets else None
@@ -422,14 +424,14 @@ def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Opt
     def init_fn(u0: Optional[Array] = None) -> DriveState:
         u = jnp.zeros(origin.shape, dtype) if u0 is None else jnp.where(is_input, 0, jnp.asarray(u0, dtype))
         zero = jnp.zeros_like(u)
-        return DriveState(u, zero, zero, contacts_at(scene, seen(u), table, others, frame))
+        return DriveState(u, zero, zero, contacts_at(scene, seen(u), table, frame=frame))
 
     def step_fn(state: DriveState, signal: Array) -> DriveState:
         u, v, a_old, c = state
         u = u + v * dt + a_old * (dt * dt / 2)
         u = jnp.where(is_input, pattern * signal, u)
         x = seen(u)
-        c = track(scene, c, x, table, others, frame)
+        c = track(scene, c, x, table, frame)
         a = (forces(x, k_pairs, k_wall, c.mask, frame) - drag * v) / mass
         return DriveState(u, v + (a_old + a) * (dt / 2), a, c)
 
