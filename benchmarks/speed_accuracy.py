@@ -1,14 +1,18 @@
 """Speed against accuracy: what each knob costs and what it changes, against the exact path's own noise.
 
     python benchmarks/speed_accuracy.py [--samples 500] [--replicas 16] [--seed 0] [--out runs/speed-accuracy]
+                                        [--cost-genomes 64] [--cost-rounds 4] [--retime]
 
 The exact path is the physical preset in float64 (`dt = D/40`, 1e4 steps, FIRE's tolerance, every
 contact: its lattice-bond shortcut is proven at every guard and falls back to all pairs). Every setting
 evaluates the same `--samples` random materials with `--replicas` replicas each (its own replica seed),
 and the exact path is measured twice with independent seeds, A and B. Per setting:
-- cost: ms per evaluation (FIRE + 6 driven runs of one trajectory: the paper's protocol), timed on a
-  separate 1-replica call of the whole sample after a compile, one setting after the other in this
-  process; and the speed-up against the exact path's;
+- cost: ms per evaluation (FIRE + 6 driven runs of one trajectory: the paper's protocol), measured apart
+  from the accuracy, after it, side by side: every setting compiled on the first `--cost-genomes`
+  materials, then timed in `--cost-rounds` rounds of 1-replica calls, all settings in each round (the
+  order reversed every other round, so that a change in the machine's load hits all), the best round
+  (median beside it); the speed-up is the exact path's best over the setting's. Kept in `costs.json`;
+  `--retime` measures them again (say, on a quiet machine);
 - the regular gains' error: `|g - g_A| / g_A` of the replica-mean gains of the cases regular in A (not
   flagged chaotic), median and worst over the valid materials;
 - the rank agreement: Spearman's rho of AND-ness and of XOR-ness (replica means) with A, on materials
@@ -24,6 +28,7 @@ import pathlib
 import time
 
 import numpy as np
+import tqdm
 
 import jaxgran
 
@@ -65,22 +70,31 @@ def spearman(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def measure(scene, genomes, replicas: int, seed: int) -> dict:
-    """The setting's cost (1-replica call, after a compile) and its `replicas`-replica measurement."""
-    jaxgran.evaluate(genomes[:8], scene, replicas=1)
-    start = time.perf_counter()
-    jaxgran.evaluate(genomes, scene, replicas=1)
-    seconds = (time.perf_counter() - start) / len(genomes)
+    """The setting's `replicas`-replica measurement of `genomes`."""
     out = jaxgran.evaluate(genomes, scene, replicas=replicas, seed=seed)
-    return {"ms_per_eval": 1e3 * seconds, "andness": out.andness, "xorness": out.xorness, "gains": out.gains,
-            "chaotic": out.chaotic, "valid": out.valid, "fallback": float(out.retried.mean())}
+    return {"andness": out.andness, "xorness": out.xorness, "gains": out.gains, "chaotic": out.chaotic,
+            "valid": out.valid, "fallback": float(out.retried.mean())}
+
+
+def costs(scenes: dict, genomes, rounds: int) -> dict:
+    """`{name: {"ms_per_eval": best, "median_ms_per_eval": median}}`: 1-replica calls of `genomes`, every
+    scene compiled first, then `rounds` rounds over all scenes, the order reversed every other round."""
+    for scene in tqdm.tqdm(scenes.values(), desc="compile", leave=False):
+        jaxgran.evaluate(genomes, scene, replicas=1)
+    walls = {name: [] for name in scenes}
+    for r in tqdm.trange(rounds, desc="cost rounds", leave=False):
+        for name in (list(scenes) if r % 2 == 0 else list(scenes)[::-1]):
+            start = time.perf_counter()
+            jaxgran.evaluate(genomes, scenes[name], replicas=1)
+            walls[name].append(1e3 * (time.perf_counter() - start) / len(genomes))
+    return {name: {"ms_per_eval": min(w), "median_ms_per_eval": float(np.median(w))} for name, w in walls.items()}
 
 
 def compare(m: dict, exact: dict) -> dict:
     ok = m["valid"] & exact["valid"]
     regular = ~exact["chaotic"] & ok[:, None, None]
     err = np.abs(m["gains"][regular] / exact["gains"][regular] - 1)
-    return {"ms_per_eval": m["ms_per_eval"], "speedup": exact["ms_per_eval"] / m["ms_per_eval"],
-            "regular_gain_median_rel_error": float(np.median(err)), "regular_gain_worst_rel_error": float(err.max()),
+    return {"regular_gain_median_rel_error": float(np.median(err)), "regular_gain_worst_rel_error": float(err.max()),
             "regular_cases": int(regular.sum()), "and_spearman": spearman(m["andness"][ok], exact["andness"][ok]),
             "xor_spearman": spearman(m["xorness"][ok], exact["xorness"][ok]), "invalid": int((~m["valid"]).sum()),
             "fallback": m["fallback"]}
@@ -94,6 +108,9 @@ def main():
     parser.add_argument("--only", nargs="+", default=None, metavar="SETTING",
                         help="measure only the settings whose names contain one of these (and the exact path)")
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/speed-accuracy"))
+    parser.add_argument("--cost-genomes", type=int, default=64, help="materials per timed call (default 64)")
+    parser.add_argument("--cost-rounds", type=int, default=4, help="timed rounds over all settings (default 4)")
+    parser.add_argument("--retime", action="store_true", help="measure the costs again")
     args = parser.parse_args()
     config = {"samples": args.samples, "replicas": args.replicas, "seed": args.seed}
     with run_folder.hold(args.out, config) as folder:
@@ -103,8 +120,6 @@ def main():
         if cache.exists():
             with np.load(cache) as saved:
                 exact = [{k[2:]: saved[k] for k in saved.files if k.startswith(f"{i}_")} for i in "AB"]
-            for e in exact:
-                e["ms_per_eval"] = float(e["ms_per_eval"])
         else:
             exact = [measure(EXACT, genomes, args.replicas, args.seed + 1 + i) for i in range(2)]
             folder.write("exact.npz", lambda f: np.savez(f, **{f"{n}_{k}": v for n, e in zip("AB", exact)
@@ -119,16 +134,30 @@ def main():
             run_folder.write_json(args.out / "results.json", done)
             print(name, done[name], flush=True)
         run_folder.write_json(args.out / "results.json", done)
+        cost_file = args.out / "costs.json"
+        timed = {"exact path": EXACT} | {n: s for n, s in SETTINGS.items() if n in done}
+        cost = run_folder.read_json(cost_file) if cost_file.exists() and not args.retime else {}
+        if set(cost.get("ms", {})) != set(timed):
+            cost = {"genomes": args.cost_genomes, "rounds": args.cost_rounds, "devices": len(jax.devices()),
+                    "ms": costs(timed, genomes[:args.cost_genomes], args.cost_rounds)}
+            run_folder.write_json(cost_file, cost)
+        ms = {n: cost["ms"]["exact path"] if n.startswith("exact path") else cost["ms"][n] for n in done}
+        for name, r in done.items():
+            r.update(ms_per_eval=ms[name]["ms_per_eval"], median_ms_per_eval=ms[name]["median_ms_per_eval"],
+                     speedup=cost["ms"]["exact path"]["ms_per_eval"] / ms[name]["ms_per_eval"])
+        run_folder.write_json(args.out / "results.json", done)
         within = lambda r: all(r[k] >= floor[k] - TOLERANCE for k in floor)
         candidates = [n for n, r in done.items() if n in SETTINGS and within(r)]
         chosen = min(candidates, key=lambda n: done[n]["ms_per_eval"], default=None)
-        lines = [f"{args.samples} random materials, {args.replicas} replicas each, seed {args.seed}, "
-                 f"{len(jax.devices())} devices; exact path {exact[0]['ms_per_eval']:.1f} ms per evaluation; noise "
-                 f"floor rho(A, B): AND-ness {floor['and_spearman']:.4f}, XOR-ness {floor['xor_spearman']:.4f}", "",
-                 "| setting | ms/eval | speed-up | regular gains: median / worst rel. error | AND-ness rho | "
+        lines = [f"{args.samples} random materials, {args.replicas} replicas each, seed {args.seed}; costs: "
+                 f"{cost['genomes']} materials, 1 replica, best of {cost['rounds']} rounds (median), {cost['devices']} "
+                 f"devices; exact path {ms['exact path, seed B (the noise floor)']['ms_per_eval']:.1f} ms per "
+                 f"evaluation; noise floor rho(A, B): AND-ness {floor['and_spearman']:.4f}, XOR-ness "
+                 f"{floor['xor_spearman']:.4f}", "",
+                 "| setting | ms/eval (median) | speed-up | regular gains: median / worst rel. error | AND-ness rho | "
                  "XOR-ness rho | within 0.01 of the floor | invalid | fallback |", "|" + "---|" * 9]
         for name, r in done.items():
-            lines.append(f"| {name} | {r['ms_per_eval']:.1f} | {r['speedup']:.2f}x | "
+            lines.append(f"| {name} | {r['ms_per_eval']:.1f} ({r['median_ms_per_eval']:.1f}) | {r['speedup']:.2f}x | "
                          f"{r['regular_gain_median_rel_error']:.1e} / {r['regular_gain_worst_rel_error']:.1e} | "
                          f"{r['and_spearman']:.4f} | {r['xor_spearman']:.4f} | {'yes' if within(r) else 'no'} | "
                          f"{r['invalid']} | {100 * r['fallback']:.1f}% |")

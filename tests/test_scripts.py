@@ -17,6 +17,7 @@ GENOME = "110100001011110111010000001000"
 TINY = {
     "benchmarks/bench_evaluate.py": ["--help"],  # numba
     "benchmarks/bench_replicas.py": ["--genomes", "2", "--repeats", "1"],
+    "benchmarks/contact_models.py": ["--genomes", "2", "--repeats", "1"],
     "benchmarks/dynamic_ports.py": ["--genomes", "2", "--repeats", "1"],
     "benchmarks/gpu_check.py": ["--help"],  # a GPU; its --quick CPU dry run takes minutes
     "benchmarks/gradient_check.py": ["--points", "2", "--steps", "2000"],
@@ -24,7 +25,8 @@ TINY = {
     "benchmarks/profile_drive.py": ["--sizes", "2x3", "--runs", "2", "--steps", "2000", "--repeats", "1"],
     "benchmarks/scaling.py": ["--sizes", "3x2", "--batches", "1", "--repeats", "1", "--out", "{tmp}/scaling"],
     "benchmarks/shortcuts.py": ["--genomes", "2"],
-    "benchmarks/speed_accuracy.py": ["--samples", "4", "--replicas", "2", "--only", "dt x2", "--out", "{tmp}/sa"],
+    "benchmarks/speed_accuracy.py": ["--samples", "4", "--replicas", "2", "--only", "dt x2", "--cost-genomes", "2",
+                                     "--cost-rounds", "1", "--out", "{tmp}/sa"],
     "experiments/animate.py": ["--genome", GENOME, "--frames", "3", "--out", "{tmp}/a.gif", *SHORT],
     "experiments/chaos_study.py": ["--samples", "3", "--replicas", "2", "--out", "{tmp}/chaos"],
     "experiments/compare_contact_models.py": ["--samples", "3", "--out", "{tmp}/contacts"],
