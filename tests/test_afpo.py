@@ -143,7 +143,11 @@ def test_polycomputing_run_resumes_and_extends_bit_for_bit(tmp_path):
     assert summary == {**straight, "search_seconds": summary["search_seconds"]}
     assert len(summary["best_per_run"]) == 2 and len(summary["authors"]) == 5
     front = json.loads((tmp_path / "a" / "front.json").read_text())
-    assert all(m["worst_error"]["10"] is None or 0 <= m["worst_error"]["10"] <= 1.5 for m in front)
+    for m in front:  # the search's worst errors, and the confirmed object of fresh replicas beside them
+        assert set(m) == {"run", "stiffness", "inputs", "worst_error", "confirmed"}
+        assert m["confirmed"]["replicas"] == 2 and len(m["confirmed"]["chaotic"]) == 2
+        for errors in (m["worst_error"], m["confirmed"]["worst_error"]):
+            assert set(errors) == {"10", "20"} and all(v is None or 0 <= v <= 1.5 for v in errors.values())
     fewer = polycomputing.run(tmp_path / "b", {**config, "generations": 2})  # asks for fewer: reports what ran
     assert fewer["generations"] == 3 and fewer["replica_runs"] == summary["replica_runs"]
 

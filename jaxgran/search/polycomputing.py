@@ -234,21 +234,25 @@ def _finish(folder, states: afpo.State, scene: Scene, config: dict) -> dict:
     both = Materials(np.concatenate([ours.stiffness, theirs.stiffness]), np.concatenate([ours.inputs, theirs.inputs]))
     stats, e = confirmed(both, scene, config)
     per_w = lambda values, i: {w: float(v) if np.isfinite(v) else None for w, v in zip(ws, values[i])}
-    record = lambda i: {"stiffness": both.stiffness[i].tolist(), "inputs": both.inputs[i].tolist(),
-                        "worst_error": per_w(stats.worst, i), "worst_error_sem": per_w(stats.worst_sem, i),
-                        "mean_error": per_w(stats.mean, i), "mean_error_sem": per_w(stats.mean_sem, i),
-                        "valid": bool(e.sound[i]) and bool(np.isfinite(stats.worst[i]).all()),
-                        "chaotic": bool(e.chaotic[i].any())}
-    minimax = lambda m: max(m["worst_error"].values()) if m["valid"] else np.inf
+    material = lambda i: {"stiffness": both.stiffness[i].tolist(), "inputs": both.inputs[i].tolist()}
+
+    def record(i):  # the `confirmed` object, as `confirm.confirm`'s: the means, their sems, valid, chaotic
+        valid = bool(e.sound[i]) and bool(np.isfinite(stats.worst[i]).all())
+        return {"worst_error": per_w(stats.worst, i), "worst_error_sem": per_w(stats.worst_sem, i),
+                "mean_error": per_w(stats.mean, i), "mean_error_sem": per_w(stats.mean_sem, i), "valid": valid,
+                "chaotic": e.chaotic[i].tolist(), "replicas": config["confirm"], "seed": _confirm_seed(config)}
+
+    minimax = lambda m: max(m["confirmed"]["worst_error"].values()) if m["confirmed"]["valid"] else np.inf
     front, best, start = [], [], 0
     for r, idx in enumerate(fronts):
-        members = [{**record(start + j), "run": r, "search_worst_error": dict(zip(ws, map(float, -fitness[r, i])))}
-                   for j, i in enumerate(idx)]
+        members = [{"run": r, **material(start + j), "worst_error": per_w(-fitness[r], i),
+                    "confirmed": record(start + j)} for j, i in enumerate(idx)]
         start += len(idx)
         front += members
         best.append(min(members, key=minimax) if members else None)
-    authors = [{**record(len(ours.stiffness) + s), "seed": s + 1,
-                "recorded_worst_error": dict(zip(ws, map(float, -recorded[s])))} for s in range(len(recorded))]
+    authors = [{"seed": s + 1, **material(len(ours.stiffness) + s),
+                "worst_error": dict(zip(ws, map(float, -recorded[s]))), "confirmed": record(len(ours.stiffness) + s)}
+               for s in range(len(recorded))]
     found = [m for m in best if m is not None]
     our_best, their_best = min(found, key=minimax) if found else None, min(authors, key=minimax)
     summary = {
@@ -257,7 +261,7 @@ def _finish(folder, states: afpo.State, scene: Scene, config: dict) -> dict:
         "best_per_run": best, "authors": authors, "authors_provenance": provenance,
         "our_best": our_best, "their_best": their_best,
         "at_least_as_small_on_every_frequency": our_best is not None and all(
-            our_best["worst_error"][w] <= their_best["worst_error"][w] for w in ws),
+            our_best["confirmed"]["worst_error"][w] <= their_best["confirmed"]["worst_error"][w] for w in ws),
         "replica_runs": runs * config["population"] * generations * config["replicas"],
         "search_seconds": float(sum(entry["seconds"] for entry in folder.log())),
     }
@@ -271,5 +275,6 @@ def _finish(folder, states: afpo.State, scene: Scene, config: dict) -> dict:
         sem = e.gains_std[i] / np.sqrt(e.replicas)
         folder.write(f"{name}.png", lambda file, i=i, sem=sem, m=m: plot.polycomputer(
             both.stiffness[i], both.inputs[i], e.gains[i], sem, scene, config["gate"], file,
-            f"{name}: worst {config['gate']} error " + ", ".join(f"{m['worst_error'][w]:.2f} at w={w}" for w in ws)))
+            f"{name}: worst {config['gate']} error "
+            + ", ".join(f"{m['confirmed']['worst_error'][w]:.2f} at w={w}" for w in ws)))
     return summary
