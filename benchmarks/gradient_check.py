@@ -20,7 +20,7 @@ import numpy as np
 import jaxgran
 
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
-from jaxgran.search import gradient  # noqa: E402
+from jaxgran.search.algorithms import gradient  # noqa: E402
 
 H = (1e-2, 1e-3, 1e-4, 1e-6)
 

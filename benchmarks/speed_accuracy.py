@@ -34,7 +34,7 @@ import jaxgran
 
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
 import jax  # noqa: E402
-from jaxgran.search import run_folder  # noqa: E402
+from jaxgran.search.runs import run_folder  # noqa: E402
 
 EXACT = jaxgran.physical()
 TOLERANCE = 0.01  # how far below the noise floor a chosen setting's rank agreement may be

@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from jaxgran import evaluation, measurement  # noqa: E402
-from jaxgran.search.run_folder import write_atomic  # noqa: E402
+from jaxgran.search.runs.run_folder import write_atomic  # noqa: E402
 
 # Measured on the authors' simulator (github AtoosaParsa/gecco-2022 at 342037e, folder AND-XOR): relaxed
 # positions nudged by normal noise of std 1e-13 D, the runs at w = 10 repeated.

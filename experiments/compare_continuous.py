@@ -15,8 +15,8 @@ errors and report their member of least `J`.
   design) to a forward evaluation's (per material, in a batch of 16), measured here on this machine
   (`gradient_cost`; printed and kept in `results.json`).
 - CMA-ES (evosax) on the same logits, population 12, std 1.
-- AFPO (`jaxgran.search.afpo`), the authors' genome (stiffness at 0.1) without port moves, population 20.
-- NSGA-II real-coded (`jaxgran.search.real_coded`: pymoo's SBX and polynomial mutation), population 20.
+- AFPO (`jaxgran.search.algorithms.afpo`), the authors' genome (stiffness at 0.1) without port moves, population 20.
+- NSGA-II real-coded (`jaxgran.search.algorithms.real_coded`: pymoo's SBX and polynomial mutation), population 20.
 
 The budget counts forward evaluations per seed (FIRE + 8 driven runs, one trajectory each). Each
 method's best is then measured on `--confirm` fresh replicas (not counted). The run folder (`--out`)
@@ -43,7 +43,9 @@ from evosax.algorithms import CMA_ES  # noqa: E402
 
 from jaxgran import measurement  # noqa: E402
 from jaxgran.materials import Materials  # noqa: E402
-from jaxgran.search import afpo, confirm, gradient, nsga2, polycomputing, real_coded, run_folder  # noqa: E402
+from jaxgran.search import confirm  # noqa: E402
+from jaxgran.search.algorithms import afpo, gradient, nsga2, real_coded  # noqa: E402
+from jaxgran.search.runs import polycomputing, run_folder  # noqa: E402
 
 GATES = ("NAND", "NAND")
 

@@ -30,8 +30,10 @@ import jaxgran
 
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
 import jax  # noqa: E402
-from jaxgran.search import cmaes, confirm, experiment, gradient, gradient_run, nsga2  # noqa: E402
-from jaxgran.search.hypervolume import hypervolume  # noqa: E402
+from jaxgran.search import confirm  # noqa: E402
+from jaxgran.search.algorithms import cmaes, gradient, nsga2  # noqa: E402
+from jaxgran.search.runs import experiment, gradient_run  # noqa: E402
+from jaxgran.search.algorithms.hypervolume import hypervolume  # noqa: E402
 from jaxgran.search.objectives import Objective  # noqa: E402
 
 

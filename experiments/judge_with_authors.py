@@ -129,7 +129,8 @@ def main() -> int:
 
     jaxgran.configure(cpu_devices=1)
     from jaxgran import measurement
-    from jaxgran.search import confirm, run_folder
+    from jaxgran.search import confirm
+    from jaxgran.search.runs import run_folder
 
     materials = pick(run_folder.read_json(front_path), run_folder.read_json(design_path)["genome"])
     genomes = [g for g, _ in materials]

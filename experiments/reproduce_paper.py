@@ -4,7 +4,7 @@
                                           [--docs docs/paper] [--tiny]
 
 For each preset (both by default: the paper's model gecco2022, then physical), in order
-(`jaxgran.search.paper`): NSGA-II 5 x 50 x 250; the random search, 5000 materials; the chosen material's
+(`jaxgran.search.runs.paper`): NSGA-II 5 x 50 x 250; the random search, 5000 materials; the chosen material's
 Figs. 5 and 6; the half-adder search. Each part is a run folder `--out/<preset>/<part>`: re-running the
 command resumes where it stopped, skips what is finished and refuses changed settings. Then it copies
 what the page needs into `--docs` (small files) and writes the page beside it (docs/paper.md).
@@ -19,7 +19,7 @@ import sys
 import jaxgran
 
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
-from jaxgran.search import paper  # noqa: E402
+from jaxgran.search.runs import paper  # noqa: E402
 
 
 def main() -> int:

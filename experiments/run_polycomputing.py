@@ -5,7 +5,7 @@
                                             [--set FIELD=VALUE ...] [--replicas 1] [--confirm 8]
                                             [--confirm-seed S] [--out runs/polycomputing-...]
 
-AFPO (`jaxgran.search.afpo`, the authors' variant) evolves each disk's stiffness in [1, 10] at 0.1 and
+AFPO (`jaxgran.search.algorithms.afpo`, the authors' variant) evolves each disk's stiffness in [1, 10] at 0.1 and
 the two input ports, maximising minus the worst --gate error at each frequency (gains rounded to 2
 decimals; docs/search.md, "Polycomputing"). All runs advance together, one call per generation. Each
 new material is measured with --replicas replicas (default 1, the authors' protocol).
@@ -24,7 +24,7 @@ import jaxgran
 
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
 from jaxgran.scene import parse_assignments  # noqa: E402
-from jaxgran.search import polycomputing, run_folder  # noqa: E402
+from jaxgran.search.runs import polycomputing, run_folder  # noqa: E402
 
 
 def main() -> int:

@@ -5,7 +5,7 @@
                                             [--confirm 16] [--out runs/random-...]
 
 Objectives are replica means (`--replicas`, default 4; 1 in gecco2022, the paper's protocol). The folder
-(`jaxgran.search.random_search`) holds `config.json`, `samples.npz`, `front.json` (the samples' front and
+(`jaxgran.search.runs.random_search`) holds `config.json`, `samples.npz`, `front.json` (the samples' front and
 the best and worst of each histogram, each confirmed by `--confirm` fresh replicas, seed + 10000),
 `summary.json` (statistics beside the paper's) and `histograms.png` (Fig. 3c). Re-running the same
 command on a finished folder prints its summary; other settings are refused.
@@ -18,7 +18,7 @@ import sys
 import jaxgran
 
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
-from jaxgran.search import random_search, run_folder  # noqa: E402
+from jaxgran.search.runs import random_search, run_folder  # noqa: E402
 
 
 def main() -> int:

@@ -9,7 +9,7 @@ lower-confidence-bound variant) at an equal replica-run budget, judged by confir
    generations; its cost in replica-runs (one material measured once) is the budget of the others.
 2. `guarded/`: new materials measured once; an entrant about to demote a first-front member is
    measured again (doubling, up to 8 replicas) while measured once or chaotic, and the selection made
-   again (`jaxgran.search.experiment`). `lcb/`: two replicas per new material, guarded up to 8,
+   again (`jaxgran.search.runs.experiment`). `lcb/`: two replicas per new material, guarded up to 8,
    selection on the one-sided 97.5 % Student-t lower bound. Both stop at the paper run's budget.
 3. Every search confirms its final fronts with `--confirm` fresh replicas (another seed, replica 0
    excluded). Per protocol: the confirmed hypervolume of each run (mean and std with ddof=1), the
@@ -35,7 +35,8 @@ import numpy as np  # noqa: E402
 import scipy.stats  # noqa: E402
 
 from jaxgran.scene import parse_assignments  # noqa: E402
-from jaxgran.search import confirm, experiment  # noqa: E402
+from jaxgran.search import confirm  # noqa: E402
+from jaxgran.search.runs import experiment  # noqa: E402
 
 PROTOCOLS = {
     "paper": dict(replicas=1, max_replicas=1),

@@ -10,7 +10,8 @@ import pytest
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
 import jaxgran
-from jaxgran.search import afpo, polycomputing
+from jaxgran.search.algorithms import afpo
+from jaxgran.search.runs import polycomputing
 
 SCENE = jaxgran.gecco2023()
 PROBLEM = polycomputing.problem(SCENE)

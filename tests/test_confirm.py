@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran.search import confirm, experiment, nsga2
+from jaxgran.search import confirm
+from jaxgran.search.algorithms import nsga2
+from jaxgran.search.runs import experiment
 from jaxgran.search.objectives import Objective, lcb_quantile
 
 

@@ -18,7 +18,7 @@ import pytest
 
 import jaxgran
 from jaxgran.scene import sheet_fields
-from jaxgran.search import experiment, gradient_run, run_folder
+from jaxgran.search.runs import experiment, gradient_run, run_folder
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 FAST = ["--population", "6", "--runs", "2", "--set", "steps=2000", "--set", "record_start=1000"]  # sizes, not calibration

@@ -13,7 +13,7 @@ import pytest
 
 import jaxgran
 from jaxgran import materials, measurement, multifunction, physics
-from jaxgran.search import polycomputing
+from jaxgran.search.runs import polycomputing
 
 FIXTURE = polycomputing.AUTHORS_BESTS
 REFERENCE = json.loads(FIXTURE.read_text())
@@ -152,7 +152,7 @@ def test_tone_amplitudes_scale_each_tone_and_refuse_a_superposed_drive():
     with pytest.raises(ValueError, match="one amplitude for all tones"):
         measurement.drive_plan(scene, "superposed")
     # a contrast search drives its tones superposed: refused when the search is set up, before any run
-    from jaxgran.search import experiment
+    from jaxgran.search.runs import experiment
     with pytest.raises(ValueError, match="one amplitude for all tones"):
         experiment.default_config(preset="gecco2023", functions=["AND", "XOR"], measure="contrast",
                                   scene={"tone_amplitudes": [1e-3, 5e-4]})
@@ -198,7 +198,7 @@ def test_error_objective_gradient_matches_finite_differences():
     """The smooth pair rule's minus mean NAND error at each tone: its value is `evaluate`'s (unrounded),
     and its gradient in the stiffness fractions matches central differences (float64, step 1e-5) along
     two random directions."""
-    from jaxgran.search import gradient
+    from jaxgran.search.algorithms import gradient
 
     scene = jaxgran.gecco2023(pair_rule="harmonic", input_disks=(11, 26), steps=1200, record_start=600)
     s = np.random.default_rng(3).uniform(0.2, 0.8, (1, 30))

@@ -11,8 +11,8 @@ import pytest
 from deap import base, creator, tools
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
-from jaxgran.search import nsga2
-from jaxgran.search.hypervolume import hypervolume
+from jaxgran.search.algorithms import nsga2
+from jaxgran.search.algorithms.hypervolume import hypervolume
 
 
 def objective_sets():

@@ -8,7 +8,7 @@ import pathlib
 import numpy as np
 import pytest
 
-from jaxgran.search import paper, random_search, run_folder
+from jaxgran.search.runs import paper, random_search, run_folder
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs" / "paper"

@@ -6,7 +6,7 @@ import numpy as np
 from pymoo.operators.crossover.sbx import cross_sbx
 from pymoo.operators.mutation.pm import mut_pm
 
-from jaxgran.search import real_coded
+from jaxgran.search.algorithms import real_coded
 
 
 class Draws:

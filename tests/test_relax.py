@@ -16,7 +16,8 @@ import pytest
 import jaxgran
 from jaxgran import physics
 from jaxgran.scene import sheet
-from jaxgran.search import gradient, gradient_run, run_folder
+from jaxgran.search.algorithms import gradient
+from jaxgran.search.runs import gradient_run, run_folder
 from jaxgran.search.objectives import Objective
 
 

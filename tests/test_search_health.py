@@ -14,7 +14,8 @@ import pytest
 import jaxgran
 from jaxgran import spectra
 from jaxgran.scene import sheet
-from jaxgran.search import cmaes, gradient, random_search
+from jaxgran.search.algorithms import cmaes, gradient
+from jaxgran.search.runs import random_search
 from jaxgran.search.objectives import Objective
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]

@@ -1,10 +1,9 @@
-"""Searches over materials.
+"""Searches over materials, in two parts and what they share.
 
-The algorithms, pure JAX functions over fixed shapes: `nsga2` (binary NSGA-II, the paper's), `real_coded`
-(its SBX and polynomial-mutation operators), `afpo` (age-fitness Pareto optimisation, GECCO 2023),
-`cmaes` (evosax's CMA-ES), `gradient` (optax steps through the simulator), `hypervolume`.
-What they optimise: `objectives` (gate-ness or contrast per frequency, validity), `confirm` (fresh
-replicas for every final design). The runs and their I/O: `run_folder` (lock, atomic files, resume,
-provenance), `experiment` (NSGA-II runs), `random_search`, `gradient_run`, `polycomputing`, `paper`
-(the GECCO 2022 reproduction).
+- `algorithms`: the search algorithms, pure JAX functions over fixed shapes (`nsga2`, `afpo`,
+  `real_coded`, `cmaes`, `gradient`, `hypervolume`).
+- `runs`: the searches as resumable run folders and their I/O (`run_folder`, `experiment`,
+  `random_search`, `gradient_run`, `polycomputing`, `paper`).
+- Shared by both: `objectives` (what a search maximises: gate-ness or contrast per frequency, and which
+  materials are valid) and `confirm` (fresh replicas for every final design).
 """

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from jaxgran import measurement
-from jaxgran.search.hypervolume import hypervolume
+from jaxgran.search.algorithms.hypervolume import hypervolume
 from jaxgran.search.objectives import Objective
 
 REPLICAS = 16  # the default of every search's `--confirm`

@@ -14,7 +14,7 @@ import numpy as np
 from evosax.algorithms import CMA_ES
 
 from jaxgran.scene import Scene
-from jaxgran.search import gradient
+from jaxgran.search.algorithms import gradient
 
 
 def search(key: jax.Array, scene: Scene, weights: np.ndarray, generations: int, population: int = 12,

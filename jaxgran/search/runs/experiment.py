@@ -41,8 +41,10 @@ from tqdm import tqdm
 
 import jaxgran
 from jaxgran import measurement
-from jaxgran.search import confirm, nsga2, run_folder
-from jaxgran.search.hypervolume import hypervolume
+from jaxgran.search import confirm
+from jaxgran.search.algorithms import nsga2
+from jaxgran.search.runs import run_folder
+from jaxgran.search.algorithms.hypervolume import hypervolume
 from jaxgran.search.objectives import Objective
 
 REFERENCE = 0.0  # hypervolume reference point: every objective 0

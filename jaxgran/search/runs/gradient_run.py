@@ -21,8 +21,10 @@ import numpy as np
 from tqdm import tqdm
 
 import jaxgran
-from jaxgran.search import confirm, gradient, run_folder
-from jaxgran.search.hypervolume import hypervolume
+from jaxgran.search import confirm
+from jaxgran.search.algorithms import gradient
+from jaxgran.search.runs import run_folder
+from jaxgran.search.algorithms.hypervolume import hypervolume
 from jaxgran.search.objectives import Objective
 
 REFERENCE = 0.0  # hypervolume reference point, as the NSGA-II experiment's

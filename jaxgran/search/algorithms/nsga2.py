@@ -6,7 +6,7 @@ Deb's non-dominated sorting (pymoo's fronts), `crowding_distance` is DEAP's `ass
 infinite at the front's ends, ties kept in input order), `survive` takes whole fronts in rank order and
 cuts the last one by descending crowding. Variation is the paper's (docs/protocol.md, section 8):
 uniform parents; each offspring is either a one-point-crossover child or a bit-flip mutant. The score
-of a population is `jaxgran.search.hypervolume`.
+of a population is `jaxgran.search.algorithms.hypervolume`.
 
 Every verb takes the PRNG key first; a state holds one run, and `jax.vmap` advances several runs at once.
 Individuals that could not be evaluated (FIRE did not converge, a run blew up) get `-inf` objectives, so

@@ -37,7 +37,7 @@ def source() -> tuple[str, bool | None]:
     """`(commit, dirty)` of the checkout this process's jaxgran came from, read once, at the first call
     (jaxgran is imported by then): a long run records the code it runs, not a commit made while it ran.
     "unknown" and None outside a git checkout."""
-    root = pathlib.Path(__file__).resolve().parents[2]
+    root = pathlib.Path(__file__).resolve().parents[3]
     git = lambda *a: subprocess.run(["git", "-C", str(root), *a], capture_output=True, text=True, timeout=10)
     try:
         head = git("rev-parse", "HEAD")

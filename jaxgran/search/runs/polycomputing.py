@@ -29,7 +29,9 @@ from tqdm import tqdm
 from jaxgran import evaluation, measurement, plot
 from jaxgran.materials import Materials
 from jaxgran.scene import Scene, preset
-from jaxgran.search import afpo, confirm, nsga2, run_folder
+from jaxgran.search import confirm
+from jaxgran.search.algorithms import afpo, nsga2
+from jaxgran.search.runs import run_folder
 
 TENTHS = 10  # stiffness resolution: 0.1
 
@@ -125,7 +127,7 @@ def authors_bests(path: pathlib.Path) -> tuple[Materials, np.ndarray, dict]:
     return m, np.array([b["fitnesses"] for b in bests]), data["provenance"]
 
 
-AUTHORS_BESTS = pathlib.Path(__file__).resolve().parents[1] / "data" / "gecco2023_bests.json"  # package data
+AUTHORS_BESTS = pathlib.Path(__file__).resolve().parents[2] / "data" / "gecco2023_bests.json"  # package data
 
 
 def default_config(**changes) -> dict:

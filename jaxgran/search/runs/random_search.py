@@ -19,8 +19,10 @@ from tqdm import tqdm
 import jaxgran
 from jaxgran import measurement
 from jaxgran.evaluation import evaluate, replica_settings
-from jaxgran.search import confirm, nsga2, run_folder
-from jaxgran.search.hypervolume import hypervolume
+from jaxgran.search import confirm
+from jaxgran.search.algorithms import nsga2
+from jaxgran.search.runs import run_folder
+from jaxgran.search.algorithms.hypervolume import hypervolume
 from jaxgran.search.objectives import Objective
 
 KEYS = ("andness", "xorness", "xorness_w1")  # the histograms: AND-ness at w1, XOR-ness at w2, XOR-ness at w1

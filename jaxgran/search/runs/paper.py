@@ -30,7 +30,9 @@ import numpy as np
 
 import jaxgran
 from jaxgran import measurement
-from jaxgran.search import confirm, experiment, nsga2, random_search, run_folder
+from jaxgran.search import confirm
+from jaxgran.search.algorithms import nsga2
+from jaxgran.search.runs import experiment, random_search, run_folder
 
 PRESETS = ("gecco2022", "physical")
 PARTS = ("nsga2", "random", "design", "half_adder")
