@@ -19,6 +19,7 @@ import jaxgran
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
 import jax  # noqa: E402
 from jaxgran.scene import sheet  # noqa: E402
+from jaxgran.search.runs import run_folder  # noqa: E402
 
 
 def timed(genomes, scene, devices, repeats):
@@ -70,7 +71,7 @@ def main():
     ax.set_xlabel("genomes per call (x 6 driven runs)")
     ax.set_ylabel("ms per evaluation")
     ax.legend(fontsize=8)
-    fig.savefig(args.out / "scaling.png", dpi=120)
+    run_folder.write_atomic(args.out / "scaling.png", lambda f: fig.savefig(f, dpi=120, format="png"))
 
 
 if __name__ == "__main__":

@@ -122,14 +122,14 @@ def figures(out: pathlib.Path, results: dict):
         ax.set(title=f"{name}: {r['samples']} random materials, {r['replicas']} replicas",
                xlabel="log10(replica std / mean) of a gain", ylabel="cases")
     axes[0].legend(fontsize=7)
-    fig.savefig(out / "spread.png", dpi=120)
+    write_atomic(out / "spread.png", lambda f: fig.savefig(f, dpi=120, format="png"))
     fig, ax = plt.subplots(figsize=(5, 4), constrained_layout=True)
     rows = results["sem"]["rows"]
     ax.loglog([r["R"] for r in rows], [r["measured_relative_error"] for r in rows], "o-", label="measured")
     ax.loglog([r["R"] for r in rows], [r["std_over_sqrt_R"] for r in rows], "k--", label="std / sqrt(R)")
     ax.set(xlabel="replicas R", ylabel="relative error of the mean gain (median, chaotic cases)")
     ax.legend()
-    fig.savefig(out / "sem.png", dpi=120)
+    write_atomic(out / "sem.png", lambda f: fig.savefig(f, dpi=120, format="png"))
     plt.close("all")
 
 
@@ -163,7 +163,8 @@ def main():
                         ("sem", sem), ("jitter", jitter_scan)):
         path = args.out / f"{name}.json"
         if not path.exists():
-            path.write_text(json.dumps(study()))
+            data = json.dumps(study()).encode()
+            write_atomic(path, lambda f: f.write(data))
         results[name] = json.loads(path.read_text())
     figures(args.out, results)
     print(tables(results))

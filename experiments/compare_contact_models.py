@@ -17,6 +17,8 @@ jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: 
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
+from jaxgran.search.runs import run_folder  # noqa: E402
+
 MODELS = ("physical", "gecco2022")  # the presets compared (`fast` is the physical model, coarser)
 
 
@@ -48,7 +50,7 @@ def main():
     summary["samples"] = args.samples
     args.out.mkdir(parents=True, exist_ok=True)
     record = {"summary": summary, "genomes": ["".join(map(str, g)) for g in genomes], "results": results}
-    (args.out / "comparison.json").write_text(json.dumps(record, indent=1))
+    run_folder.write_json(args.out / "comparison.json", record)
     print(json.dumps(summary, indent=1))
 
 

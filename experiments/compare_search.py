@@ -32,7 +32,7 @@ jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: 
 import jax  # noqa: E402
 from jaxgran.search import confirm  # noqa: E402
 from jaxgran.search.algorithms import cmaes, gradient, nsga2  # noqa: E402
-from jaxgran.search.runs import experiment, gradient_run  # noqa: E402
+from jaxgran.search.runs import experiment, gradient_run, run_folder  # noqa: E402
 from jaxgran.search.algorithms.hypervolume import hypervolume  # noqa: E402
 from jaxgran.search.objectives import Objective  # noqa: E402
 
@@ -121,7 +121,7 @@ def main():
                             "budget_used": int(used), "wall_seconds": wall,
                             "front": [{"genome": "".join(map(str, g)), "search": fi.tolist(), "confirmed": c}
                                       for g, fi, c in zip(genomes, front, confirmed)]}
-            path.write_text(json.dumps(results, indent=1, allow_nan=False))
+            run_folder.write_json(path, results)
             print(json.dumps({k: v for k, v in results[key].items() if k != "front"}), flush=True)
 
     lines = ["| method | confirmed hypervolume (mean ± std) | search's own | best AND-ness | best XOR-ness | "
@@ -150,9 +150,9 @@ def main():
     ax.set_ylabel("XOR-ness (w=10)")
     ax.set_title(f"confirmed binary fronts, {args.seeds} seeds, budget {args.budget} replica-runs each", fontsize=9)
     ax.legend(fontsize=8)
-    fig.savefig(args.out / "fronts.png", dpi=120)
+    run_folder.write_atomic(args.out / "fronts.png", lambda f: fig.savefig(f, dpi=120, format="png"))
     table = "\n".join(lines)
-    (args.out / "table.md").write_text(table + "\n")
+    run_folder.write_atomic(args.out / "table.md", lambda f: f.write((table + "\n").encode()))
     print(table)
 
 

@@ -23,6 +23,7 @@ import jaxgran
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
 from jaxgran import materials, plot  # noqa: E402
 from jaxgran.scene import parse_assignments  # noqa: E402
+from jaxgran.search.runs import run_folder  # noqa: E402
 
 
 def chosen(front: list, rule: str) -> dict:
@@ -55,7 +56,7 @@ def main() -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     result = {"design": plot.design(genome, scene, args.out / "design.png"),
               "half_adder": plot.half_adder(genome, scene, args.out / "half_adder.png")}
-    (args.out / "design.json").write_text(json.dumps(result, indent=1))
+    run_folder.write_json(args.out / "design.json", result)
     print(json.dumps(result, indent=1))
     return 0
 

@@ -36,7 +36,7 @@ import scipy.stats  # noqa: E402
 
 from jaxgran.scene import parse_assignments  # noqa: E402
 from jaxgran.search import confirm  # noqa: E402
-from jaxgran.search.runs import experiment  # noqa: E402
+from jaxgran.search.runs import experiment, run_folder  # noqa: E402
 
 PROTOCOLS = {
     "paper": dict(replicas=1, max_replicas=1),
@@ -107,7 +107,7 @@ def main():
             u = scipy.stats.mannwhitneyu(table[name]["confirmed_hypervolume"]["per_run"],
                                          table["paper"]["confirmed_hypervolume"]["per_run"], alternative="two-sided")
             table[name]["against_paper"] = {"mann_whitney_u": float(u.statistic), "p_value": float(u.pvalue)}
-        (args.out / "winners_curse.json").write_text(json.dumps(table, indent=1, allow_nan=False))
+        run_folder.write_json(args.out / "winners_curse.json", table)
     names = list(table["paper"]["median_search_over_confirmed"])
     print(f"| protocol | replica-runs | generations | front points | confirmed hypervolume (mean ± std, ddof=1) "
           f"| per 1000 replica-runs | median search/confirmed ({', '.join(names)}) | confirmed | U, p against paper |")
