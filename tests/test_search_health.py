@@ -15,7 +15,7 @@ import jaxgran
 from jaxgran import spectra
 from jaxgran.scene import sheet
 from jaxgran.search.algorithms import cmaes, gradient
-from jaxgran.search.runs import random_search
+from jaxgran.search.runs import random_search, run_folder
 from jaxgran.search.objectives import Objective
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -131,9 +131,9 @@ def test_cmaes_finds_the_optimum_of_a_known_relaxed_objective(tiny, monkeypatch)
     assert final.shape == (2, 2) and used == 80 * 2 * 12 + 2
 
 
-def test_random_search_scores_what_evaluate_scores(tiny):
-    """Chunked (2 + 1) scores equal one `evaluate` of the same uniform genomes; statistics skip invalid
-    samples."""
+def test_random_search_scores_what_evaluate_scores(tiny, tmp_path):
+    """Chunked (2 + 1) scores equal one `evaluate` of the same uniform genomes, logged chunk by chunk in a
+    run folder and resumed from its log; statistics skip invalid samples."""
     out = random_search.sample(3, 5, tiny, chunk=2)
     genomes = np.random.default_rng(5).integers(0, 2, (3, tiny.n_disks))
     np.testing.assert_array_equal(out["genomes"], genomes)
@@ -141,6 +141,16 @@ def test_random_search_scores_what_evaluate_scores(tiny):
     np.testing.assert_array_equal(out["valid"], e.valid)
     for name in ("andness", "xorness"):
         np.testing.assert_allclose(out[name], getattr(e, name), rtol=1e-12)
+
+    with run_folder.hold(tmp_path / "r", {"any": 1}) as folder:  # chunk by chunk in a folder's log, resumed
+        logged = random_search.sample(3, 5, tiny, chunk=2, folder=folder)
+        first = folder.log()[0]
+        folder.append(0, **{**first, "andness": first["andness"] + 1})  # a mark: chunk 0 read back, not rerun
+        resumed = random_search.sample(3, 5, tiny, chunk=2, folder=folder)
+    assert [len(e["valid"]) for e in folder.log()] == [2, 1]
+    for name in logged:
+        np.testing.assert_array_equal(logged[name], out[name])
+    np.testing.assert_array_equal(resumed["andness"], out["andness"] + [1, 1, 0])
 
     stats = random_search.statistics(np.array([3.0, 1.0, 2.0, 0.0]), np.array([True, True, True, False]))
     sem = stats.pop("mean_sem")  # the std (ddof=1) of 3, 1, 2 is 1: its standard error 1/sqrt(3)

@@ -1,5 +1,6 @@
 """Random search (docs/protocol.md, section 8): uniform random materials, scored in chunks so memory stays
-bounded, in a run folder like every search's (`run_folder`).
+bounded, in a run folder like every search's (`run_folder`), each chunk logged as it ends
+(`generations/`), so that a killed run resumes after its last chunk.
 
 Folder: `config.json` (settings and provenance), `samples.npz` (genomes, objectives and their standard
 errors, chaos flags), `front.json` (the samples' non-dominated materials in AND-ness and XOR-ness, and the
@@ -51,22 +52,28 @@ def default_config(**changes) -> dict:
     return config
 
 
-def sample(samples: int, seed: int, scene, chunk: int = 250, replicas: int | None = None) -> dict:
+def sample(samples: int, seed: int, scene, chunk: int = 250, replicas: int | None = None,
+           folder: run_folder.RunFolder | None = None) -> dict:
     """Score `samples` uniform random genomes from replica means: AND-ness at `frequencies[0]`, XOR-ness
-    at `frequencies[-1]`, and the authors' variant, XOR-ness at `frequencies[0]`.
+    at `frequencies[-1]`, and the authors' variant, XOR-ness at `frequencies[0]`. With a `folder`, each
+    chunk is logged as it ends (`RunFolder.append`) and a rerun resumes after the last logged chunk.
 
     Returns numpy arrays: `genomes [S, N]`; `andness`, `xorness`, `xorness_w1`, `andness_sem`,
     `xorness_sem`, `valid` `[S]`; `chaotic [S, F, 3]` (per case `measurement.DRIVEN`; all False for one
     replica, which cannot tell).
     """
     genomes = np.random.default_rng(seed).integers(0, 2, (samples, scene.n_disks)).astype(np.int8)
-    parts = []
-    for start in tqdm(range(0, samples, chunk), desc="random materials", unit="chunk"):
-        out = evaluate(genomes[start:start + chunk], scene, replicas=replicas)
+    names = ("andness", "xorness", "xorness_w1", "andness_sem", "xorness_sem", "valid", "chaotic")
+    parts = [] if folder is None else [tuple(entry[n] for n in names) for entry in folder.log()]
+    starts = range(0, samples, chunk)
+    for i in tqdm(range(len(parts), len(starts)), desc="random materials", unit="chunk", initial=len(parts),
+                  total=len(starts)):
+        out = evaluate(genomes[starts[i]:starts[i] + chunk], scene, replicas=replicas)
         chaotic = np.zeros(out.gains.shape, bool) if out.chaotic is None else out.chaotic
         parts.append((out.andness, out.xorness, np.asarray(measurement.xorness(out.gains[:, 0])), out.andness_sem,
                       out.xorness_sem, out.valid, chaotic))
-    names = ("andness", "xorness", "xorness_w1", "andness_sem", "xorness_sem", "valid", "chaotic")
+        if folder is not None:
+            folder.append(i, **dict(zip(names, parts[-1])))
     return dict(genomes=genomes, **{n: np.concatenate(p) for n, p in zip(names, zip(*parts))})
 
 
@@ -96,7 +103,7 @@ def run(out: pathlib.Path, config: dict) -> dict:
             return run_folder.read_json(out / "summary.json")
         scene = jaxgran.preset(config["preset"], dtype=config["dtype"])
         start = time.perf_counter()
-        result = sample(config["samples"], config["seed"], scene, config["chunk"], config["replicas"])
+        result = sample(config["samples"], config["seed"], scene, config["chunk"], config["replicas"], folder)
         folder.write("samples.npz", lambda file: np.savez(file, **result))
         valid = result["valid"]
         summary = {key: statistics(result[key], valid) for key in KEYS}
