@@ -3,6 +3,8 @@ an invalid design counts for nothing without dropping its run, a lucky single dr
 well-measured front member under the guarded selection, and the lower confidence bound is the stated
 one."""
 
+import importlib
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -107,3 +109,15 @@ def test_gain_scores_are_the_papers_ratios_and_an_unsound_material_scores_minus_
     f, _ = Objective().score(gains, np.array([True, False, True]))
     np.testing.assert_allclose(f[[0, 2]], np.stack([andness, xorness], -1)[[0, 2]], rtol=1e-13)
     assert np.isneginf(f[1]).all()
+
+
+@pytest.mark.parametrize("search", ["experiment", "gradient_run", "polycomputing"])
+def test_every_search_confirms_with_fresh_replicas_only(search):
+    """Each search's settings fill the confirmation seed in the same way (`confirm.settle`) and refuse the
+    search's own seed, or fewer than 2 replicas, before any work."""
+    default_config = importlib.import_module(f"jaxgran.search.runs.{search}").default_config
+    assert default_config(seed=3)["confirm_seed"] == 3 + confirm.SEED_OFFSET
+    with pytest.raises(ValueError, match="confirm_seed must differ from seed"):
+        default_config(seed=3, confirm_seed=3)
+    with pytest.raises(ValueError, match="confirm must be an integer >= 2"):
+        default_config(confirm=1)

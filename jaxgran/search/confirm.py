@@ -23,6 +23,20 @@ REPLICAS = 16  # the default of every search's `--confirm`
 SEED_OFFSET = 10_000  # confirmation seed = the search's seed + this, unless given
 
 
+def settle(config: dict) -> dict:
+    """A search's confirmation settings, checked and filled in (in place; returns `config`): `confirm`,
+    the fresh replicas (an integer >= 2, for a standard error), and `confirm_seed`, their seed (default
+    the search's `seed` + `SEED_OFFSET`; never the search's own seed)."""
+    if not isinstance(config["confirm"], int) or config["confirm"] < 2:
+        raise ValueError(f"confirm must be an integer >= 2 (replicas, for a standard error), got {config['confirm']!r}")
+    if config["confirm_seed"] is None:
+        config["confirm_seed"] = config["seed"] + SEED_OFFSET
+    if config["confirm_seed"] == config["seed"]:
+        raise ValueError(f"confirm_seed must differ from seed ({config['seed']}): confirmation needs replicas "
+                         "the search never saw")
+    return config
+
+
 def confirm(genomes: np.ndarray, scene, objective: Objective, replicas: int = REPLICAS,
             seed: int = SEED_OFFSET) -> list[dict]:
     """The confirmed record of each genome of `genomes [G, N]`, one dict each: the objectives' replica

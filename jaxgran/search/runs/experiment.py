@@ -65,15 +65,10 @@ def default_config(**changes) -> dict:
     config["dtype"] = config["dtype"] or jaxgran.preset(config["preset"]).dtype  # given, else the preset's
     config["replicas"] = 1 if config["replicas"] is None else config["replicas"]
     config["max_replicas"] = config["replicas"] if config["max_replicas"] is None else config["max_replicas"]
-    if config["confirm_seed"] is None:
-        config["confirm_seed"] = config["seed"] + confirm.SEED_OFFSET
+    confirm.settle(config)
     for name in ("population", "generations", "runs", "replicas", "max_replicas"):
         if not isinstance(config[name], int) or config[name] < 1:
             raise ValueError(f"{name} must be an integer >= 1, got {config[name]!r}")
-    if not isinstance(config["confirm"], int) or config["confirm"] < 2:
-        raise ValueError(f"confirm must be an integer >= 2 (replicas, for a standard error), got {config['confirm']!r}")
-    if config["confirm_seed"] == config["seed"]:
-        raise ValueError("confirm_seed must differ from seed: confirmation needs replicas the search never saw")
     if config["max_replicas"] < config["replicas"]:
         raise ValueError(f"max_replicas must be >= replicas ({config['replicas']}), got {config['max_replicas']}")
     if config["objective"] not in ("mean", "lcb"):

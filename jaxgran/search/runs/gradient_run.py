@@ -38,8 +38,7 @@ def default_config(**changes) -> dict:
     if unknown:
         raise ValueError(f"unknown relaxed-design settings {sorted(unknown)}")
     config.update(changes)
-    if config["confirm_seed"] is None:
-        config["confirm_seed"] = config["seed"] + confirm.SEED_OFFSET
+    confirm.settle(config)
     for name in ("designs", "steps"):
         if not isinstance(config[name], int) or config[name] < 1:
             raise ValueError(f"{name} must be an integer >= 1, got {config[name]!r}")

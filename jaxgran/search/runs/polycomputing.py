@@ -145,18 +145,12 @@ def default_config(**changes) -> dict:
     for name in ("runs", "population", "generations", "replicas"):
         if not isinstance(config[name], int) or config[name] < 1:
             raise ValueError(f"{name} must be an integer >= 1, got {config[name]!r}")
-    if config["population"] < 2 or config["confirm"] < 2:
-        raise ValueError("population and confirm must be at least 2")
-    if config["confirm_seed"] == config["seed"]:
-        raise ValueError(f"confirm_seed must differ from seed ({config['seed']}): confirmation replicas are "
-                         f"fresh ones, never the search's own")
+    if config["population"] < 2:
+        raise ValueError(f"population must be at least 2, got {config['population']}")
+    confirm.settle(config)
     measurement.truth_table(config["gate"])
     scene_of(config)
     return config
-
-
-def _confirm_seed(config: dict) -> int:
-    return config["seed"] + confirm.SEED_OFFSET if config["confirm_seed"] is None else config["confirm_seed"]
 
 
 def scene_of(config: dict) -> Scene:
@@ -183,7 +177,7 @@ def _restore(template: afpo.State, saved: dict) -> afpo.State:
 def confirmed(m: Materials, scene: Scene, config: dict):
     """`(GateErrorStats, Evaluation)` of `m` on `confirm` fresh replicas (replica 0, the search's own run,
     excluded)."""
-    e = evaluation.evaluate(m, scene, replicas=config["confirm"], seed=_confirm_seed(config), first_replica=1)
+    e = evaluation.evaluate(m, scene, replicas=config["confirm"], seed=config["confirm_seed"], first_replica=1)
     stats = measurement.gate_error_stats(e.replica_gains, config["gate"])
     return stats, e
 
@@ -191,7 +185,8 @@ def confirmed(m: Materials, scene: Scene, config: dict):
 def run(out: pathlib.Path, config: dict) -> dict:
     """AFPO runs of `config` (`default_config`) in run folder `out`, resumable after every generation;
     returns the summary (also `summary.json`; `front.json` the confirmed final fronts; figures)."""
-    scene, runs, size = scene_of(default_config(**config)), config["runs"], config["population"]
+    config = default_config(**config)
+    scene, runs, size = scene_of(config), config["runs"], config["population"]
     with run_folder.hold(out, config, may_change=("generations",)) as folder:
         prob = problem(scene)
         f = len(scene.frequencies)
@@ -242,7 +237,7 @@ def _finish(folder, states: afpo.State, scene: Scene, config: dict) -> dict:
         valid = bool(e.sound[i]) and bool(np.isfinite(stats.worst[i]).all())
         return {"worst_error": per_w(stats.worst, i), "worst_error_sem": per_w(stats.worst_sem, i),
                 "mean_error": per_w(stats.mean, i), "mean_error_sem": per_w(stats.mean_sem, i), "valid": valid,
-                "chaotic": e.chaotic[i].tolist(), "replicas": config["confirm"], "seed": _confirm_seed(config)}
+                "chaotic": e.chaotic[i].tolist(), "replicas": config["confirm"], "seed": config["confirm_seed"]}
 
     minimax = lambda m: max(m["confirmed"]["worst_error"].values()) if m["confirmed"]["valid"] else np.inf
     front, best, start = [], [], 0
