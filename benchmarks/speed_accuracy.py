@@ -97,7 +97,7 @@ def compare(m: dict, exact: dict) -> dict:
     return {"regular_gain_median_rel_error": float(np.median(err)), "regular_gain_worst_rel_error": float(err.max()),
             "regular_cases": int(regular.sum()), "and_spearman": spearman(m["andness"][ok], exact["andness"][ok]),
             "xor_spearman": spearman(m["xorness"][ok], exact["xorness"][ok]), "invalid": int((~m["valid"]).sum()),
-            "fallback": m["fallback"]}
+            "fallback": float(m["fallback"])}
 
 
 def main():
