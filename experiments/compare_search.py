@@ -15,7 +15,8 @@ method's final front of binary materials is then confirmed with `--confirm` fres
 (`jaxgran.search.confirm`, not counted in the budget), and methods are compared by the confirmed
 hypervolume (reference point (0, 0), as in `run_nsga2.py`; mean and std with ddof=1 over seeds). Wall
 time is measured per method and seed on the same machine, one after the other. Writes `results.json`,
-`table.md` and `fronts.png`.
+`table.md` and `fronts.png` in `--out`, a run folder (`run_folder.hold`: locked while it runs; a rerun
+resumes the methods and seeds it has, may ask for more seeds, and is refused other settings).
 """
 
 import argparse
@@ -90,7 +91,6 @@ def main():
     parser.add_argument("--confirm", type=int, default=confirm.REPLICAS)
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/compare"))
     args = parser.parse_args()
-    args.out.mkdir(parents=True, exist_ok=True)
     scene = jaxgran.physical()
     methods = {
         "NSGA-II": lambda seed: run_nsga2(seed, args.budget, scene),
@@ -99,61 +99,65 @@ def main():
         "CMA-ES (evosax)": lambda seed: run_cmaes(seed, args.budget, scene, args.designs),
         "random search": lambda seed: run_random(seed, args.budget, scene),
     }
-    results = {}
-    path = args.out / "results.json"
-    if path.exists():  # resume: methods and seeds already measured are kept
-        results = json.loads(path.read_text())
-    for name, method in methods.items():
-        for seed in range(args.seeds):
-            key = f"{name}/{seed}"
-            if key in results:
-                continue
-            start = time.perf_counter()
-            genomes, f, used = method(seed)
-            wall = time.perf_counter() - start
-            genomes, front = front_of(np.asarray(genomes, np.int8), np.asarray(f, float))
-            confirmed = confirm.confirm(genomes, scene, Objective(), args.confirm, seed + confirm.SEED_OFFSET)
-            fresh = confirm.values(confirmed, ["andness", "xorness"])
-            ok = np.isfinite(fresh).all(-1)
-            best = fresh[ok].max(0).tolist() if ok.any() else [None, None]  # None: no valid design
-            results[key] = {"method": name, "seed": seed, "search_hypervolume": hypervolume(front),
-                            "hypervolume": hypervolume(fresh), "best_andness": best[0], "best_xorness": best[1],
-                            "budget_used": int(used), "wall_seconds": wall,
-                            "front": [{"genome": "".join(map(str, g)), "search": fi.tolist(), "confirmed": c}
-                                      for g, fi, c in zip(genomes, front, confirmed)]}
-            run_folder.write_json(path, results)
-            print(json.dumps({k: v for k, v in results[key].items() if k != "front"}), flush=True)
+    config = {"budget": args.budget, "seeds": args.seeds, "designs": args.designs, "gradient_cost": args.gradient_cost,
+              "confirm": args.confirm}
+    with run_folder.hold(args.out, config, may_change=("seeds",)):  # locked; other settings refused
+        results = {}
+        path = args.out / "results.json"
+        if path.exists():  # resume: methods and seeds already measured are kept (the folder's settings, checked)
+            results = json.loads(path.read_text())
+        for name, method in methods.items():
+            for seed in range(args.seeds):
+                key = f"{name}/{seed}"
+                if key in results:
+                    continue
+                start = time.perf_counter()
+                genomes, f, used = method(seed)
+                wall = time.perf_counter() - start
+                genomes, front = front_of(np.asarray(genomes, np.int8), np.asarray(f, float))
+                confirmed = confirm.confirm(genomes, scene, Objective(), args.confirm, seed + confirm.SEED_OFFSET)
+                fresh = confirm.values(confirmed, ["andness", "xorness"])
+                ok = np.isfinite(fresh).all(-1)
+                best = fresh[ok].max(0).tolist() if ok.any() else [None, None]  # None: no valid design
+                results[key] = {"method": name, "seed": seed, "search_hypervolume": hypervolume(front),
+                                "hypervolume": hypervolume(fresh), "best_andness": best[0], "best_xorness": best[1],
+                                "budget_used": int(used), "wall_seconds": wall,
+                                "front": [{"genome": "".join(map(str, g)), "search": fi.tolist(), "confirmed": c}
+                                          for g, fi, c in zip(genomes, front, confirmed)]}
+                run_folder.write_json(path, results)
+                print(json.dumps({k: v for k, v in results[key].items() if k != "front"}), flush=True)
 
-    lines = ["| method | confirmed hypervolume (mean ± std) | search's own | best AND-ness | best XOR-ness | "
-             "budget used | wall s / seed | hypervolume per wall minute |", "|---|---|---|---|---|---|---|---|"]
-    import matplotlib
+        lines = ["| method | confirmed hypervolume (mean ± std) | search's own | best AND-ness | best XOR-ness | "
+                 "budget used | wall s / seed | hypervolume per wall minute |", "|---|---|---|---|---|---|---|---|"]
+        import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4.5), constrained_layout=True)
-    for i, name in enumerate(methods):
-        rows = [r for r in results.values() if r["method"] == name]
-        hv = confirm.summary([r["hypervolume"] for r in rows])
-        own = confirm.summary([r["search_hypervolume"] for r in rows])
-        wall = np.mean([r["wall_seconds"] for r in rows])
-        best = lambda k: max((r[k] for r in rows if r[k] is not None), default=np.nan)
-        lines.append(f"| {name} | {hv['mean']:.1f} ± {hv['std']:.1f} | {own['mean']:.1f} ± {own['std']:.1f} | "
-                     f"{best('best_andness'):.2f} | {best('best_xorness'):.2f} | "
-                     f"{np.mean([r['budget_used'] for r in rows]):.0f} | {wall:.0f} | {hv['mean'] / (wall / 60):.1f} |")
-        for j, r in enumerate(rows):
-            fresh = confirm.values([p["confirmed"] for p in r["front"]], ["andness", "xorness"])
-            ax.scatter(fresh[:, 0], fresh[:, 1], color=f"C{i}", s=14, alpha=0.7, label=name if j == 0 else None)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("AND-ness (w=7)")
-    ax.set_ylabel("XOR-ness (w=10)")
-    ax.set_title(f"confirmed binary fronts, {args.seeds} seeds, budget {args.budget} replica-runs each", fontsize=9)
-    ax.legend(fontsize=8)
-    run_folder.write_atomic(args.out / "fronts.png", lambda f: fig.savefig(f, dpi=120, format="png"))
-    table = "\n".join(lines)
-    run_folder.write_atomic(args.out / "table.md", lambda f: f.write((table + "\n").encode()))
-    print(table)
+        fig, ax = plt.subplots(figsize=(6, 4.5), constrained_layout=True)
+        for i, name in enumerate(methods):
+            rows = [r for r in results.values() if r["method"] == name and r["seed"] < args.seeds]
+            hv = confirm.summary([r["hypervolume"] for r in rows])
+            own = confirm.summary([r["search_hypervolume"] for r in rows])
+            wall = np.mean([r["wall_seconds"] for r in rows])
+            best = lambda k: max((r[k] for r in rows if r[k] is not None), default=np.nan)
+            lines.append(f"| {name} | {hv['mean']:.1f} ± {hv['std']:.1f} | {own['mean']:.1f} ± {own['std']:.1f} | "
+                         f"{best('best_andness'):.2f} | {best('best_xorness'):.2f} | "
+                         f"{np.mean([r['budget_used'] for r in rows]):.0f} | {wall:.0f} | "
+                         f"{hv['mean'] / (wall / 60):.1f} |")
+            for j, r in enumerate(rows):
+                fresh = confirm.values([p["confirmed"] for p in r["front"]], ["andness", "xorness"])
+                ax.scatter(fresh[:, 0], fresh[:, 1], color=f"C{i}", s=14, alpha=0.7, label=name if j == 0 else None)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("AND-ness (w=7)")
+        ax.set_ylabel("XOR-ness (w=10)")
+        ax.set_title(f"confirmed binary fronts, {args.seeds} seeds, budget {args.budget} replica-runs each", fontsize=9)
+        ax.legend(fontsize=8)
+        run_folder.write_atomic(args.out / "fronts.png", lambda f: fig.savefig(f, dpi=120, format="png"))
+        table = "\n".join(lines)
+        run_folder.write_atomic(args.out / "table.md", lambda f: f.write((table + "\n").encode()))
+        print(table)
 
 
 if __name__ == "__main__":
