@@ -58,8 +58,9 @@ class Evaluation(NamedTuple):
     rebuilds: int `[G, R, F, C]`, Verlet-list rebuilds per run (gecco2022 model; 0 otherwise).
     sound: bool `[G]`: relaxation converged to a stable minimum, every run finite and resolved: the
       simulation can be read, whatever is measured from it.
-    valid: bool `[G]`: sound, and AND-ness and XOR-ness finite and positive (the paper's objectives;
-      a search on other objectives judges its own from `sound`: `search.objectives`).
+    valid: bool `[G]`: sound, and AND-ness and XOR-ness finite and positive (`measurement.valid` of the
+      paper's objectives; a search on other objectives applies the same rule to its own:
+      `search.objectives`).
     """
 
     genomes: np.ndarray | None
@@ -335,7 +336,6 @@ def evaluate(population, scene: Scene | None = None, n_devices: int | None = Non
     and_ = np.asarray(measurement.andness(stats.mean[:, 0, driven]))
     xor_ = np.asarray(measurement.xorness(stats.mean[:, -1, driven]))
     finite = runs.finite.all(-1)
-    objectives_ok = np.isfinite(and_) & np.isfinite(xor_) & (and_ > 0) & (xor_ > 0)
     stable = np.asarray(spectra.stable(freqs))
     resolved = runs.resolved.all(-1)
     sound = np.asarray(relaxed.converged) & stable & finite & resolved
@@ -344,4 +344,4 @@ def evaluate(population, scene: Scene | None = None, n_devices: int | None = Non
                       measurement.gateness_sem(replica_gains[:, :, -1, driven], "XOR"), stats.mean, stats.std,
                       replica_gains, stats.chaotic, replicas, band, np.asarray(freqs), stable, relaxed, finite, resolved,
                       runs.retried.any(-1), runs.rebuilds.reshape(g, replicas, f, c), sound,
-                      sound & objectives_ok)
+                      measurement.valid(sound, np.stack([and_, xor_], -1)))

@@ -145,6 +145,16 @@ class GateErrorStats(NamedTuple):
     worst_sem: np.ndarray
 
 
+def valid(sound: np.ndarray, objectives: np.ndarray, ratio: bool = True) -> np.ndarray:
+    """bool `[G]`: the materials whose objectives `[G, M]` count, the one rule of `evaluate` and of every
+    search: the simulation is `sound [G]` (FIRE converged to a stable minimum, every run finite and
+    resolved) and every objective is finite; a `ratio` (gate-ness, a contrast) must also be positive,
+    an error (`gate_errors`) may be 0."""
+    objectives = np.asarray(objectives, float)
+    ok = np.asarray(sound, bool) & np.isfinite(objectives).all(-1)
+    return ok & (objectives > 0).all(-1) if ratio else ok
+
+
 def gate_error_stats(replica_gains: np.ndarray, gate, decimals: int | None = 2) -> GateErrorStats:
     """Gate errors of replica gains `[G, R, F, 4]`: each replica's (one run's, as the authors measure
     one material), then their replica mean and its standard error."""

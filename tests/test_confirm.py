@@ -121,3 +121,20 @@ def test_every_search_confirms_with_fresh_replicas_only(search):
         default_config(seed=3, confirm_seed=3)
     with pytest.raises(ValueError, match="confirm must be an integer >= 2"):
         default_config(confirm=1)
+
+
+def test_one_validity_rule_for_ratios_and_errors():
+    """`measurement.valid`, the rule of `evaluate` and of every search: an unsound simulation or a
+    non-finite objective is invalid; a ratio (gate-ness, contrast) must be positive, an error may be 0.
+    `Objective.score` marks exactly those materials with -inf in every column."""
+    from jaxgran import measurement
+
+    sound = np.array([True, False, True, True, True])
+    f = np.array([[1.0, 2.0], [1.0, 2.0], [np.nan, 2.0], [0.0, 2.0], [-1.0, np.inf]])
+    assert measurement.valid(sound, f).tolist() == [True, False, False, False, False]
+    assert measurement.valid(sound, f[:, :1], ratio=False).tolist() == [True, False, False, True, True]
+    gains = np.ones((5, 2, 2, 3))  # [G, R, F, K]: AND-ness 1, XOR-ness 1 ...
+    gains[3, :, 1] = [0.0, 0.0, 1.0]  # ... but XOR-ness 0 for material 3 (no output at 01 and 10)
+    scored, _ = Objective().score(gains, sound)
+    assert np.isneginf(scored).all(-1).tolist() == [False, True, False, True, False]
+    assert np.isfinite(scored).all(-1).tolist() == [True, False, True, False, True]

@@ -107,7 +107,7 @@ class Objective:
         else:
             f = np.stack([measurement.worst_contrast(values[:, :, i], g) for i, g in enumerate(self.functions)], -1)
             sem = np.full(f.shape, np.nan)
-        ok = sound & np.isfinite(f).all(-1) & (f > 0).all(-1)
+        ok = measurement.valid(sound, f)
         if lcb_level is not None and self.measure == "gain":
             f = f - lcb_quantile(lcb_level, values.shape[1]) * sem
             ok &= np.isfinite(f).all(-1)

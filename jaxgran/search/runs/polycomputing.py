@@ -111,11 +111,12 @@ def materials(genomes: Genome) -> Materials:
 
 def objectives(evaluation, gate: str = "NAND") -> np.ndarray:
     """Minus the worst gate error at each frequency `[G, F]` (maximised), from an `Evaluation` on a scene
-    with source disks (all four cases); `-inf` where the simulation is not `sound` or an error is not
-    finite. AND-ness and XOR-ness play no part (`Evaluation.valid` would ask them to be positive), as
-    in the authors' code, which scores every material it could simulate."""
+    with source disks (all four cases); `-inf` in every column of a material that is not valid
+    (`measurement.valid` of its errors). AND-ness and XOR-ness play no part (`Evaluation.valid` would ask
+    them to be positive), as in the authors' code, which scores every material it could simulate."""
     errors = measurement.gate_error_stats(evaluation.replica_gains, gate)
-    return np.where(evaluation.sound[:, None] & np.isfinite(errors.worst), -errors.worst, -np.inf)
+    ok = measurement.valid(evaluation.sound, errors.worst, ratio=False)
+    return np.where(ok[:, None], -errors.worst, -np.inf)
 
 
 def authors_bests(path: pathlib.Path) -> tuple[Materials, np.ndarray, dict]:
@@ -231,12 +232,12 @@ def _finish(folder, states: afpo.State, scene: Scene, config: dict) -> dict:
     both = Materials(np.concatenate([ours.stiffness, theirs.stiffness]), np.concatenate([ours.inputs, theirs.inputs]))
     stats, e = confirmed(both, scene, config)
     per_w = lambda values, i: {w: float(v) if np.isfinite(v) else None for w, v in zip(ws, values[i])}
+    ok = measurement.valid(e.sound, stats.worst, ratio=False)
     material = lambda i: {"stiffness": both.stiffness[i].tolist(), "inputs": both.inputs[i].tolist()}
 
     def record(i):  # the `confirmed` object, as `confirm.confirm`'s: the means, their sems, valid, chaotic
-        valid = bool(e.sound[i]) and bool(np.isfinite(stats.worst[i]).all())
         return {"worst_error": per_w(stats.worst, i), "worst_error_sem": per_w(stats.worst_sem, i),
-                "mean_error": per_w(stats.mean, i), "mean_error_sem": per_w(stats.mean_sem, i), "valid": valid,
+                "mean_error": per_w(stats.mean, i), "mean_error_sem": per_w(stats.mean_sem, i), "valid": bool(ok[i]),
                 "chaotic": e.chaotic[i].tolist(), "replicas": config["confirm"], "seed": config["confirm_seed"]}
 
     minimax = lambda m: max(m["confirmed"]["worst_error"].values()) if m["confirmed"]["valid"] else np.inf
