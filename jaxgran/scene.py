@@ -24,6 +24,7 @@ import numpy as np
 _MAX_CONTACTS = 7
 
 CONTACT_MODELS = ("physical", "gecco2022")
+FIRE_TOLERANCE_RULES = ("per_disk", "sum")  # `Scene.fire_tolerance_rule`
 DTYPES = ("float64", "float32")
 PAIR_RULES = ("table", "authors", "harmonic")
 DRIVE_AXES = ("x", "y")
@@ -53,9 +54,10 @@ class Scene:
     or over the sum of the spectra of every driven disk, sources included ("driven", GECCO 2023's).
     Relaxation: FIRE with the authors' parameters (`fire_dt0` default `0.01*D*sqrt(10/11)` at their
     stiffnesses, scaled by `sqrt(10/k_max)`, see `fire_dt_initial`; `dt_max`, `dt_min` as ratios of it);
-    converged when the L1 norm of all force components is below `fire_tolerance` (default 1e-11
-    scaled by the dtype's machine epsilon and by `k_max/10`: 1e-11 in float64, 5.4e-3 in float32, at
-    the authors' stiffnesses).
+    converged when the L1 norm of all force components is below `fire_tol`: `fire_tolerance`, by default
+    the authors' 1e-11 on their 30 disks scaled by the dtype's machine epsilon, by `k_max/10` and (rule
+    "per_disk") by `n_disks/30` (1e-11 in float64, 5.4e-3 in float32, at the authors' sheet and
+    stiffnesses); `fire_tolerance_rule="sum"` keeps 1e-11 for the whole sheet at any size.
     `contact_model`: "physical" never misses a contact; "gecco2022" emulates the authors' lists.
     `candidate_shells`: in the physical model, the driven runs compute only the pairs of lattice sites
     at most this many neighbour shells apart, and prove every `guard_interval` steps, from the largest
@@ -99,6 +101,7 @@ class Scene:
     fire_alpha_start: float = 0.15
     fire_f_alpha: float = 0.99
     fire_tolerance: Optional[float] = None
+    fire_tolerance_rule: str = "per_disk"
     fire_max_uphill: int = 2000
     fire_max_steps: int = 1_000_000
     spectrum_cutoff: float = 1e-4
@@ -207,14 +210,19 @@ class Scene:
     @property
     def fire_tol(self) -> float:
         """FIRE's tolerance on the L1 norm of all force components: `fire_tolerance`, by default the
-        authors' 1e-11 scaled by the dtype's machine epsilon (relative to float64's) and by `k_max/10`.
+        authors' 1e-11 scaled by the dtype's machine epsilon (relative to float64's), by `k_max/10` and,
+        under `fire_tolerance_rule="per_disk"` (the default), by `n_disks/30`.
 
         Forces scale with the stiffness, and so does their rounding floor (float64: ~2e-11 at
         `k_max = 100`, ~1e-10 at 1000, both above 1e-11); the scaling is 1 at the authors' `k_max = 10`.
+        An L1 norm sums `2N` components: at a fixed total ("sum", the authors' rule on any sheet) each
+        component must be 16x smaller on 20x24 than on their 5x6 sheet. "per_disk" holds the mean
+        component's residual to the authors' (exactly their tolerance on 30 disks, bit for bit).
         """
         if self.fire_tolerance is not None:
             return self.fire_tolerance
-        return 1e-11 * float(np.finfo(self.dtype).eps / np.finfo(np.float64).eps) * (self.k_max / 10)
+        per_disk = self.n_disks / 30 if self.fire_tolerance_rule == "per_disk" else 1.0
+        return 1e-11 * float(np.finfo(self.dtype).eps / np.finfo(np.float64).eps) * (self.k_max / 10) * per_disk
 
     def replace(self, **changes) -> "Scene":
         """A copy with `changes` applied (validated); unknown field names raise `ValueError`."""
@@ -365,6 +373,9 @@ def _validate(s: Scene):
     _integer(s, "guard_interval", 1)
     if s.candidate_shells is not None:
         _integer(s, "candidate_shells", 1)
+    if s.fire_tolerance_rule not in FIRE_TOLERANCE_RULES:
+        raise ValueError(f"Scene.fire_tolerance_rule must be one of {FIRE_TOLERANCE_RULES}, got "
+                         f"{s.fire_tolerance_rule!r}")
     if s.contact_model not in CONTACT_MODELS:
         raise ValueError(f"Scene.contact_model must be one of {CONTACT_MODELS}, got {s.contact_model!r}")
     if s.dtype not in DTYPES:

@@ -9,6 +9,7 @@ import pytest
 import jaxgran
 from jaxgran import physics, spectra
 from jaxgran.evaluation import relax
+from jaxgran.scene import sheet
 
 ATOL = {"float64": 1e-13, "float32": 1e-5}  # of relaxed positions, in a differently compiled loop
 GENOMES = np.vstack([np.random.default_rng(7).integers(0, 2, (3, 30)), np.zeros(30, int), np.ones(30, int)])
@@ -125,3 +126,22 @@ def test_gecco2022_list_beyond_the_lattice_bonds_is_checked():
     for cutoff, outside in ((1.2, False), (1.6, False), (1.7, True)):
         state = physics.fire_fn(scene.replace(verlet_cutoff=cutoff))[0](k)
         assert (np.asarray(state.contacts.unproven) == outside).all(), cutoff
+
+
+def test_fire_tolerance_per_disk_keeps_its_meaning_as_the_sheet_grows():
+    """FIRE's default tolerance is the authors' L1 1e-11 on their 30 disks, scaled by `n_disks/30`
+    ("per_disk"): on their sheet it is their tolerance exactly; the old rule ("sum", 1e-11 for the whole
+    sheet) stays available. On a 12x10 sheet the per-disk tolerance (4x looser in total) relaxes to the
+    positions that the 4x tighter total reaches, within 1e-11 D."""
+    paper = jaxgran.physical()
+    assert paper.fire_tol == paper.replace(fire_tolerance_rule="sum").fire_tol == 1e-11
+    big = sheet(12, 10)
+    assert big.fire_tol == pytest.approx(4e-11, rel=1e-15) and big.replace(fire_tolerance_rule="sum").fire_tol == 1e-11
+    genomes = np.random.default_rng(0).integers(0, 2, (3, big.n_disks))
+    per_disk, _ = relax(genomes, big)
+    total, _ = relax(genomes, big.replace(fire_tolerance_rule="sum"))
+    assert np.asarray(per_disk.converged).all() and np.asarray(total.converged).all()
+    assert (np.asarray(per_disk.residual) < 4e-11).all() and (np.asarray(total.residual) < 1e-11).all()
+    np.testing.assert_allclose(per_disk.position, total.position, rtol=0, atol=1e-11 * big.diameter)
+    with pytest.raises(ValueError, match="fire_tolerance_rule must be one of"):
+        paper.replace(fire_tolerance_rule="mean")

@@ -24,6 +24,7 @@ TINY = {
     "benchmarks/phases.py": ["--genomes", "2", "--repeats", "1"],
     "benchmarks/profile_drive.py": ["--sizes", "2x3", "--runs", "2", "--steps", "2000", "--repeats", "1"],
     "benchmarks/scaling.py": ["--sizes", "3x2", "--batches", "1", "--repeats", "1", "--out", "{tmp}/scaling"],
+    "benchmarks/sheet_sizes.py": ["--sizes", "3x2", "4x3", "--genomes", "1"],
     "benchmarks/shortcuts.py": ["--genomes", "2"],
     "benchmarks/speed_accuracy.py": ["--samples", "4", "--replicas", "2", "--only", "dt x2", "--cost-genomes", "2",
                                      "--cost-rounds", "1", "--out", "{tmp}/sa"],

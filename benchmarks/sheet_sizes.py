@@ -1,0 +1,76 @@
+"""Cost per genome and peak memory against the sheet's size: FIRE alone and the whole evaluation.
+
+    python benchmarks/sheet_sizes.py [--sizes 6x5 12x10 24x20 36x30] [--genomes 4] [--rule per_disk]
+
+Each size (ROWSxCOLS, `jaxgran.scene.sheet`: the physical preset, ports by the paper's rule; 6x5 is the
+paper's sheet) runs in a fresh process of its own, so that its peak resident memory is its own: one
+`evaluate` of `--genomes` random genomes (float64, 1 replica, all devices) to compile, then FIRE alone
+(`evaluation.relax`) and the whole `evaluate` timed once each. Printed per size: the disks, FIRE's
+seconds per genome and how many genomes converged (and their steps), the whole evaluation's seconds per
+genome and its ratio to the first size's, the genomes retried over a wider table, and the process's peak
+resident memory. `--rule` is `Scene.fire_tolerance_rule` ("sum": the authors' tolerance for the whole
+sheet at any size).
+"""
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+
+
+def measure(rows: int, cols: int, genomes: int, rule: str) -> dict:
+    import jaxgran
+
+    jaxgran.configure()
+    import numpy as np
+
+    from jaxgran import evaluation
+    from jaxgran.scene import sheet
+
+    scene = sheet(rows, cols, fire_tolerance_rule=rule)
+    population = np.random.default_rng(0).integers(0, 2, (genomes, scene.n_disks))
+    jaxgran.evaluate(population, scene, replicas=1)  # compiles FIRE and the driven runs at this size
+    start = time.perf_counter()
+    relaxed, _ = evaluation.relax(population, scene)
+    fire = time.perf_counter() - start
+    start = time.perf_counter()
+    out = jaxgran.evaluate(population, scene, replicas=1)
+    whole = time.perf_counter() - start
+    return {"size": f"{rows}x{cols}", "disks": scene.n_disks, "fire_s": fire / genomes,
+            "converged": int(np.asarray(relaxed.converged).sum()), "steps": np.asarray(relaxed.steps).tolist(),
+            "evaluate_s": whole / genomes, "retried": int(out.retried.sum()), "valid": int(out.valid.sum()),
+            "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--sizes", nargs="+", default=["6x5", "12x10", "24x20", "36x30"])
+    parser.add_argument("--genomes", type=int, default=4)
+    parser.add_argument("--rule", default="per_disk", choices=["per_disk", "sum"])
+    parser.add_argument("--one", help=argparse.SUPPRESS)  # a size measured in this process (the child)
+    args = parser.parse_args()
+    if args.one:
+        rows, cols = map(int, args.one.split("x"))
+        print(json.dumps(measure(rows, cols, args.genomes, args.rule)))
+        return
+    print(f"physical, float64, 1 replica, {args.genomes} genomes per size, FIRE tolerance rule {args.rule!r}\n\n"
+          "| sheet | disks | FIRE s/genome | converged (steps) | evaluate s/genome | x the first | retried | "
+          "peak memory |\n|---|---|---|---|---|---|---|---|", flush=True)
+    first = None
+    for size in args.sizes:
+        child = subprocess.run([sys.executable, __file__, "--one", size, "--genomes", str(args.genomes),
+                                "--rule", args.rule], capture_output=True, text=True)
+        if child.returncode != 0:
+            print(f"| {size} | failed: {child.stderr.strip().splitlines()[-1]} |", flush=True)
+            continue
+        r = json.loads(child.stdout.strip().splitlines()[-1])
+        first = first or r["evaluate_s"]
+        print(f"| {r['size']} | {r['disks']} | {r['fire_s']:.3f} | {r['converged']} of {args.genomes} "
+              f"({min(r['steps'])}-{max(r['steps'])}) | {r['evaluate_s']:.3f} | {r['evaluate_s'] / first:.1f} | "
+              f"{r['retried']} | {r['peak_mb']:.0f} MB |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
