@@ -62,7 +62,7 @@ def test_the_wheel_carries_the_data_a_polycomputing_run_reads(tmp_path):
     installed = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target),
                                 str(wheel)], capture_output=True, text=True, timeout=600)
     assert installed.returncode == 0, installed.stderr
-    read = ("from jaxgran.search import polycomputing as p; m, fitness, _ = p.authors_bests(p.AUTHORS_BESTS); "
+    read = ("from jaxgran.search.runs import polycomputing as p; m, fitness, _ = p.authors_bests(p.AUTHORS_BESTS); "
             "print(p.AUTHORS_BESTS, fitness.shape)")
     out = subprocess.run([sys.executable, "-c", read], capture_output=True, text=True, timeout=600, cwd=tmp_path,
                          env={**os.environ, "PYTHONPATH": str(target)})
