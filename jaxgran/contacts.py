@@ -212,8 +212,7 @@ def contacts_at(scene: Scene, r: Array, table: PairTable, others: Optional["Unli
 
 def _listed(scene: Scene, r: Array, table: PairTable, frame: Optional[Frame]) -> Array:
     """bool `[P, *B]`: the authors' list over `table` at `r`: pairs closer than `verlet_cutoff*D`, compared in
-    squares as the authors compare them (and as the forces square the same separations: XLA computes
-    them once in a step)."""
+    squares as the authors compare them."""
     dx, dy = pair_separations(scene, r, table, None if frame is None else frame.pairs)
     return dx * dx + dy * dy < (scene.verlet_cutoff * scene.diameter) ** 2
 

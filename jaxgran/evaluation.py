@@ -8,9 +8,10 @@ genomes independently, so results do not depend on the number of devices beyond 
 
 With `Scene.candidate_shells` set, each driven run computes the lattice-shell pairs only and proves as
 it goes that no other pair came into contact (`contacts.close_segment`), so none felt a force (in
-gecco2022 a pair feels one only if it touches and is on the authors' Verlet list). The runs it cannot prove are run again over two, then three lattice shells, each with its own
-proof, and those still unproven with all pairs (`wider_tables`; calls over those runs only);
-`Evaluation.retried` says which genomes needed a re-run.
+gecco2022 a pair feels one only if it touches and is on the authors' Verlet list). The runs it cannot
+prove are run again over two, then three lattice shells, each with its own proof, and those still
+unproven with all pairs (`wider_tables`; calls over those runs only); `Evaluation.retried` says which
+genomes needed a re-run.
 """
 
 from __future__ import annotations

@@ -386,8 +386,8 @@ def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Opt
     - `close_fn(state) -> DriveState`: ends a segment of the contact guard (`close_segment`, with a
       partial table; else the identity): in both contact models it proves that no pair outside the table
       touched, so none could feel a force (in gecco2022 a pair feels one if it touches and is on the
-      authors' list; over all pairs, the same sums with zeros between). `contacts.unproven` covers the steps up to
-      the last close: `drive_fn` closes one every `Scene.guard_interval` steps and at the end.
+      authors' list; over all pairs, the same sums with zeros between). `contacts.unproven` covers the
+      steps up to the last close: `drive_fn` closes one every `Scene.guard_interval` steps and at the end.
 
     offsets: compute forces from the displacements and the rest separations and wall overlaps of `r0`,
     exact (a `Frame`: float64, then cast), so that float32 resolves displacements far below its

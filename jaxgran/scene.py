@@ -216,7 +216,7 @@ class Scene:
         Forces scale with the stiffness, and so does their rounding floor (float64: ~2e-11 at
         `k_max = 100`, ~1e-10 at 1000, both above 1e-11); the scaling is 1 at the authors' `k_max = 10`.
         An L1 norm sums `2N` components: at a fixed total ("sum", the authors' rule on any sheet) each
-        component must be 16x smaller on 20x24 than on their 5x6 sheet. "per_disk" holds the mean
+        component must be 16x smaller on 20x24 than on their 30-disk sheet. "per_disk" holds the mean
         component's residual to the authors' (exactly their tolerance on 30 disks, bit for bit).
         """
         if self.fire_tolerance is not None:
