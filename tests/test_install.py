@@ -51,8 +51,10 @@ def test_the_wheel_carries_the_data_a_polycomputing_run_reads(tmp_path):
     from it (not editable, no checkout beside it) reads the authors' bests there, as a polycomputing run
     does when it ends."""
     root, source = pathlib.Path(__file__).resolve().parents[1], tmp_path / "source"  # built in a copy: no build/ here
-    shutil.copytree(root, source, ignore=shutil.ignore_patterns(".*", "runs", "build", "*.egg-info", "__pycache__",
-                                                                "docs", "notebooks"))
+    anywhere = shutil.ignore_patterns(".*", "*.egg-info", "__pycache__")
+    at_root = {"runs", "build", "docs", "notebooks"}  # run folders and what a wheel leaves out (not jaxgran/search/runs)
+    shutil.copytree(root, source, ignore=lambda folder, names: anywhere(folder, names)
+                    | (at_root & set(names) if pathlib.Path(folder) == root else set()))
     built = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path), str(source)],
                            capture_output=True, text=True, timeout=600)
     assert built.returncode == 0, built.stderr
