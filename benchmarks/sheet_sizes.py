@@ -1,6 +1,6 @@
 """Cost per genome and peak memory against the sheet's size: FIRE alone and the whole evaluation.
 
-    python benchmarks/sheet_sizes.py [--sizes 6x5 12x10 24x20 36x30] [--genomes 4] [--rule per_disk]
+    python benchmarks/sheet_sizes.py [--sizes 6x5 12x10 24x20 36x30] [--genomes 32] [--rule per_disk]
 
 Each size (ROWSxCOLS, `jaxgran.scene.sheet`: the physical preset, ports by the paper's rule; 6x5 is the
 paper's sheet) runs in a fresh process of its own, so that its peak resident memory is its own: one
@@ -8,7 +8,8 @@ paper's sheet) runs in a fresh process of its own, so that its peak resident mem
 (`evaluation.relax`) and the whole `evaluate` timed once each. Printed per size: the disks, FIRE's
 seconds per genome and how many genomes converged (and their steps), the whole evaluation's seconds per
 genome and its ratio to the first size's, the genomes retried over a wider table, and the process's peak
-resident memory. `--rule` is `Scene.fire_tolerance_rule` ("sum": the authors' tolerance for the whole
+resident memory. The default 32 genomes fill the paper's sheet's per-device calls (64 runs on each of 2
+devices: 4 genomes would be padded to 5x their runs and cost 4x more per genome). `--rule` is `Scene.fire_tolerance_rule` ("sum": the authors' tolerance for the whole
 sheet at any size).
 """
 
@@ -47,7 +48,7 @@ def measure(rows: int, cols: int, genomes: int, rule: str) -> dict:
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sizes", nargs="+", default=["6x5", "12x10", "24x20", "36x30"])
-    parser.add_argument("--genomes", type=int, default=4)
+    parser.add_argument("--genomes", type=int, default=32)
     parser.add_argument("--rule", default="per_disk", choices=["per_disk", "sum"])
     parser.add_argument("--one", help=argparse.SUPPRESS)  # a size measured in this process (the child)
     args = parser.parse_args()
