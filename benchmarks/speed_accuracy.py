@@ -18,8 +18,8 @@ and the exact path is measured twice with independent seeds, A and B. Per settin
 - the rank agreement: Spearman's rho of AND-ness and of XOR-ness (replica means) with A, on materials
   valid in both.
 The noise floor is rho(A, B): two measurements of the exact path agree no better than that, so a setting
-whose rho is within 0.01 of it ranks materials as well as the exact path can. `fast` is chosen as the
-cheapest setting within 0.01 of the floor on both objectives (printed). Each setting is written as it
+whose rho is within 0.01 of it ranks materials as well as the exact path can. The cheapest setting within
+0.01 of the floor on both objectives is printed (the rule for a `fast` preset). Each setting is written as it
 ends (`results.json`); re-running the same command resumes. Writes `table.md` and `time_vs_rank.png`.
 """
 
@@ -77,17 +77,20 @@ def measure(scene, genomes, replicas: int, seed: int) -> dict:
 
 
 def costs(scenes: dict, genomes, rounds: int) -> dict:
-    """`{name: {"ms_per_eval": best, "median_ms_per_eval": median}}`: 1-replica calls of `genomes`, every
-    scene compiled first, then `rounds` rounds over all scenes, the order reversed every other round."""
-    for scene in tqdm.tqdm(scenes.values(), desc="compile", leave=False):
-        jaxgran.evaluate(genomes, scene, replicas=1)
+    """`{name: {"ms_per_eval": best, "median_ms_per_eval": median, "retried": genomes}}`: 1-replica calls
+    of `genomes`, every scene compiled first (`retried`: how many genomes that call re-ran over a wider
+    table), then `rounds` rounds over all scenes, the order reversed every other round (also
+    `benchmarks/contact_models.py`'s timing)."""
+    retried = {name: int(jaxgran.evaluate(genomes, scene, replicas=1).retried.sum())
+               for name, scene in tqdm.tqdm(scenes.items(), desc="compile", leave=False)}
     walls = {name: [] for name in scenes}
     for r in tqdm.trange(rounds, desc="cost rounds", leave=False):
         for name in (list(scenes) if r % 2 == 0 else list(scenes)[::-1]):
             start = time.perf_counter()
             jaxgran.evaluate(genomes, scenes[name], replicas=1)
             walls[name].append(1e3 * (time.perf_counter() - start) / len(genomes))
-    return {name: {"ms_per_eval": min(w), "median_ms_per_eval": float(np.median(w))} for name, w in walls.items()}
+    return {name: {"ms_per_eval": min(w), "median_ms_per_eval": float(np.median(w)), "retried": retried[name]}
+            for name, w in walls.items()}
 
 
 def compare(m: dict, exact: dict) -> dict:
