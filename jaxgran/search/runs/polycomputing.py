@@ -249,7 +249,7 @@ def _finish(folder, states: afpo.State, scene: Scene, config: dict) -> dict:
         front += members
         best.append(min(members, key=minimax) if members else None)
     authors = [{"seed": s + 1, **material(len(ours.stiffness) + s),
-                "worst_error": dict(zip(ws, map(float, -recorded[s]))), "confirmed": record(len(ours.stiffness) + s)}
+                "worst_error": per_w(-recorded, s), "confirmed": record(len(ours.stiffness) + s)}
                for s in range(len(recorded))]
     found = [m for m in best if m is not None]
     our_best, their_best = min(found, key=minimax) if found else None, min(authors, key=minimax)
