@@ -154,34 +154,35 @@ def _blocks(fn, arrays, per_device: int, n_devices: int):
     return jax.tree.map(lambda *x: np.concatenate([np.asarray(v) for v in x])[:n], *outs)
 
 
-def _materials(s, scene: Scene):
-    """FIRE and dynamical matrices of materials `s [G, N]` (stiffness fractions), batch-first out."""
+def _materials(s, mass, scene: Scene):
+    """Relaxations and dynamical matrices of materials `s [G, N]` (stiffness fractions) of masses
+    `mass [G, N]`, batch-first out."""
     k = physics.stiffness(physics.batch_last(s), scene)
-    relaxed = physics.batch_first(physics.relax_fn(scene)(k))
-    matrices = jax.vmap(spectra.dynamical_matrix_fn(scene))(relaxed.position, physics.batch_first(k))
+    relaxed = physics.batch_first(physics.relax_fn(scene)(k, physics.batch_last(mass)))
+    matrices = jax.vmap(spectra.dynamical_matrix_fn(scene))(relaxed.position, physics.batch_first(k), mass)
     return relaxed, matrices
 
 
-def _runs(scene: Scene, s, ports, r, w, amplitudes, bin0):
-    """Driven runs, one per item: materials `s [M, N]` (stiffness fractions), driven disks `ports
-    [M, P]`, starting positions `r [M, N, 2]`, tones and their DFT bins `w, bin0 [M, F]`, `amplitudes
-    [M, P]`. Returns complex bins `[M, F, 2]`, unproven contacts, finite, list rebuilds and resolved
-    (the dtype resolved the output) `[M]`."""
-    r, s, ports, w, amplitudes, bin0 = physics.batch_last((r, s, ports, w, amplitudes, bin0))
-    out = physics.drive_fn(scene)(r, physics.stiffness(s, scene), w, amplitudes, bin0, ports=ports)
+def _runs(scene: Scene, s, mass, ports, r, w, amplitudes, bin0):
+    """Driven runs, one per item: materials `s [M, N]` (stiffness fractions) of masses `mass [M, N]`,
+    driven disks `ports [M, P]`, starting positions `r [M, N, 2]`, tones and their DFT bins `w, bin0
+    [M, F]`, `amplitudes [M, P]`. Returns complex bins `[M, F, 2]`, unproven contacts, finite, list
+    rebuilds and resolved (the dtype resolved the output) `[M]`."""
+    r, s, mass, ports, w, amplitudes, bin0 = physics.batch_last((r, s, mass, ports, w, amplitudes, bin0))
+    out = physics.drive_fn(scene)(r, physics.stiffness(s, scene), w, amplitudes, bin0, ports=ports, mass=mass)
     return physics.batch_first((out.bins, out.contacts.unproven, out.finite, out.contacts.rebuilds, out.resolved))
 
 
-@functools.partial(jax.jit, static_argnums=(1, 2))
-def _relax_batch(s: Array, scene: Scene, n_devices: int):
-    """FIRE and dynamical matrices of a population `s [G, N]`, split over devices."""
-    return _sharded(lambda si: _materials(si, scene), 1, n_devices)(s)
+@functools.partial(jax.jit, static_argnums=(2, 3))
+def _relax_batch(s: Array, mass: Array, scene: Scene, n_devices: int):
+    """Relaxations and dynamical matrices of a population `s, mass [G, N]`, split over devices."""
+    return _sharded(lambda si, mi: _materials(si, mi, scene), 2, n_devices)(s, mass)
 
 
-@functools.partial(jax.jit, static_argnums=(6, 7))
-def _drive_batch(s, ports, r, w, amplitudes, bin0, scene: Scene, n_devices: int):
+@functools.partial(jax.jit, static_argnums=(7, 8))
+def _drive_batch(s, mass, ports, r, w, amplitudes, bin0, scene: Scene, n_devices: int):
     """`_runs` split over devices."""
-    return _sharded(lambda *a: _runs(scene, *a), 6, n_devices)(s, ports, r, w, amplitudes, bin0)
+    return _sharded(lambda *a: _runs(scene, *a), 7, n_devices)(s, mass, ports, r, w, amplitudes, bin0)
 
 
 def _device_count(n_devices: int | None) -> int:
@@ -194,8 +195,8 @@ def _device_count(n_devices: int | None) -> int:
 
 
 def relax(population, scene: Scene | None = None, n_devices: int | None = None):
-    """FIRE for every material (`Materials`, or binary genomes), and the eigenfrequencies `[G, 2N]` at
-    the relaxed states.
+    """The scene's relaxation (FIRE, or the steepest descent) of every material (`Materials`, or
+    binary genomes), and the eigenfrequencies `[G, 2N]` at the relaxed states.
 
     Returns `(Relaxation, eigenfrequencies)` as numpy arrays (positions `[G, N, 2]`; converged, steps,
     residual, unproven `[G]`). FIRE computes the lattice-bond forces only; a material whose moves do not
@@ -204,13 +205,14 @@ def relax(population, scene: Scene | None = None, n_devices: int | None = None):
     """
     scene = Scene() if scene is None else scene
     config.require_dtype(scene)
-    s = materials.fractions(materials.validate(population, scene), scene).astype(scene.dtype)
+    m = materials.validate(population, scene)
+    s, mass = materials.fractions(m, scene).astype(scene.dtype), m.mass.astype(scene.dtype)
     n_dev = _device_count(n_devices)
-    call = lambda sc: (lambda s: _relax_batch(s, sc, n_dev))
-    relaxed, matrices = _blocks(call(scene), [s], per_device(RELAX_CHUNK, scene), n_dev)
-    if relaxed.unproven.any():  # FIRE over the lattice bonds could not prove these: all pairs
+    call = lambda sc: (lambda s, mass: _relax_batch(s, mass, sc, n_dev))
+    relaxed, matrices = _blocks(call(scene), [s, mass], per_device(RELAX_CHUNK, scene), n_dev)
+    if relaxed.unproven.any():  # relaxed over the lattice bonds, these could not be proven: all pairs
         (gi,) = np.nonzero(relaxed.unproven)
-        exact, exact_matrices = _blocks(call(scene.replace(candidate_shells=None)), [s[gi]],
+        exact, exact_matrices = _blocks(call(scene.replace(candidate_shells=None)), [s[gi], mass[gi]],
                                         per_device(RELAX_CHUNK, scene), n_dev)
         for name in ("position", "converged", "steps", "residual"):
             getattr(relaxed, name)[gi] = getattr(exact, name)
@@ -257,6 +259,7 @@ def drive(m: Materials, positions: np.ndarray, plan: measurement.DrivePlan, scen
         positions = np.repeat(positions[:, None], t, axis=1)
     per_run = lambda a: np.broadcast_to(a, (g,) + a.shape).reshape((g * t,) + a.shape[1:])
     items = [np.repeat(materials.fractions(m, scene).astype(scene.dtype), t, axis=0),
+             np.repeat(m.mass.astype(scene.dtype), t, axis=0),
              np.repeat(materials.ports(m, scene).astype(np.int32), t, axis=0), positions.reshape(g * t, -1, 2),
              per_run(plan.w), per_run(plan.amplitudes), per_run(plan.bin0)]
     call = lambda sc: (lambda *a: _drive_batch(*a, sc, n_dev))

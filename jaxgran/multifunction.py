@@ -128,7 +128,8 @@ def traces(genome, scene: Scene | None = None, frequencies=None, drive: str = "s
     s = materials.fractions(m, scene)[0]
     k = physics.stiffness(np.repeat(s[:, None], n_runs, -1).astype(scene.dtype), scene)
     ports = np.repeat(materials.ports(m, scene)[0][:, None], n_runs, -1)
+    mass = np.repeat(m.mass[0][:, None], n_runs, -1).astype(scene.dtype)
     out = physics.drive_fn(scene.replace(candidate_shells=None), record=True)(
-        r0, k, *physics.batch_last((plan.w, plan.amplitudes, plan.bin0)), ports=ports)
+        r0, k, *physics.batch_last((plan.w, plan.amplitudes, plan.bin0)), ports=ports, mass=mass)
     record = np.asarray(out.record) - relaxed.position[0][scene.output_disk, scene.axis]  # [window, R]
     return physics.batch_first(record).reshape(-1, len(CASES), scene.window)

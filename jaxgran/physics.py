@@ -1,10 +1,11 @@
-"""The soft-disk sheet's dynamics: space, stiffness, energy and forces, FIRE relaxation and the driven run.
+"""The soft-disk sheet's dynamics: space, stiffness, energy and forces, relaxation and the driven run.
 
 Every builder here takes a static `Scene` and returns pure functions over arrays, the way jax-md builds
 physics from a space: `periodic_x` returns `(displacement_fn, shift_fn)`, `energy_fn` turns
 stiffnesses into the total energy (jax-md's `soft_sphere`, alpha 2, walls as mirror images),
 `force_fn` gives its forces over a static `PairTable`, `fire_fn` returns FIRE as jax-md's
-`(init_fn, step_fn)` pair and `relax_fn` runs it to the end (`jax.lax.while_loop`), `drive` returns
+`(init_fn, step_fn)` pair (`descent_fn` the EvoApplications mass model's steepest descent) and
+`relax_fn` runs the scene's to the end (`jax.lax.while_loop`), `drive` returns
 the driven velocity-Verlet run as `(init_fn, step_fn, close_fn)` and `drive_fn` scans it. Which pairs
 are computed, the contact records and the proofs that no other pair touched (`close_segment`, linear in
 the disks) are `jaxgran.contacts`'s.
@@ -221,7 +222,7 @@ class FireState(NamedTuple):
 
 
 class Relaxation(NamedTuple):
-    """Result of FIRE: positions `[N, 2, *B]`; converged, steps, L1 force residual and `unproven` (a pair
+    """Result of a relaxation (FIRE or steepest descent): positions `[N, 2, *B]`; converged, steps, L1 force residual and `unproven` (a pair
     outside the computed table may have touched: re-run with all pairs) `[*B]`."""
 
     position: Array
@@ -248,7 +249,7 @@ def fire_fn(scene: Scene, table: Optional[PairTable] = None) -> tuple[Callable, 
       (`fire_running`); the others come back unchanged, so a batch can be stepped past its end.
 
     Both are pure and jittable; `relax_fn` is `init_fn`, then `step_fn` in a `jax.lax.while_loop`, then
-    `fire_relaxation`. A Python loop of the jitted `step_fn` gives its numbers bit for bit; inside another
+    `relaxation`. A Python loop of the jitted `step_fn` gives its numbers bit for bit; inside another
     compiled loop (`jax.lax.scan`, to record states) XLA fuses the step differently: the same to rounding.
     """
     dtype = jnp.dtype(scene.dtype)
@@ -313,36 +314,111 @@ def fire_running(scene: Scene, state: FireState) -> Array:
             & (state.step < scene.fire_max_steps))
 
 
-def fire_relaxation(scene: Scene, state: FireState, table: Optional[PairTable] = None) -> Relaxation:
-    """The `Relaxation` of a FIRE state (`fire_fn(scene, table)`, default table `candidate_pairs(scene)`).
+class DescentState(NamedTuple):
+    """State of steepest-descent relaxations of a batch (`descent_fn`): `position`, `force` at it
+    `[N, 2, *B]`; `step`, int `[*B]`, the moves so far; `residual`, the L1 norm of `force`; `done`,
+    bool `[*B]`, the last move started below `Scene.fire_tol`; `k_pairs`, `k_wall`, `mass` `[N, *B]`
+    (each disk's) the material; `contacts` as in `FireState`."""
 
-    Converged: residual below `Scene.fire_tol`. Unproven: in gecco2022, a pair outside `table` was on
-    the authors' list; in the physical model, the largest moves from the start do not prove that no such
-    pair came within reach (`close_segment`).
+    position: Array
+    force: Array
+    step: Array
+    residual: Array
+    done: Array
+    k_pairs: Array
+    k_wall: Array
+    mass: Array
+    contacts: Contacts
+
+
+def descent_fn(scene: Scene, table: Optional[PairTable] = None) -> tuple[Callable, Callable]:
+    """The EvoApplications 2022 mass model's steepest descent (`MD_YFixed_ConstV_SP_SD_2`), jax-md style:
+    `(init_fn, step_fn)`. Each step moves every disk by `descent_rate * F/m * dt`, `dt = D/40`, `F` the
+    forces at the start of the step, and stops after the move whose forces' L1 norm was below
+    `Scene.fire_tol` (their 1e-11), or after `Scene.descent_steps` moves (their 1e5), as theirs does.
+
+    - `init_fn(k: Stiffness, mass [N, *B] | None = None, r0=None) -> DescentState`: at `r0` (default
+      the ideal lattice), each disk of mass `mass` (default `Scene.mass`); contacts as `fire_fn`'s.
+    - `step_fn(state) -> DescentState`: one move of every material still running (`descent_running`).
+    """
+    dtype = jnp.dtype(scene.dtype)
+    table = candidate_pairs(scene) if table is None else table
+    others = unlisted_pairs(scene, table)
+    forces = force_fn(scene, table)
+    rate = scene.descent_rate * (scene.diameter / 40)
+    l1 = lambda f: jnp.sum(jnp.abs(f), axis=(0, 1))
+
+    def init_fn(k: Stiffness, mass: Optional[Array] = None, r0: Optional[Array] = None) -> DescentState:
+        batch = k.wall.shape[1:]
+        if r0 is None:
+            r0 = jnp.broadcast_to(jnp.asarray(lattice(scene), dtype).reshape((-1, 2) + (1,) * len(batch)),
+                                  k.wall.shape[:1] + (2,) + batch)
+        r0 = jnp.asarray(r0, dtype)
+        mass = jnp.full(k.wall.shape, scene.mass, dtype) if mass is None else jnp.asarray(mass, dtype)
+        contacts = contacts_at(scene, r0, table, others)
+        k_pairs, k_wall = pair_stiffness(k, table).astype(dtype), k.wall.astype(dtype)
+        f0 = forces(r0, k_pairs, k_wall, contacts.mask)
+        return DescentState(r0, f0, jnp.zeros(batch, jnp.int32), l1(f0), jnp.zeros(batch, bool), k_pairs, k_wall,
+                            mass, contacts)
+
+    def step_fn(s: DescentState) -> DescentState:
+        x = s.position + rate * s.force / s.mass[:, None]
+        f = forces(x, s.k_pairs, s.k_wall, s.contacts.mask)
+        c = s.contacts
+        moved = c._replace(max_move2=jnp.maximum(c.max_move2, jnp.sum((x - c.reference) ** 2, axis=1)))
+        new = s._replace(position=x, force=f, step=s.step + 1, residual=l1(f), done=s.residual < scene.fire_tol,
+                         contacts=moved)
+        go = descent_running(scene, s)
+        return jax.tree.map(lambda a, b: jnp.where(go, a, b), new, s)
+
+    return init_fn, step_fn
+
+
+def descent_running(scene: Scene, state: DescentState) -> Array:
+    """bool `[*B]`: the materials the steepest descent still moves (not done, fewer than
+    `Scene.descent_steps` moves)."""
+    return ~state.done & (state.step < scene.descent_steps)
+
+
+def relaxation(scene: Scene, state, table: Optional[PairTable] = None) -> Relaxation:
+    """The `Relaxation` of a FIRE or steepest-descent state (`fire_fn` or `descent_fn` over `table`,
+    default `candidate_pairs(scene)`).
+
+    Converged: FIRE's residual below `Scene.fire_tol`, or the descent stopped on it (`done`). Unproven:
+    in gecco2022, a pair outside `table` was on the authors' list; in the physical model, the largest
+    moves from the start do not prove that no such pair came within reach (`close_segment`).
     """
     table = candidate_pairs(scene) if table is None else table
     others = unlisted_pairs(scene, table)
     unproven = state.contacts.unproven
     if scene.contact_model == "physical" and len(others.i):
         unproven = close_segment(scene, others, state.contacts, state.contacts.reference).unproven
-    return Relaxation(state.position, state.residual < scene.fire_tol, state.step, state.residual, unproven)
+    converged = state.done if isinstance(state, DescentState) else state.residual < scene.fire_tol
+    return Relaxation(state.position, converged, state.step, state.residual, unproven)
 
 
-def relax_fn(scene: Scene) -> Callable[[Stiffness], Relaxation]:
-    """FIRE (`fire_fn`) from the ideal lattice to the end: `relax(Stiffness) -> Relaxation`.
+def relax_fn(scene: Scene) -> Callable[..., Relaxation]:
+    """The scene's relaxation (`Scene.relaxation`: FIRE, `fire_fn`, which ignores masses as the authors'
+    does; or the steepest descent, `descent_fn`) from the ideal lattice to the end:
+    `relax(Stiffness, mass [N, *B] | None = None) -> Relaxation`.
 
     Contacts: in gecco2022 the authors' list, built once at the lattice and never rebuilt. In the
     physical model every pair touches if it overlaps; the forces are computed over
     `candidate_pairs(scene)` only, and at the end the largest moves from the lattice prove that no other
     pair came within reach (`unproven` where they do not; `candidate_shells=None` computes all pairs).
     Each material stops on its own (`fire_running`: converged, `fire_max_uphill` uphill steps in a row,
-    or `fire_max_steps`); the loop ends when all have stopped.
+    or `fire_max_steps`; `descent_running`); the loop ends when all have stopped.
     """
-    init_fn, step_fn = fire_fn(scene)
+    if scene.relaxation == "fire":
+        init_fn, step_fn = fire_fn(scene)
+        start, running = (lambda k, mass: init_fn(k)), fire_running
+    else:
+        start, step_fn = descent_fn(scene)
+        running = descent_running
 
-    def relax(k: Stiffness) -> Relaxation:
-        final = jax.lax.while_loop(lambda s: jnp.any(fire_running(scene, s)), step_fn, init_fn(k))
-        return fire_relaxation(scene, final)
+    def relax(k: Stiffness, mass: Optional[Array] = None) -> Relaxation:
+        final = jax.lax.while_loop(lambda s: jnp.any(running(scene, s)), step_fn, start(k, mass))
+        return relaxation(scene, final)
 
     return relax
 
@@ -371,7 +447,7 @@ class DriveFns(NamedTuple):
 
 
 def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Optional[bool] = None,
-          ports: Optional[Array] = None) -> DriveFns:
+          ports: Optional[Array] = None, mass: Optional[Array] = None) -> DriveFns:
     """Driven velocity-Verlet runs (docs/protocol.md, section 4) of materials `k` at rest at `r0 [N, 2, *B]`.
 
     jax-md style (`simulate.nve`): pure, jittable functions of a `DriveState`.
@@ -381,7 +457,9 @@ def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Opt
       disks `ports [P, *B]` (default the scene's `input_disks + source_disks`, the same for every run) to
       `r0 + amplitudes*signal` along `Scene.drive_axis` and to `r0` in the other axis (`amplitudes
       [P, *B]`, one per port; 0 holds the disk at rest);
-      forces at `x` over `candidate_pairs(scene)`, `a = (F - drag*v_old)/mass`; `v += (a_old + a)*dt/2`.
+      forces at `x` over `candidate_pairs(scene)`, `a = (F - s*u - drag*v_old)/m` (`m`: each disk's
+      `mass [N, *B]`, default `Scene.mass`; `s*u`: the on-site springs, `s = 4*Scene.tether/D^2` times
+      each disk's displacement `u` from `r0`, none at tether 0); `v += (a_old + a)*dt/2`.
       Step `n` driven by `sum_f sin(w_f*n*dt)` is the paper's protocol (`drive_fn`).
     - `close_fn(state) -> DriveState`: ends a segment of the contact guard (`close_segment`, with a
       partial table; else the identity): in both contact models it proves that no pair outside the table
@@ -402,7 +480,8 @@ def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Opt
     others = unlisted_pairs(scene, table)
     forces = force_fn(scene, table, once=True)
     guarded = len(others.i) > 0
-    dt, drag, mass = scene.time_step, scene.drag, scene.mass
+    dt, drag = scene.time_step, scene.drag
+    spring = 4 * scene.tether / scene.diameter ** 2
     origin = jnp.asarray(r0, precise_dtype(dtype))
     frame = offset_frame(scene, origin, table, others, dtype) if offsets else None
     base = None if offsets else origin.astype(dtype)
@@ -420,6 +499,7 @@ def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Opt
         is_input = jnp.broadcast_to(jnp.any(hot, axis=1)[:, None], origin.shape)
         pattern = pattern.at[:, scene.axis].set(jnp.sum(jnp.where(hot, amplitudes[None], 0), axis=1))
     k_pairs, k_wall = pair_stiffness(k, table).astype(dtype), k.wall.astype(dtype)
+    mass = scene.mass if mass is None else jnp.asarray(mass, dtype)[:, None]
 
     def init_fn(u0: Optional[Array] = None) -> DriveState:
         u = jnp.zeros(origin.shape, dtype) if u0 is None else jnp.where(is_input, 0, jnp.asarray(u0, dtype))
@@ -432,7 +512,8 @@ def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Opt
         u = jnp.where(is_input, pattern * signal, u)
         x = seen(u)
         c = track(scene, c, x, table, frame)
-        a = (forces(x, k_pairs, k_wall, c.mask, frame) - drag * v) / mass
+        f = forces(x, k_pairs, k_wall, c.mask, frame)
+        a = ((f - spring * u if scene.tether else f) - drag * v) / mass
         return DriveState(u, v + (a_old + a) * (dt / 2), a, c)
 
     def close_fn(state: DriveState) -> DriveState:
@@ -471,7 +552,7 @@ def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, di
     stepped in `jax.lax.scan`.
 
     Returns `run(r0 [N,2,*B], k: Stiffness, w [F,*B], amplitudes [P,*B], bin0 [F,*B], u0=None,
-    ports=None) -> DriveResult`. The driven disks (`ports [P, *B]`, default the scene's, see `drive`)
+    ports=None, mass=None) -> DriveResult` (`mass [N, *B]`: each disk's, see `drive`). The driven disks (`ports [P, *B]`, default the scene's, see `drive`)
     follow `r0 + amplitudes * sum_f sin(w_f*n*dt)` along the drive axis (clamped in the other):
     `F = 1` is the paper's single-frequency drive, `F > 1` the superposed drive of the half adder. The
     DFT of the output disk's coordinate along the drive axis is accumulated over the recorded window at integer bins `bin0` and
@@ -501,8 +582,8 @@ def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, di
     dt, out, window, start = scene.time_step, scene.output_disk, scene.window, scene.record_start
     axis = scene.axis
 
-    def run(r0, k: Stiffness, w, amplitudes, bin0, u0=None, ports=None) -> DriveResult:
-        init_fn, step_fn, close_fn = drive(scene, r0, k, amplitudes, offsets, ports)
+    def run(r0, k: Stiffness, w, amplitudes, bin0, u0=None, ports=None, mass=None) -> DriveResult:
+        init_fn, step_fn, close_fn = drive(scene, r0, k, amplitudes, offsets, ports, mass)
         origin_out = jnp.asarray(r0, precise)[out, axis]
         w = jnp.asarray(w, precise)
         bins = jnp.stack([bin0, bin0 + 1], axis=1)  # [F, 2, *B]

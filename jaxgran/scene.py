@@ -29,6 +29,8 @@ DTYPES = ("float64", "float32")
 PAIR_RULES = ("table", "authors", "harmonic")
 DRIVE_AXES = ("x", "y")
 GAIN_REFERENCES = ("inputs", "driven")
+GENOMES = ("stiffness", "mass")  # what a binary genome's bits set: `Scene.genome`
+RELAXATIONS = ("fire", "steepest_descent")  # `Scene.relaxation`
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,13 +41,17 @@ class Scene:
     walls in y; all disks share one diameter `D = d0*sqrt(1 + dphi/phi0)` (see `diameter`).
     Contacts: `U = 0.5*k*(1 - r/D)^2` for `r < D`, `k` from the pair table (`k_soft`, `k_stiff`,
     `k_mixed`, default `k_soft*k_stiff/(k_soft+k_stiff)`); walls act as a disk's mirror image.
-    Materials: each disk has a stiffness in `[k_soft, k_stiff]` (a binary genome: one or the other);
+    Materials: each disk has a stiffness in `[k_soft, k_stiff]` and a mass of at least `mass` (a binary
+    genome, `genome="stiffness"`: `k_soft` or `k_stiff`, every disk of mass `mass`; `genome="mass"`, the
+    EvoApplications 2022 mass contrast: `mass` or `mass_heavy`, one stiffness `k_soft == k_stiff`);
     `pair_rule` gives a pair's: "table", the bilinear extension of the 2x2 table in the disks' stiffness
     fractions (exact at binary disks); "authors", the GECCO 2023 rule (`k` for equal disks, in series
     `k_i k_j/(k_i + k_j)` for unequal ones: the table at binary disks when `k_mixed` is None);
     "harmonic", `2 k_i k_j/(k_i + k_j)` (smooth, `k` for equal disks). A disk meets a wall with its own.
-    Driven runs: velocity Verlet with time step `dt` (default `D/40`) for `steps` steps, linear drag
-    `drag`, inputs `input_disks` (the default ports: a material may bring its own) driven as
+    Driven runs: velocity Verlet with time step `dt` (default `D/40`) for `steps` steps, `a = F/m`, linear
+    drag `drag` (force `-drag*v`), each disk tethered to its rest position by an on-site spring of
+    force `-tether*u/(D/2)^2` at displacement `u` (`tether=0`: none, the 2022 paper; 1: the
+    EvoApplications mass model, their `Force_FixedPos_YFixed_calc`), inputs `input_disks` (the default ports: a material may bring its own) driven as
     `amplitude*sin(w*t)` along `drive_axis` for each `w` in `frequencies` (angular frequencies; one
     amplitude per frequency in `tone_amplitudes`, when given), the `source_disks` driven alike in every
     case (case 00 included), every driven disk held at rest when off and in the other axis; the output
@@ -58,6 +64,8 @@ class Scene:
     the authors' 1e-11 on their 30 disks scaled by the dtype's machine epsilon, by `k_max/10` and (rule
     "per_disk") by `n_disks/30` (1e-11 in float64, 5.4e-3 in float32, at the authors' sheet and
     stiffnesses); `fire_tolerance_rule="sum"` keeps 1e-11 for the whole sheet at any size.
+    `relaxation="steepest_descent"` relaxes by the EvoApplications mass model's steepest descent instead
+    (`x += descent_rate*F/m*dt`, `dt = D/40`, at most `descent_steps` steps, to the same tolerance).
     `contact_model`: "physical" never misses a contact; "gecco2022" emulates the authors' lists.
     `candidate_shells`: in the physical model, the driven runs compute only the pairs of lattice sites
     at most this many neighbour shells apart, and prove every `guard_interval` steps, from the largest
@@ -73,6 +81,9 @@ class Scene:
     k_stiff: float = 10.0
     k_mixed: Optional[float] = None
     mass: float = 1.0
+    mass_heavy: float = 10.0
+    genome: str = "stiffness"
+    tether: float = 0.0
     drag: float = 1.0
     dt: Optional[float] = None
     steps: int = 10_000
@@ -104,6 +115,9 @@ class Scene:
     fire_tolerance_rule: str = "per_disk"
     fire_max_uphill: int = 2000
     fire_max_steps: int = 1_000_000
+    relaxation: str = "fire"
+    descent_rate: float = 0.1
+    descent_steps: int = 100_000
     spectrum_cutoff: float = 1e-4
 
     def __post_init__(self):
@@ -171,9 +185,10 @@ class Scene:
 
     @property
     def max_stable_dt(self) -> float:
-        """Velocity-Verlet limit `2/omega_max`, `omega_max^2` the Gershgorin bound of the stiffest disk."""
+        """Velocity-Verlet limit `2/omega_max`, `omega_max^2` the Gershgorin bound of the stiffest disk of
+        the lightest mass (`mass`: no disk is lighter), its tether included."""
         k_max = max(self.k_soft, self.k_stiff, self.k_mix)
-        omega_max = math.sqrt(2 * _MAX_CONTACTS * k_max / (self.mass * self.diameter**2))
+        omega_max = math.sqrt((2 * _MAX_CONTACTS * k_max + 4 * self.tether) / (self.mass * self.diameter**2))
         return 2.0 / omega_max
 
     def frequency_bin(self, w: float) -> float:
@@ -294,7 +309,34 @@ def gecco2023(**changes) -> Scene:
                  pair_rule="authors").replace(**changes)
 
 
-PRESETS = {"physical": physical, "gecco2022": gecco2022, "gecco2023": gecco2023, "fast": fast}
+def evoapps2022_mass(**changes) -> Scene:
+    """The same authors' EvoApplications 2022 mass-contrast model (AtoosaParsa/AcousticLogicGates,
+    `AND-ness/` and `XOR-ness/`; docs/protocol.md, "EvoApplications 2022"): one contact stiffness 1, bit 1
+    a heavy disk (mass 10), bit 0 a light one (1); their steepest-descent relaxation; every disk
+    tethered to its relaxed position (tether 1), drag 1, `a = F/m`; both gates read at w = 7. Their
+    forces sum over all pairs at every step, as the physical model's do (it proves that no other pair
+    touched).
+
+    Their descent stops below 1e-11 (L1 of all forces) or after 1e5 moves. 1e-11 is below the rounding
+    floor of these forces: on 8 random genomes the residual stalls at 1.6e-11 to 2.6e-11, and 1e6 moves
+    change no position by more than 2e-18 from their 1e5 (so their descent always runs its 1e5 moves).
+    This preset stops at 1e-10 (`fire_tolerance`), after 17,000 to 29,000 moves: positions within
+    3.6e-13 of their 1e5 moves' (16 random genomes). FIRE (`relaxation="fire"`) reaches the same state
+    in about 240 steps, 50x faster: positions within 4.8e-13 of the descent's, regular gains within 4e-11
+    (relative) on 32 random genomes (docs/search.md, "Beyond the paper")."""
+    return Scene(k_soft=1.0, k_stiff=1.0, mass_heavy=10.0, genome="mass", tether=1.0,
+                 relaxation="steepest_descent", fire_tolerance=1e-10, frequencies=(7.0,)).replace(**changes)
+
+
+def evoapps2022_stiffness(**changes) -> Scene:
+    """The EvoApplications 2022 stiffness-contrast model (`AND-ness_stiffness/`, `XOR-ness_stiffness/`):
+    the 2022 paper's simulator (`gecco2022`: stiffnesses 1 and 10, unit masses, FIRE, the authors'
+    Verlet lists, no tethers), both gates read at w = 7."""
+    return gecco2022(frequencies=(7.0,)).replace(**changes)
+
+
+PRESETS = {"physical": physical, "gecco2022": gecco2022, "gecco2023": gecco2023, "fast": fast,
+           "evoapps2022_mass": evoapps2022_mass, "evoapps2022_stiffness": evoapps2022_stiffness}
 
 
 def preset(name: str, dtype: Optional[str] = None, **changes) -> Scene:
@@ -357,7 +399,7 @@ def _integer(scene: Scene, name: str, low: int, high: Optional[int] = None):
 
 
 def _validate(s: Scene):
-    for name in ("d0", "dphi", "k_soft", "k_stiff", "mass", "drag", "amplitude", "verlet_cutoff",
+    for name in ("d0", "dphi", "k_soft", "k_stiff", "mass", "mass_heavy", "descent_rate", "drag", "amplitude", "verlet_cutoff",
                  "verlet_skin", "fire_dt_max_ratio", "fire_dt_min_ratio", "fire_f_inc", "fire_f_dec",
                  "fire_alpha_start", "fire_f_alpha", "spectrum_cutoff"):
         _positive(s, name)
@@ -371,6 +413,16 @@ def _validate(s: Scene):
     _integer(s, "fire_max_uphill", 1)
     _integer(s, "fire_max_steps", 1)
     _integer(s, "guard_interval", 1)
+    _integer(s, "descent_steps", 1)
+    if isinstance(s.tether, bool) or not isinstance(s.tether, (int, float)) or not (math.isfinite(s.tether)
+                                                                                   and s.tether >= 0):
+        raise ValueError(f"Scene.tether must be a finite number >= 0 (0: no on-site springs), got {s.tether!r}")
+    for name, allowed in (("genome", GENOMES), ("relaxation", RELAXATIONS)):
+        if getattr(s, name) not in allowed:
+            raise ValueError(f"Scene.{name} must be one of {allowed}, got {getattr(s, name)!r}")
+    if s.genome == "mass" and (s.k_soft != s.k_stiff or s.mass_heavy < s.mass):
+        raise ValueError(f"Scene.genome='mass' needs one stiffness (k_soft == k_stiff, got {s.k_soft!r}, "
+                         f"{s.k_stiff!r}) and mass_heavy >= mass (got {s.mass_heavy!r}, {s.mass!r})")
     if s.candidate_shells is not None:
         _integer(s, "candidate_shells", 1)
     if s.fire_tolerance_rule not in FIRE_TOLERANCE_RULES:

@@ -1,8 +1,8 @@
 """The vibrational spectrum of a relaxed sheet: dynamical matrix, eigenfrequencies and the band gap.
 
 (Gains, the driven runs' measurement, are in `jaxgran.measurement`.) The vibrational spectrum is the
-signed square root `sign(eig) * sqrt(|eig|)` of the eigenvalues of the energy's Hessian (unit masses
-scaled by `Scene.mass`), assembled from pair blocks at the relaxed state: a negative frequency is a direction
+signed square root `sign(eig) * sqrt(|eig|)` of the eigenvalues of the mass-weighted Hessian of the
+energy (and of the on-site springs, `Scene.tether`), assembled from pair blocks at the relaxed state: a negative frequency is a direction
 of negative curvature, so the state is a saddle, not a minimum (`stable`).
 """
 
@@ -34,9 +34,11 @@ class BandGap(NamedTuple):
     width: Array
 
 
-def dynamical_matrix_fn(scene: Scene, table: Optional[PairTable] = None) -> Callable[[Array, Stiffness], Array]:
-    """`matrix(R [N, 2], Stiffness) -> [2N, 2N]`: the energy's Hessian over `Scene.mass`, assembled from
-    the 2x2 blocks of the touching pairs of `table` and the walls.
+def dynamical_matrix_fn(scene: Scene, table: Optional[PairTable] = None) -> Callable[..., Array]:
+    """`matrix(R [N, 2], Stiffness, mass [N] | None = None) -> [2N, 2N]`: the dynamical matrix
+    `M^-1/2 H M^-1/2`, `H` the Hessian of the energy and of the on-site springs (`4*tether/D^2` on each
+    disk's diagonal), `M` each disk's mass (default `Scene.mass` for all), assembled from the 2x2 blocks
+    of the touching pairs of `table` and the walls.
 
     A pair at distance `r < D` along the unit vector `n` has the block `U'' n n^T + (U'/r)(1 - n n^T)`,
     `U' = -k (1 - r/D)/D`, `U'' = k/D^2`, added to the blocks `(i, i)` and `(j, j)` and subtracted from
@@ -53,7 +55,7 @@ def dynamical_matrix_fn(scene: Scene, table: Optional[PairTable] = None) -> Call
     n, diameter, ly, lx = scene.n_disks, scene.diameter, scene.box[1], scene.box[0]
     i, j, sites = table.i, table.j, np.arange(n)
 
-    def matrix(r: Array, k: Stiffness) -> Array:
+    def matrix(r: Array, k: Stiffness, mass: Optional[Array] = None) -> Array:
         d = r[i] - r[j]
         dx, dy = minimum_image(d[:, 0], lx), d[:, 1]
         dist = jnp.hypot(dx, dy)
@@ -71,7 +73,13 @@ def dynamical_matrix_fn(scene: Scene, table: Optional[PairTable] = None) -> Call
         y = r[:, 1]
         walls = 4 * k.wall / diameter ** 2 * ((2 * y < diameter).astype(r.dtype) + (2 * (ly - y) < diameter))
         h = h.at[sites, 1, sites, 1].add(walls)
-        return h.reshape(2 * n, 2 * n) / scene.mass
+        if scene.tether:
+            h = h.at[sites, :, sites, :].add(4 * scene.tether / diameter ** 2 * jnp.eye(2, dtype=r.dtype))
+        h = h.reshape(2 * n, 2 * n)
+        if mass is None:
+            return h / scene.mass
+        m = jnp.repeat(jnp.asarray(mass, r.dtype), 2)
+        return h / jnp.sqrt(m[:, None] * m[None, :])
 
     return matrix
 

@@ -42,8 +42,10 @@ def numpy_residual(positions, genomes, scene):
                      for r, g in zip(positions, genomes)])
 
 
-def numpy_driven_run(r0, genome, scene, w, amplitudes, steps, verlet_list=False):
-    """The output disk's x at every step of one driven run from `r0 [N, 2]`, `amplitudes [2]` at `w`.
+def numpy_driven_run(r0, genome, scene, w, amplitudes, steps, verlet_list=False, mass=None):
+    """The output disk's x at every step of one driven run from `r0 [N, 2]`, `amplitudes [2]` at `w`,
+    of a stiffness `genome`, disks of `mass [N]` (default `scene.mass`), each tethered to `r0` as the
+    EvoApplications 2022 mass model's `Force_FixedPos_YFixed_calc` does: `-tether*u/R^2`, `R = D/2`.
 
     `verlet_list=False`: every overlapping pair feels its force (the physical model). `True`: the
     authors' list (gecco2022): only pairs closer than `verlet_cutoff*D` at the last build feel forces;
@@ -66,7 +68,8 @@ def numpy_driven_run(r0, genome, scene, w, amplitudes, steps, verlet_list=False)
         x[inputs, 1] = r0[inputs, 1]
         if verlet_list and np.hypot(*(x - reference).T).max() >= scene.verlet_skin * d:
             listed, reference, rebuilds = build(x), x.copy(), rebuilds + 1
-        a = (force(x, listed) - scene.drag * v) / scene.mass
+        tether = scene.tether * (x - r0) / (d / 2) ** 2
+        a = (force(x, listed) - tether - scene.drag * v) / (scene.mass if mass is None else np.asarray(mass)[:, None])
         v = v + (a_old + a) * dt / 2
         a_old = a
         record.append(x[scene.output_disk, 0])

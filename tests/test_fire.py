@@ -38,19 +38,19 @@ def test_stepping_by_hand_is_relax(dtype):
         state = step(state)
     capped = jax.jit(physics.relax_fn(scene.replace(fire_max_steps=n)))(k)
     assert (np.asarray(capped.steps) == n).all()
-    assert_relaxations_equal(physics.fire_relaxation(scene, state), capped)
+    assert_relaxations_equal(physics.relaxation(scene, state), capped)
 
     while np.asarray(physics.fire_running(scene, state)).any():
         state = step(state)
     full = jax.jit(physics.relax_fn(scene))(k)
     assert np.asarray(full.converged).all()
-    assert_relaxations_equal(physics.fire_relaxation(scene, state), full)
+    assert_relaxations_equal(physics.relaxation(scene, state), full)
 
     length = int(np.asarray(full.steps).max()) + 10
     scan = jax.jit(lambda s: jax.lax.scan(lambda s, _: (step_fn(s), s.residual), s, length=length))
     last, residuals = scan(init_fn(k))
     assert residuals.shape == (length, len(GENOMES))
-    scanned = physics.fire_relaxation(scene, last)
+    scanned = physics.relaxation(scene, last)
     assert np.asarray(scanned.converged).all()
     np.testing.assert_allclose(np.asarray(scanned.position), np.asarray(full.position), rtol=0, atol=ATOL[dtype])
     np.testing.assert_array_equal(np.asarray(residuals)[np.asarray(scanned.steps), range(len(GENOMES))],

@@ -93,9 +93,9 @@ def test_the_public_relax_validates_before_any_work():
 
 def test_bits_given_with_materials_must_be_theirs():
     bits, k_binary, k_continuous = binary_and_continuous()
-    assert materials.validate(Materials(k_binary, None, bits), GECCO2023).bits.tolist() == [bits.tolist()]
+    assert materials.validate(Materials(k_binary, bits=bits), GECCO2023).bits.tolist() == [bits.tolist()]
     with pytest.raises(ValueError, match="Materials.bits must be the genomes of its stiffness"):
-        materials.validate(Materials(k_continuous, None, bits), GECCO2023)
+        materials.validate(Materials(k_continuous, bits=bits), GECCO2023)
 
 
 def test_the_command_line_at_one_stiffness_simulates_and_names_the_genome_given(capsys):

@@ -36,9 +36,12 @@ TINY = {
     "experiments/contrast_robustness.py": [GENOME],
     "experiments/evaluate_cluster.py": ["--help"],  # several processes
     "experiments/extract_gecco2023_bests.py": ["--help"],  # the authors' repository
+    "experiments/judge_mass_model.py": ["--help"],  # the authors' code
     "experiments/judge_with_authors.py": ["--help"],  # the authors' code
     "experiments/plot_design.py": ["--genome", GENOME, "--out", "{tmp}/figures", *SHORT],
     "experiments/reproduce_paper.py": ["--help"],  # tests/test_paper.py runs it, at its tiny size, in process
+    "experiments/run_evoapps2022.py": ["--runs", "2", "--population", "4", "--generations", "2", "--confirm", "2",
+                                      "--out", "{tmp}/evoapps"],
     "experiments/run_nsga2.py": ["--population", "4", "--generations", "1", "--runs", "1", "--confirm", "2",
                                  "--out", "{tmp}/nsga2", *SHORT],
     "experiments/run_polycomputing.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",
@@ -48,7 +51,8 @@ TINY = {
     "experiments/winners_curse.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",
                                      "--out", "{tmp}/curse", *SHORT],
 }
-NOT_SCRIPTS = {"benchmarks/numba_reference.py": "the numba port, a module (tests/test_numba_reference.py)"}
+NOT_SCRIPTS = {"benchmarks/numba_reference.py": "the numba port, a module (tests/test_numba_reference.py)",
+               "experiments/authors_code.py": "what the two judges by the authors' code share, a module"}
 
 
 def test_every_script_has_a_tiny_command():

@@ -1,0 +1,101 @@
+"""The EvoApplications 2022 experiment reproduced and judged: is stiffness more evolvable than mass?
+
+    python experiments/run_evoapps2022.py [--out runs/evoapps2022] [--runs 10] [--generations 200]
+                                          [--population 50] [--confirm 16] [--models mass stiffness]
+                                          [--gates AND XOR]
+
+Each arm (model x gate) is a run folder `--out/<model>_<gate>` of `jaxgran.search.runs.evoapps2022`
+(their AFPO and settings; re-running resumes, skips what is finished and refuses changed settings), all
+with the same seeds. Then, per gate, the two models' confirmed final bests are compared by a one-sided
+Mann-Whitney U test (H1: the stiffness runs' bests are larger), and `--out/comparison.json` and
+`--out/curves.png` (best and mean fitness per generation, mean and std over runs, the models side by
+side) are written.
+"""
+
+import argparse
+import pathlib
+import sys
+
+import jaxgran
+
+jaxgran.configure()
+import numpy as np  # noqa: E402
+from scipy import stats  # noqa: E402
+
+from jaxgran.search.runs import evoapps2022, run_folder  # noqa: E402
+
+
+def compare(out: pathlib.Path, summaries: dict) -> dict:
+    """Per gate: both models' confirmed bests, medians, and the one-sided Mann-Whitney p (stiffness > mass)."""
+    result = {}
+    for gate in sorted({g for _, g in summaries}):
+        arms = {m: summaries[(m, gate)] for m in evoapps2022.MODELS if (m, gate) in summaries}
+        values = {m: [b["confirmed"][s["objective"]] if b["confirmed"]["valid"] else -np.inf for b in s["bests"]]
+                  for m, s in arms.items()}
+        entry = {m: {"confirmed_bests": v, "median": float(np.median(v))} for m, v in values.items()}
+        if len(values) == 2:
+            test = stats.mannwhitneyu(values["stiffness"], values["mass"], alternative="greater")
+            entry["mann_whitney"] = {"U": float(test.statistic), "p_stiffness_greater": float(test.pvalue)}
+        result[gate] = entry
+    run_folder.write_json(out / "comparison.json", result)
+    return result
+
+
+def plot(out: pathlib.Path, arms: list) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    gates = sorted({g for _, g in arms})
+    fig, axes = plt.subplots(1, len(gates), figsize=(5.5 * len(gates), 4), squeeze=False)
+    for ax, gate in zip(axes[0], gates):
+        for model, colour in zip(evoapps2022.MODELS, ("tab:orange", "tab:blue")):
+            if (model, gate) not in arms:
+                continue
+            with np.load(out / f"{model}_{gate}" / "history.npz") as h:
+                for key, style in (("best", "-"), ("mean", ":")):
+                    curve = h[key]  # [generations, runs]
+                    m, s = curve.mean(1), curve.std(1)
+                    ax.plot(m, style, color=colour, label=f"{model}: {key}")
+                    ax.fill_between(np.arange(len(m)), m - s, m + s, color=colour, alpha=0.15 if key == "best" else 0.05)
+        ax.set(xlabel="generation", ylabel=f"{gate}-ness (w = 7), search values", title=f"{gate}: mean ± std over runs")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    run_folder.write_atomic(out / "curves.png", lambda f: fig.savefig(f, format="png", dpi=120))
+    plt.close(fig)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/evoapps2022"))
+    parser.add_argument("--runs", type=int, default=10)
+    parser.add_argument("--generations", type=int, default=200)
+    parser.add_argument("--population", type=int, default=50)
+    parser.add_argument("--confirm", type=int, default=16)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--models", nargs="+", default=list(evoapps2022.MODELS), choices=evoapps2022.MODELS)
+    parser.add_argument("--gates", nargs="+", default=list(evoapps2022.GATES), choices=evoapps2022.GATES)
+    args = parser.parse_args()
+    arms = [(m, g) for g in args.gates for m in args.models]
+    try:
+        configs = {arm: evoapps2022.default_config(model=arm[0], gate=arm[1], runs=args.runs, seed=args.seed,
+                                                   generations=args.generations, population=args.population,
+                                                   confirm=args.confirm) for arm in arms}
+        summaries = {arm: evoapps2022.run(args.out / f"{arm[0]}_{arm[1]}", config) for arm, config in configs.items()}
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    result = compare(args.out, summaries)
+    plot(args.out, arms)
+    for gate, entry in result.items():
+        line = ", ".join(f"{m} median {entry[m]['median']:.3g}" for m in evoapps2022.MODELS if m in entry)
+        test = entry.get("mann_whitney")
+        print(f"{gate}: {line}" + (f"; one-sided Mann-Whitney p (stiffness > mass) = {test['p_stiffness_greater']:.3g}"
+                                   if test else ""))
+    print(f"results in {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,103 @@
+"""The EvoApplications 2022 AFPO rules against a plain-Python port of the authors' genome rules and
+reduction loop (AtoosaParsa/AcousticLogicGates, `genome_seed_binary.py`, `afpo_seed_binary.py`), and
+their experiment's run folder: resume bit for bit, confirmation by the exact preset."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxgran.search.algorithms import afpo
+from jaxgran.search.runs import evoapps2022
+
+
+def their_dominates(a, b):
+    """Their `GENOME.Dominates`, on `(fitness, age, id)` with their fitness minimised (ours negated)."""
+    (fa, age_a, ida), (fb, age_b, idb) = a, b
+    if fa <= fb:
+        if age_a <= age_b:
+            if fa != fb and age_a == age_b:
+                return True
+            return ida > idb
+    return False
+
+
+def test_dominance_is_theirs():
+    rng = np.random.default_rng(0)
+    n = 40
+    fitness, age, ids = rng.integers(0, 4, n).astype(float), rng.integers(0, 3, n), rng.permutation(n)
+    ours = np.asarray(afpo.dominates_evoapps2022(jnp.asarray(age), jnp.asarray(fitness), jnp.asarray(ids)))
+    theirs = np.array([[their_dominates((-fitness[i], age[i], ids[i]), (-fitness[j], age[j], ids[j])) for j in range(n)]
+                       for i in range(n)])
+    np.testing.assert_array_equal(ours, theirs)
+
+
+def their_contract(fitness, age, ids, size, rng):
+    """Their `Contract`: aggressor and defender among the first `size` places of the list."""
+    alive = list(range(len(age)))
+    while len(alive) > size:
+        while True:
+            a = rng.integers(size)
+            d = rng.integers(size)
+            while d == a:
+                d = rng.integers(size)
+            if their_dominates((-fitness[alive[a]], age[alive[a]], ids[alive[a]]),
+                               (-fitness[alive[d]], age[alive[d]], ids[alive[d]])):
+                break
+        del alive[d]
+    return alive
+
+
+def test_reduction_removes_what_theirs_removes():
+    """Over 400 reductions of one list of 9 genomes to 5, each genome survives as often as in their loop
+    (within 5 standard errors of a binomial share): the same draws among the first places."""
+    rng = np.random.default_rng(1)
+    size, n, trials = 5, 9, 400
+    fitness, age, ids = rng.normal(size=n), rng.integers(0, 3, n), np.arange(n)
+    reduce = jax.jit(jax.vmap(lambda k: afpo.reduce_evoapps2022(k, jnp.asarray(fitness), jnp.asarray(age),
+                                                                jnp.asarray(ids), size)))
+    ours = np.zeros(n)
+    for keep in np.asarray(reduce(jax.random.split(jax.random.PRNGKey(0), trials))):
+        assert len(set(keep.tolist())) == size and (np.diff(keep) > 0).all()  # distinct, in list order
+        ours[keep] += 1
+    theirs = np.zeros(n)
+    for _ in range(trials):
+        theirs[their_contract(fitness, age, ids, size, rng)] += 1
+    share = (ours + theirs) / (2 * trials)
+    se = np.sqrt(np.maximum(share * (1 - share), 1e-3) * 2 / trials)
+    assert (np.abs(ours - theirs) / trials <= 5 * se).all(), (ours, theirs)
+    assert ours.min() < trials  # the test can fail: some genome is removed in some trial
+
+
+def test_a_generation_adds_p_minus_2_mutants_and_a_newcomer():
+    prob = evoapps2022.problem(30, 0.05)
+    state = afpo.init(jax.random.PRNGKey(0), 6, prob, 1)
+    state = afpo.start(state, jnp.arange(6.0)[:, None])
+    children = afpo.ask(jax.random.PRNGKey(1), state, prob, "evoapps2022")
+    assert children.genomes.shape == (5, 30) and children.age[-1] == 0 and (children.age[:-1] == 1).all()
+    assert children.ids.tolist() == list(range(6, 11))
+    told = afpo.tell(jax.random.PRNGKey(2), children, jnp.zeros((5, 1)), state, prob, rules="evoapps2022")
+    assert told.fitness.shape == (6, 1) and int(told.generation) == 2 and int(told.next_id) == 12
+    with pytest.raises(ValueError, match="rules must be one of"):
+        afpo.ask(jax.random.PRNGKey(1), state, prob, "evoapps2023")
+
+
+@pytest.mark.slow  # tiny AFPO runs of the mass model and their confirmation: a minute on 2 cores
+def test_run_resumes_bit_for_bit_and_confirms_with_the_preset(tmp_path):
+    config = evoapps2022.default_config(runs=2, population=4, generations=3, confirm=2)
+    assert config["search_changes"] == {"relaxation": "fire"} and evoapps2022.scene(config).relaxation == "steepest_descent"
+    evoapps2022.run(tmp_path / "a", {**config, "generations": 2})
+    extended = evoapps2022.run(tmp_path / "a", config)  # resumes from generation 2's checkpoint
+    straight = evoapps2022.run(tmp_path / "b", config)
+    with np.load(tmp_path / "a" / "checkpoint.npz") as a, np.load(tmp_path / "b" / "checkpoint.npz") as b:
+        assert a.files == b.files and all(np.array_equal(a[k], b[k]) for k in a.files)
+    assert extended["bests"] == straight["bests"]
+    with pytest.raises(ValueError, match="holds a run with other settings"):
+        evoapps2022.run(tmp_path / "a", {**config, "bit_flip": 0.1})
+    assert straight["evaluations"] == 2 * (4 + 2 * 3) and len(straight["bests"]) == 2
+    for b in straight["bests"]:
+        assert b["confirmed"]["replicas"] == 2 and b["confirmed"]["valid"]
+    history = json.loads((tmp_path / "b" / "config.json").read_text())
+    assert history["search_changes"] == {"relaxation": "fire"}
