@@ -218,10 +218,11 @@ def test_error_objective_gradient_matches_finite_differences():
 
 def test_gate_error_objectives_ask_a_sound_simulation_not_positive_gateness(evaluated):
     """The polycomputing objectives score every material that simulated soundly, as the authors' code
-    does; AND-ness and XOR-ness (what `Evaluation.valid` asks to be positive) play no part."""
+    does: minus the worst NAND error per frequency, whatever its AND-ness and XOR-ness (what
+    `Evaluation.valid` asks to be positive)."""
     e, _ = evaluated
-    without_gateness = e._replace(valid=np.zeros_like(e.valid), andness=np.full_like(e.andness, -1.0))
-    np.testing.assert_array_equal(polycomputing.objectives(without_gateness), polycomputing.objectives(e))
-    assert np.isfinite(polycomputing.objectives(e)).all() and e.sound.all()
-    unsound = e._replace(sound=np.arange(len(e.sound)) % 2 == 0)
-    assert np.isneginf(polycomputing.objectives(unsound)[1::2]).all()
+    goal = polycomputing.objective(jaxgran.gecco2023())
+    f = goal.score(e.replica_gains, e.sound)[0]
+    np.testing.assert_array_equal(f, -measurement.gate_error_stats(e.replica_gains, "NAND").worst)
+    assert np.isfinite(f).all() and e.sound.all()
+    assert np.isneginf(goal.score(e.replica_gains, np.arange(len(e.sound)) % 2 == 0)[0][1::2]).all()

@@ -6,12 +6,15 @@
 - `measure="contrast"`: every tone superposed in one run per case (`multifunction`, the half adder's
   drive), and the output contrast of the function at its tone that separates every replica
   (`measurement.worst_contrast`: smallest 1-output of any replica over largest 0-output of any replica).
+- `measure="error"` (GECCO 2023's polycomputing): each tone alone, all four cases (a scene with source
+  disks), and minus the replica mean of each run's worst gate error over the cases
+  (`measurement.gate_error_stats`: gains rounded to 2 decimals, as the authors do); an error may be 0.
 
 Every driven case is run in replicas (`evaluation.evaluate`): `sample` measures replicas of genomes,
 `score` turns the pooled replicas of each genome into objectives (gain: of the replica means, or their
 one-sided lower confidence bound; contrast: the worst-replica contrast). Individuals that could not be
 evaluated (FIRE did not converge, a run blew up or was not resolved by the float type, an objective
-mean not finite or not positive) get `-inf` in every objective.
+mean not finite, or for a ratio not positive) get `-inf` in every objective (`measurement.valid`).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ import scipy.stats
 from jaxgran import evaluation, measurement, multifunction
 from jaxgran.scene import Scene
 
-MEASURES = ("gain", "contrast")
+MEASURES = ("gain", "contrast", "error")
 
 
 def lcb_quantile(level: float, replicas: int) -> float:
@@ -53,6 +56,9 @@ class Objective:
             if self.measure == "gain":
                 measurement.gateness(np.ones(3), gate)
                 continue
+            if self.measure == "error":
+                measurement.truth_table(gate)
+                continue
             table = measurement.truth_table(gate)
             if table["00"] == 1 or all(table[c] == 1 for c in measurement.DRIVEN):
                 raise ValueError(f"gate {gate!r} has no contrast to search for: case 00 drives nothing and "
@@ -64,25 +70,34 @@ class Objective:
                              f"got frequencies {scene.frequencies}")
         if self.measure == "contrast":  # superposed tones: one amplitude for all, refused before any run
             measurement.drive_plan(scene, "superposed")
+        if self.measure == "error" and not scene.source_disks:
+            raise ValueError("measure 'error' reads all four cases: the scene needs source disks (case 00 "
+                             "drives nothing without them)")
 
     def names(self, scene: Scene) -> list[str]:
-        """Short names, `andness` ... for gains, `and_contrast` ... for contrasts (`@w` where repeated)."""
-        base = [g.lower() + ("ness" if self.measure == "gain" else "_contrast") for g in self.functions]
+        """Short names, `andness` ... for gains, `and_contrast` ... for contrasts, `minus_nand_error` ... for
+        errors (`@w` where repeated)."""
+        suffix = {"gain": "ness", "contrast": "_contrast", "error": "_error"}[self.measure]
+        base = [("minus_" if self.measure == "error" else "") + g.lower() + suffix for g in self.functions]
         return [b + (f"@{w:g}" if base.count(b) > 1 else "") for b, w in zip(base, scene.frequencies)]
 
     def labels(self, scene: Scene) -> list[str]:
-        """Axis labels: `AND-ness (w=7)`, `XOR contrast (w=10)`."""
+        """Axis labels: `AND-ness (w=7)`, `XOR contrast (w=10)`, `-worst NAND error (w=10)`."""
+        if self.measure == "error":
+            return [f"-worst {g} error (w={w:g})" for g, w in zip(self.functions, scene.frequencies)]
         kind = "-ness" if self.measure == "gain" else " contrast"
         return [f"{g}{kind} (w={w:g})" for g, w in zip(self.functions, scene.frequencies)]
 
     def sample(self, genomes: np.ndarray, scene: Scene, replicas: int | None = None, first_replica=0,
                seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-        """Replicas `first_replica, ...` of each genome `[G, N]`: `(values [G, R, F, K], sound [G])`, the
-        gains (`K = 3` driven cases) or the outputs (`K = 4` cases), and whether FIRE converged to a
-        stable minimum and every run stayed finite. Samples of one genome from several calls may be pooled (`score`)."""
+        """Replicas `first_replica, ...` of each material (binary genomes `[G, N]`, or `Materials`):
+        `(values [G, R, F, K], sound [G])`, the gains (`K` the measured cases: the 3 driven ones, all 4
+        with source disks) or the outputs (`K = 4` cases), and whether the simulation is sound (relaxed
+        to a stable minimum, every run finite and resolved). Samples of one material from several calls
+        may be pooled (`score`)."""
         self.check(scene)
         settings = dict(replicas=replicas, seed=seed, first_replica=first_replica)
-        if self.measure == "gain":
+        if self.measure in ("gain", "error"):
             out = evaluation.evaluate(genomes, scene, **settings)
             return out.replica_gains, out.sound
         out = multifunction.respond(genomes, scene, **settings)
@@ -97,23 +112,28 @@ class Objective:
         `mean - t * sem` with `t` the Student-t quantile for `R - 1` degrees of freedom (12.7 at
         level 0.975 for 2 replicas, 1.96 for many), which may be 0 or less for a valid material.
         contrast: the worst-replica contrast, already a bound over the replicas (no standard error;
-        `lcb_level` does not apply). An individual that is not `sound`, or whose objective means are
-        not finite and positive, gets `-inf`.
+        `lcb_level` does not apply). error: minus the replica mean of the worst gate error, its standard
+        error over the replicas. An individual that is not `sound`, or whose objectives are not finite
+        (for a gain or a contrast: not positive), gets `-inf`.
         """
         if self.measure == "gain":
             f = np.stack([np.asarray(measurement.gateness(values[:, :, i].mean(1), g))
                           for i, g in enumerate(self.functions)], -1)
             sem = np.stack([measurement.gateness_sem(values[:, :, i], g) for i, g in enumerate(self.functions)], -1)
+        elif self.measure == "error":
+            stats = [measurement.gate_error_stats(values[:, :, i:i + 1], g) for i, g in enumerate(self.functions)]
+            f = -np.concatenate([e.worst for e in stats], -1)
+            sem = np.concatenate([e.worst_sem for e in stats], -1)
         else:
             f = np.stack([measurement.worst_contrast(values[:, :, i], g) for i, g in enumerate(self.functions)], -1)
             sem = np.full(f.shape, np.nan)
-        ok = measurement.valid(sound, f)
+        ok = measurement.valid(sound, f, ratio=self.measure != "error")
         if lcb_level is not None and self.measure == "gain":
             f = f - lcb_quantile(lcb_level, values.shape[1]) * sem
             ok &= np.isfinite(f).all(-1)
         return np.where(ok[:, None], f, -np.inf), sem
 
-    def __call__(self, genomes: np.ndarray, scene: Scene, replicas: int | None = None) -> np.ndarray:
-        """Objectives `[G, M]` of `genomes [G, N]` (`replicas` as `evaluation.evaluate`), `-inf` in every
-        column of an invalid individual."""
-        return self.score(*self.sample(genomes, scene, replicas))[0]
+    def __call__(self, genomes, scene: Scene, replicas: int | None = None, seed: int = 0) -> np.ndarray:
+        """Objectives `[G, M]` of `genomes` (`[G, N]`, or `Materials`; `replicas` and `seed` as
+        `evaluation.evaluate`), `-inf` in every column of an invalid individual."""
+        return self.score(*self.sample(genomes, scene, replicas, seed=seed))[0]

@@ -26,11 +26,12 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
-from jaxgran import evaluation, measurement, plot
+from jaxgran import measurement, plot
 from jaxgran.materials import Materials
 from jaxgran.scene import Scene, preset
 from jaxgran.search import confirm
 from jaxgran.search.algorithms import afpo, nsga2
+from jaxgran.search.objectives import Objective
 from jaxgran.search.runs import run_folder
 
 TENTHS = 10  # stiffness resolution: 0.1
@@ -109,14 +110,12 @@ def materials(genomes: Genome) -> Materials:
     return Materials(tenths.reshape(-1, tenths.shape[-1]) / TENTHS, inputs.reshape(-1, 2).astype(np.int64))
 
 
-def objectives(evaluation, gate: str = "NAND") -> np.ndarray:
-    """Minus the worst gate error at each frequency `[G, F]` (maximised), from an `Evaluation` on a scene
-    with source disks (all four cases); `-inf` in every column of a material that is not valid
-    (`measurement.valid` of its errors). AND-ness and XOR-ness play no part (`Evaluation.valid` would ask
-    them to be positive), as in the authors' code, which scores every material it could simulate."""
-    errors = measurement.gate_error_stats(evaluation.replica_gains, gate)
-    ok = measurement.valid(evaluation.sound, errors.worst, ratio=False)
-    return np.where(ok[:, None], -errors.worst, -np.inf)
+def objective(scene: Scene, gate: str = "NAND") -> Objective:
+    """What the search maximises: minus the worst `gate` error at each frequency (`Objective`, measure
+    "error"); `-inf` where a material is not valid (`measurement.valid` of its errors). AND-ness and
+    XOR-ness play no part (`Evaluation.valid` would ask them to be positive), as in the authors' code,
+    which scores every material it could simulate."""
+    return Objective(functions=(gate,) * len(scene.frequencies), measure="error")
 
 
 def authors_bests(path: pathlib.Path) -> tuple[Materials, np.ndarray, dict]:
@@ -175,19 +174,35 @@ def _restore(template: afpo.State, saved: dict) -> afpo.State:
     return jax.tree.unflatten(jax.tree.structure(template), [jnp.asarray(saved[p]) for p in paths])
 
 
-def confirmed(m: Materials, scene: Scene, config: dict):
-    """`(GateErrorStats, Evaluation)` of `m` on `confirm` fresh replicas (replica 0, the search's own run,
-    excluded)."""
-    e = evaluation.evaluate(m, scene, replicas=config["confirm"], seed=config["confirm_seed"], first_replica=1)
-    stats = measurement.gate_error_stats(e.replica_gains, config["gate"])
-    return stats, e
+class Confirmed(NamedTuple):
+    """Materials re-measured on fresh replicas (`confirmed`): the gate errors' replica statistics
+    (`GateErrorStats`, `[G, F]`), valid `[G]`, chaotic `[G, F, 4]`, the replica-mean gains and their
+    standard errors `[G, F, 4]`."""
+
+    errors: measurement.GateErrorStats
+    valid: np.ndarray
+    chaotic: np.ndarray
+    gains: np.ndarray
+    gains_sem: np.ndarray
+
+
+def confirmed(m: Materials, scene: Scene, config: dict) -> Confirmed:
+    """`m` on `confirm` fresh replicas (replica 0, the search's own run, excluded), sampled and scored
+    by the search's `objective`."""
+    goal = objective(scene, config["gate"])
+    values, sound = goal.sample(m, scene, config["confirm"], first_replica=1, seed=config["confirm_seed"])
+    valid = np.isfinite(goal.score(values, sound)[0]).all(-1)
+    chaotic = measurement.replica_summary(values, 1, measurement.chaos_floor(scene)).chaotic
+    sem = values.std(1, ddof=1) / np.sqrt(values.shape[1])
+    return Confirmed(measurement.gate_error_stats(values, config["gate"]), valid, chaotic, values.mean(1), sem)
 
 
 def run(out: pathlib.Path, config: dict) -> dict:
     """AFPO runs of `config` (`default_config`) in run folder `out`, resumable after every generation;
     returns the summary (also `summary.json`; `front.json` the confirmed final fronts; figures)."""
-    config = default_config(**config)
+    config = default_config(**config)  # validated, the scene included
     scene, runs, size = scene_of(config), config["runs"], config["population"]
+    goal = objective(scene, config["gate"])
     with run_folder.hold(out, config, may_change=("generations",)) as folder:
         prob = problem(scene)
         f = len(scene.frequencies)
@@ -204,9 +219,8 @@ def run(out: pathlib.Path, config: dict) -> dict:
                 began = time.time()
                 k_ask, k_tell = jnp.moveaxis(jax.vmap(lambda k: jax.random.split(jax.random.fold_in(k, g)))(keys), 1, 0)
                 offspring = ask(k_ask, states)
-                e = evaluation.evaluate(materials(offspring.genomes), scene, replicas=config["replicas"],
-                                        seed=config["seed"])
-                fitness = objectives(e, config["gate"]).reshape(runs, size, f)
+                fitness = goal(materials(offspring.genomes), scene, config["replicas"], config["seed"])
+                fitness = fitness.reshape(runs, size, f)
                 states = tell(k_tell, offspring, jnp.asarray(fitness), states)
                 folder.append(g, fitness=np.asarray(states.fitness), age=np.asarray(states.age),
                               offspring_fitness=fitness, seconds=np.float64(time.time() - began))
@@ -230,15 +244,15 @@ def _finish(folder, states: afpo.State, scene: Scene, config: dict) -> dict:
     theirs, recorded, provenance = authors_bests(AUTHORS_BESTS)
     ours = materials(picked)
     both = Materials(np.concatenate([ours.stiffness, theirs.stiffness]), np.concatenate([ours.inputs, theirs.inputs]))
-    stats, e = confirmed(both, scene, config)
+    c = confirmed(both, scene, config)
+    stats, ok = c.errors, c.valid
     per_w = lambda values, i: {w: float(v) if np.isfinite(v) else None for w, v in zip(ws, values[i])}
-    ok = measurement.valid(e.sound, stats.worst, ratio=False)
     material = lambda i: {"stiffness": both.stiffness[i].tolist(), "inputs": both.inputs[i].tolist()}
 
     def record(i):  # the `confirmed` object, as `confirm.confirm`'s: the means, their sems, valid, chaotic
         return {"worst_error": per_w(stats.worst, i), "worst_error_sem": per_w(stats.worst_sem, i),
                 "mean_error": per_w(stats.mean, i), "mean_error_sem": per_w(stats.mean_sem, i), "valid": bool(ok[i]),
-                "chaotic": e.chaotic[i].tolist(), "replicas": config["confirm"], "seed": config["confirm_seed"]}
+                "chaotic": c.chaotic[i].tolist(), "replicas": config["confirm"], "seed": config["confirm_seed"]}
 
     minimax = lambda m: max(m["confirmed"]["worst_error"].values()) if m["confirmed"]["valid"] else np.inf
     front, best, start = [], [], 0
@@ -270,9 +284,8 @@ def _finish(folder, states: afpo.State, scene: Scene, config: dict) -> dict:
             continue
         i = next(j for j in range(len(both.stiffness)) if both.stiffness[j].tolist() == m["stiffness"]
                  and both.inputs[j].tolist() == m["inputs"])
-        sem = e.gains_std[i] / np.sqrt(e.replicas)
-        folder.write(f"{name}.png", lambda file, i=i, sem=sem, m=m: plot.polycomputer(
-            both.stiffness[i], both.inputs[i], e.gains[i], sem, scene, config["gate"], file,
+        folder.write(f"{name}.png", lambda file, i=i, m=m: plot.polycomputer(
+            both.stiffness[i], both.inputs[i], c.gains[i], c.gains_sem[i], scene, config["gate"], file,
             f"{name}: worst {config['gate']} error "
             + ", ".join(f"{m['confirmed']['worst_error'][w]:.2f} at w={w}" for w in ws)))
     return summary

@@ -19,7 +19,7 @@ from tqdm import tqdm
 
 import jaxgran
 from jaxgran import measurement
-from jaxgran.evaluation import evaluate, replica_settings
+from jaxgran.evaluation import replica_settings
 from jaxgran.search import confirm
 from jaxgran.search.algorithms import nsga2
 from jaxgran.search.runs import run_folder
@@ -58,20 +58,24 @@ def sample(samples: int, seed: int, scene, chunk: int = 250, replicas: int | Non
     at `frequencies[-1]`, and the authors' variant, XOR-ness at `frequencies[0]`. With a `folder`, each
     chunk is logged as it ends (`RunFolder.append`) and a rerun resumes after the last logged chunk.
 
-    Returns numpy arrays: `genomes [S, N]`; `andness`, `xorness`, `xorness_w1`, `andness_sem`,
-    `xorness_sem`, `valid` `[S]`; `chaotic [S, F, 3]` (per case `measurement.DRIVEN`; all False for one
-    replica, which cannot tell).
+    Sampled and scored by the paper's `Objective` (AND-ness and XOR-ness `-inf` where a material is not
+    valid, `measurement.valid`). Returns numpy arrays: `genomes [S, N]`; `andness`, `xorness`,
+    `xorness_w1`, `andness_sem`, `xorness_sem`, `valid` `[S]`; `chaotic [S, F, 3]` (per case
+    `measurement.DRIVEN`; all False for one replica, which cannot tell).
     """
     genomes = np.random.default_rng(seed).integers(0, 2, (samples, scene.n_disks)).astype(np.int8)
     names = ("andness", "xorness", "xorness_w1", "andness_sem", "xorness_sem", "valid", "chaotic")
     parts = [] if folder is None else [tuple(entry[n] for n in names) for entry in folder.log()]
     starts = range(0, samples, chunk)
+    objective = Objective()  # AND-ness at frequencies[0], XOR-ness at frequencies[-1]: the paper's
     for i in tqdm(range(len(parts), len(starts)), desc="random materials", unit="chunk", initial=len(parts),
                   total=len(starts)):
-        out = evaluate(genomes[starts[i]:starts[i] + chunk], scene, replicas=replicas)
-        chaotic = np.zeros(out.gains.shape, bool) if out.chaotic is None else out.chaotic
-        parts.append((out.andness, out.xorness, np.asarray(measurement.xorness(out.gains[:, 0])), out.andness_sem,
-                      out.xorness_sem, out.valid, chaotic))
+        values, sound = objective.sample(genomes[starts[i]:starts[i] + chunk], scene, replicas)
+        f, sem = objective.score(values, sound)
+        summary = measurement.replica_summary(values, 1, measurement.chaos_floor(scene))
+        chaotic = np.zeros(summary.mean.shape, bool) if summary.chaotic is None else summary.chaotic
+        parts.append((f[:, 0], f[:, 1], np.asarray(measurement.xorness(summary.mean[:, 0])), sem[:, 0], sem[:, 1],
+                      np.isfinite(f).all(-1), chaotic))
         if folder is not None:
             folder.append(i, **dict(zip(names, parts[-1])))
     return dict(genomes=genomes, **{n: np.concatenate(p) for n, p in zip(names, zip(*parts))})
