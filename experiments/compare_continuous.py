@@ -52,10 +52,11 @@ GATES = ("NAND", "NAND")
 
 def errors(k: np.ndarray, scene) -> np.ndarray:
     """Mean NAND error per frequency `[B, 2]` of stiffnesses `k [B, N]` at the scene's ports, one
-    trajectory (unrounded; `inf` where invalid)."""
+    trajectory (unrounded; `inf` where invalid: `measurement.valid` of the errors, so a sound simulation
+    counts whatever its AND-ness and XOR-ness, as in the polycomputing search)."""
     e = jaxgran.evaluate(Materials(k, np.tile(scene.input_disks, (len(k), 1))), scene, replicas=1)
     err = np.asarray(measurement.gate_errors(e.replica_gains[:, 0], "NAND", None).mean)
-    return np.where(e.valid[:, None] & np.isfinite(err), err, np.inf)
+    return np.where(measurement.valid(e.sound, err, ratio=False)[:, None], err, np.inf)
 
 
 def run_gradient(seed, budget, scene, cost):
@@ -202,7 +203,7 @@ def confirmed_run(name, method, seed, config, scene, cost) -> dict:
                          seed=confirm.SEED_OFFSET + seed, first_replica=1)
     unrounded = measurement.gate_errors(e.replica_gains[0], "NAND", None).mean.mean(-1)  # [R]
     worst = measurement.gate_error_stats(e.replica_gains, "NAND")
-    valid = bool(e.valid[0]) and bool(np.isfinite(unrounded).all())
+    valid = bool(measurement.valid(e.sound, unrounded[None], ratio=False)[0])
     return {"search_J": search_j, "J": float(unrounded.mean()) if valid else None,
             "J_sem": float(unrounded.std(ddof=1) / np.sqrt(len(unrounded))) if valid else None,
             "worst_error": [float(v) if valid else None for v in worst.worst[0]],

@@ -153,7 +153,7 @@ def _table(records: list[dict], scene: Scene) -> str:
         return _error_table(records, scene)
     w1, w2 = (format(w, "g") for w in (scene.frequencies[0], scene.frequencies[-1]))
     head = (f"{'genome':<{scene.n_disks}}  {'AND@' + w1:>20} {'XOR@' + w2:>20}  {'gap start':>9} {'gap end':>9}  "
-            "FIRE, chaotic cases")
+            "relaxation, chaotic cases")
     lines = [f"replicas per driven case: {records[0]['replicas']} (value ± standard error)", head, "-" * len(head)]
     for r in records:
         fire = f"{r['relaxation']['steps']} steps" + ("" if r["relaxation"]["converged"] else " NOT CONVERGED")
@@ -197,7 +197,8 @@ def main(argv=None) -> int:
     ev.add_argument("--gate", default="NAND", help="the gate whose errors are reported with source disks")
     ha.set_defaults(stiffness=[], inputs=[])
     for p in (ev, ha):
-        p.add_argument("genomes", nargs="*", metavar="GENOME", help="bit strings, 1 = stiff disk")
+        p.add_argument("genomes", nargs="*", metavar="GENOME",
+                       help="bit strings, 1 = stiff disk (a heavy one under --preset evoapps2022_mass)")
         p.add_argument("--preset", default="physical", choices=sorted(PRESETS))
         p.add_argument("--dtype", default=None, choices=DTYPES,
                        help="float type (default: the preset's, float32 in fast and float64 otherwise)")

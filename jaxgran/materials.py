@@ -131,7 +131,8 @@ def _read_bits(k: np.ndarray, m: np.ndarray, scene: Scene) -> tuple[np.ndarray, 
         binary = (k == scene.k_soft).all(1) & np.isin(m, (scene.mass, scene.mass_heavy)).all(1) \
             & (scene.mass < scene.mass_heavy)
         return binary, (m == scene.mass_heavy).astype(np.int8)
-    binary = np.isin(k, (scene.k_soft, scene.k_stiff)).all(1) & (m == scene.mass).all(1) & (scene.k_soft < scene.k_stiff)
+    binary = np.isin(k, (scene.k_soft, scene.k_stiff)).all(1) & (m == scene.mass).all(1) \
+        & (scene.k_soft < scene.k_stiff)
     return binary, (k == scene.k_stiff).astype(np.int8)
 
 
