@@ -55,7 +55,7 @@ def main() -> int:
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     result = {"design": plot.design(genome, scene, args.out / "design.png"),
-              "half_adder": plot.half_adder(genome, scene, args.out / "half_adder.png")}
+              "half_adder": plot.adder(genome, scene, args.out / "half_adder.png")}
     run_folder.write_json(args.out / "design.json", result)
     print(json.dumps(result, indent=1))
     return 0

@@ -169,13 +169,15 @@ def _table(records: list[dict], scene: Scene) -> str:
 
 def _half_adder_table(records: list[dict]) -> str:
     width = len(records[0]["genome"])
-    head = (f"{'genome':<{width}}  {'carry 00/01/10/11 (x1e-3)':>27} {'C':>6}  {'sum 00/01/10/11 (x1e-3)':>27} "
-            f"{'S':>6}")
+    every = list(records[0]["carry"])  # the cases, 00/01/10/11 for a half adder
+    cols = 7 * len(every) - 1
+    head = (f"{'genome':<{width}}  {'carry ' + '/'.join(every) + ' (x1e-3)':>{cols}} {'C':>6}  "
+            f"{'sum ' + '/'.join(every) + ' (x1e-3)':>{cols}} {'S':>6}")
     lines = [head, "-" * len(head)]
     for r in records:
-        out = lambda d: " ".join(f"{1e3 * d[c]:6.3f}" for c in CASES)
-        lines.append(f"{r['genome']:<{width}}  {out(r['carry']):>27} {r['carry_contrast']:6.2f}  {out(r['sum']):>27} "
-                     f"{r['sum_contrast']:6.2f}" + ("" if r["valid"] else "  INVALID"))
+        out = lambda d: " ".join(f"{1e3 * d[c]:6.3f}" for c in every)
+        lines.append(f"{r['genome']:<{width}}  {out(r['carry']):>{cols}} {r['carry_contrast']:6.2f}  "
+                     f"{out(r['sum']):>{cols}} {r['sum_contrast']:6.2f}" + ("" if r["valid"] else "  INVALID"))
     lines.append(f"replica means over {records[0]['replicas']} replicas; worst-replica contrasts (C, S): "
                  + ", ".join(f"{r['carry_contrast_worst']:.2f}/{r['sum_contrast_worst']:.2f}" for r in records))
     return "\n".join(lines)
@@ -188,7 +190,8 @@ def main(argv=None) -> int:
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     ev = sub.add_parser("evaluate", help="relax, drive and measure genomes (AND-ness, XOR-ness, gains)")
-    ha = sub.add_parser("half-adder", help="carry (AND at w1) and sum (XOR at w2) outputs of all four cases")
+    ha = sub.add_parser("half-adder", help="carry (AND at w1) and sum (XOR at w2) outputs of all four cases; of "
+                        "three inputs (--set input_disks=A,B,C) the full adder: carry MAJ3, sum XOR3, eight cases")
     ha.add_argument("--drive", default="superposed", choices=("superposed", "sequential"))
     ev.add_argument("--stiffness", action="append", default=[], metavar="K1,...,KN",
                     help="a material's stiffness per disk (repeat for more materials)")
@@ -232,8 +235,7 @@ def main(argv=None) -> int:
     if args.command == "half-adder":
         from jaxgran import multifunction
 
-        records = multifunction.half_adder(multifunction.respond(population, scene, drive=args.drive,
-                                                                 **measured_with))
+        records = multifunction.adder(multifunction.respond(population, scene, drive=args.drive, **measured_with))
         print(_json(records) if args.json else _half_adder_table(records))
         return 0
     records = _records(evaluate(population, scene, **measured_with), scene, args.gate)

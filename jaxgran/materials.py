@@ -25,8 +25,9 @@ from jaxgran.scene import Scene
 
 class Materials(NamedTuple):
     """`G` materials: `stiffness [G, N]` (float64, each disk's, in `[Scene.k_soft, Scene.k_stiff]`),
-    `inputs [G, 2]` (int, the disks driven by input bits a and b: any two distinct disks but the output
-    and the sources; None: the scene's `input_disks` for every material) and `mass [G, N]` (float64, each
+    `inputs [G, n]` (int, the disks driven by the `n` input bits, `n = len(Scene.input_disks)`, two by
+    default: any distinct disks but the output and the sources; None: the scene's `input_disks` for
+    every material) and `mass [G, N]` (float64, each
     disk's, at least `Scene.mass`, the lightest the time step is checked for; None: `Scene.mass` for
     every disk).
 
@@ -92,8 +93,8 @@ def _numbers(values, name: str, shape: tuple | None, scene: Scene) -> np.ndarray
 
 
 def _checked(stiffness, inputs, mass, scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Validated float64 stiffness `[G, N]` (from `[G, N]` or `[N]`), int64 ports `[G, 2]` (from
-    `[G, 2]`, `[2]` or None: the scene's) and float64 masses `[G, N]` (None: the scene's `mass`)."""
+    """Validated float64 stiffness `[G, N]` (from `[G, N]` or `[N]`), int64 ports `[G, n]` (from
+    `[G, n]`, `[n]` or None: the scene's) and float64 masses `[G, N]` (None: the scene's `mass`)."""
     k = _numbers(stiffness, "stiffness", None, scene)
     bad = ~(np.isfinite(k) & (k >= scene.k_soft) & (k <= scene.k_stiff))
     if bad.any():
@@ -107,14 +108,16 @@ def _checked(stiffness, inputs, mass, scene: Scene) -> tuple[np.ndarray, np.ndar
     ports = np.asarray(scene.input_disks if inputs is None else inputs)
     if not np.issubdtype(ports.dtype, np.integer):
         raise ValueError(f"inputs must be integer disk indices, got {ports.dtype}")
-    if ports.shape not in ((2,), (len(k), 2)):
-        raise ValueError(f"inputs must have shape [2] or [G, 2] = [{len(k)}, 2], got {ports.shape}")
-    ports = np.array(np.broadcast_to(ports, (len(k), 2)), np.int64)
+    n = len(scene.input_disks)
+    if ports.shape not in ((n,), (len(k), n)):
+        raise ValueError(f"inputs must have shape [{n}] or [G, {n}] = [{len(k)}, {n}] (the scene's {n} inputs), "
+                         f"got {ports.shape}")
+    ports = np.array(np.broadcast_to(ports, (len(k), n)), np.int64)
     reserved = set(scene.source_disks) | {scene.output_disk}
-    for a, b in ports:
-        if a == b or {a, b} & reserved or not (0 <= a < scene.n_disks and 0 <= b < scene.n_disks):
-            raise ValueError(f"inputs must be two distinct disks in [0, {scene.n_disks - 1}], neither the output "
-                             f"({scene.output_disk}) nor a source {scene.source_disks}; got ({a}, {b})")
+    for row in ports:
+        if len(set(row.tolist())) < n or set(row.tolist()) & reserved or not ((0 <= row) & (row < scene.n_disks)).all():
+            raise ValueError(f"inputs must be {n} distinct disks in [0, {scene.n_disks - 1}], neither the output "
+                             f"({scene.output_disk}) nor a source {scene.source_disks}; got {tuple(row.tolist())}")
     return k, ports, m
 
 

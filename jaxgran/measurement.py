@@ -2,10 +2,11 @@
 
 Input case `"ab"` drives a material's first input disk (`Scene.input_disks[0]` by default) when
 `a == 1` and its second when `b == 1` (`amplitude * sin(w t)` along the drive axis); an undriven input
-is clamped at rest. `CASES` lists the four cases. Without source disks case `"00"` drives nothing, so
-the material rests at its FIRE minimum, its output is 0, and it is never simulated: gains are measured
-on `DRIVEN` (01, 10, 11), in that order. With source disks (GECCO 2023), which are driven in every
-case, all four cases are measured (`measured_cases`).
+is clamped at rest. `CASES` lists the four cases of two inputs; a scene of `n` inputs has the `2^n`
+cases `cases(n)` (`"abc"` for three, in binary order). Without source disks the all-zero case drives
+nothing, so the material rests at its relaxed state, its output is 0, and it is never simulated: gains
+are measured on the driven cases (`DRIVEN`: 01, 10, 11, in that order, for two inputs). With source
+disks (GECCO 2023), which are driven in every case, all cases are measured (`measured_cases`).
 
 An output is the spectrum of the output disk's displacement along the drive axis (`Scene.drive_axis`:
 x by default, as in the paper) at a drive frequency `w`: `|DFT|/window` of the recorded window,
@@ -41,7 +42,12 @@ from jaxgran.scene import Scene
 
 Array = jax.Array
 
-CASES = ("00", "01", "10", "11")
+def cases(n: int = 2) -> tuple:
+    """The `2^n` input cases of `n` inputs, in binary order: `cases(2) == ("00", "01", "10", "11")`."""
+    return tuple(format(i, f"0{n}b") for i in range(2 ** n))
+
+
+CASES = cases(2)
 DRIVEN = CASES[1:]
 DRIVES = ("superposed", "sequential")
 
@@ -55,6 +61,9 @@ TRUTH_TABLES = {
     "A_NOT_B": {"00": 0, "01": 0, "10": 1, "11": 0},  # a AND NOT b (inhibition): only input a driven
     "B_NOT_A": {"00": 0, "01": 1, "10": 0, "11": 0},
 }
+# gates of n >= 3 inputs, by name and arity ("XOR3": the full adder's sum, "MAJ3": its carry)
+NARY = {"AND": lambda bits: int(all(bits)), "OR": lambda bits: int(any(bits)),
+        "XOR": lambda bits: sum(bits) % 2, "MAJ": lambda bits: int(2 * sum(bits) > len(bits))}
 
 
 def array_module(*arrays):
@@ -64,29 +73,52 @@ def array_module(*arrays):
 
 
 # ---- truth tables --------------------------------------------------------------------------------
+def _named(gate: str) -> dict | None:
+    """The table of a gate name: two inputs (`TRUTH_TABLES`), or `NARY` with an arity >= 3 (`"XOR3"`)."""
+    name = gate.upper()
+    if name in TRUTH_TABLES:
+        return TRUTH_TABLES[name]
+    base, arity = name.rstrip("0123456789"), name[len(name.rstrip("0123456789")):]
+    if base in NARY and arity and int(arity) >= 3:
+        return {c: NARY[base]([int(b) for b in c]) for c in cases(int(arity))}
+    return None
+
+
 def truth_table(gate) -> dict:
-    """A truth table from a gate name (`TRUTH_TABLES`) or a dict `{"00": 0|1, "01": ..., ...}`."""
-    table = TRUTH_TABLES.get(gate.upper()) if isinstance(gate, str) else gate
+    """A truth table from a gate name (`TRUTH_TABLES`, or an n-input `NARY` name such as `"XOR3"`,
+    `"MAJ3"`) or a dict `{"00": 0|1, "01": ..., ...}` over every case of its inputs (`cases(n)`)."""
+    table = _named(gate) if isinstance(gate, str) else gate
     if table is None:
-        raise ValueError(f"gate must be one of {sorted(TRUTH_TABLES)} or a truth table, got {gate!r}")
-    if set(table) != set(CASES) or any(v not in (0, 1) for v in table.values()):
-        raise ValueError(f"a truth table maps each of {CASES} to 0 or 1, got {table!r}")
+        raise ValueError(f"gate must be one of {sorted(TRUTH_TABLES)}, an n-input gate "
+                         f"{'/'.join(NARY)} with n >= 3 (e.g. XOR3, MAJ3) or a truth table, got {gate!r}")
+    n = len(next(iter(table), ""))
+    if not n or set(table) != set(cases(n)) or any(v not in (0, 1) for v in table.values()):
+        raise ValueError(f"a truth table maps each case of its n inputs ({CASES} for two) to 0 or 1, got {table!r}")
     return table
 
 
+def arity(gate) -> int:
+    """The number of inputs of a gate (`truth_table`)."""
+    return len(next(iter(truth_table(gate))))
+
+
 def _high(gate, cases) -> np.ndarray:
-    """Which of `cases` must read 1; refuses a gate that reads the same bit in all of them."""
+    """Which of `cases` must read 1; refuses a gate that reads the same bit in all of them, or whose
+    inputs are not the cases'."""
     table = truth_table(gate)
+    if set(cases) - set(table):
+        raise ValueError(f"gate {gate!r} has {arity(gate)} inputs; the cases {cases} are of {len(cases[0])}")
     high = np.array([table[c] == 1 for c in cases])
     if high.all() or not high.any():
         raise ValueError(f"gate {gate!r} reads the same bit in every case of {cases}; a ratio of its "
-                         "1-outputs to its 0-outputs needs both (case '00' is never driven)")
+                         "1-outputs to its 0-outputs needs both (the all-zero case is never driven)")
     return high
 
 
 def gateness(gains: Array, gate) -> Array:
-    """How well gains `[..., 3]` (cases `DRIVEN`) realise `gate`: mean(1-cases) / mean(0-cases)."""
-    high = _high(gate, DRIVEN)
+    """How well gains `[..., 2^n - 1]` (the driven cases of the gate's `n` inputs, `DRIVEN` for two)
+    realise `gate`: mean(1-cases) / mean(0-cases)."""
+    high = _high(gate, cases(arity(gate))[1:])
     xp = array_module(gains)
     mean = lambda m: xp.sum(xp.where(m, gains, 0.0), axis=-1) / np.sum(m)
     return mean(high) / mean(~high)
@@ -103,16 +135,17 @@ def xorness(gains: Array) -> Array:
 
 
 def contrast(outputs: np.ndarray, gate) -> np.ndarray:
-    """min(outputs that must read 1) / max(outputs that must read 0), outputs `[..., 4]` (cases `CASES`)."""
-    high = _high(gate, CASES)
+    """min(outputs that must read 1) / max(outputs that must read 0), outputs `[..., 2^n]` (every case
+    of the gate's `n` inputs, `cases(n)`; `CASES` for two)."""
+    high = _high(gate, cases(arity(gate)))
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.min(outputs[..., high], axis=-1) / np.max(outputs[..., ~high], axis=-1)
 
 
 def worst_contrast(replica_outputs: np.ndarray, gate) -> np.ndarray:
-    """The contrast that separates every replica, `[..., R, 4] -> [...]`: the smallest 1-output of any
+    """The contrast that separates every replica, `[..., R, 2^n] -> [...]`: the smallest 1-output of any
     replica over the largest 0-output of any replica (never above `contrast` of the replica means)."""
-    high = _high(gate, CASES)
+    high = _high(gate, cases(arity(gate)))
     return contrast(np.where(high, replica_outputs.min(-2), replica_outputs.max(-2)), gate)
 
 
@@ -130,7 +163,7 @@ def gate_errors(gains: Array, gate, decimals: int | None = 2) -> GateErrors:
     the truth table's 0 or 1, then the mean (their "NAND-ness") and the worst over the cases (their
     objective, per frequency)."""
     xp = array_module(gains)
-    target = np.array([truth_table(gate)[c] for c in CASES], float)
+    target = np.array([truth_table(gate)[c] for c in cases(arity(gate))], float)
     error = xp.abs((gains if decimals is None else xp.round(gains, decimals)) - target)
     return GateErrors(error.mean(-1), error.max(-1))
 
@@ -190,7 +223,7 @@ def input_magnitude(scene: Scene, w: float, amplitude: float | None = None) -> f
 
 class DrivePlan(NamedTuple):
     """One entry per driven run: tones `w [T, F]`, the amplitudes of its driven disks `amplitudes
-    [T, 2 + S]` (the two inputs, then the scene's `S` sources), the DFT bin below each tone `bin0 [T, F]`
+    [T, n + S]` (the `n` inputs, then the scene's `S` sources), the DFT bin below each tone `bin0 [T, F]`
     and the fraction of the way to the next `fraction [T, F]`."""
 
     w: np.ndarray
@@ -200,8 +233,10 @@ class DrivePlan(NamedTuple):
 
 
 def measured_cases(scene: Scene) -> tuple:
-    """The input cases a scene's gains are measured on: `DRIVEN`, or all of `CASES` with source disks."""
-    return CASES if scene.source_disks else DRIVEN
+    """The input cases a scene's gains are measured on: the driven ones (`DRIVEN` for two inputs), or
+    all of `cases(n)` with source disks."""
+    every = cases(len(scene.input_disks))
+    return every if scene.source_disks else every[1:]
 
 
 def drive_plan(scene: Scene, drive: str = "sequential", cases=None) -> DrivePlan:
@@ -304,16 +339,16 @@ def replica_summary(values: np.ndarray, axis: int, floor: float) -> ReplicaSumma
 
 
 def gateness_sem(replica_gains: np.ndarray, gate) -> np.ndarray:
-    """Standard error of `gateness` of the replica-mean gains, `[..., R, 3] -> [...]` (NaN for R = 1).
+    """Standard error of `gateness` of the replica-mean gains, `[..., R, 2^n - 1] -> [...]` (NaN for R = 1).
 
     Delta method: with `f(m)` the gate-ness of the mean gains `m` and `C` the sample covariance of the
-    three cases over the replicas (the cases of one replica share its jitter, so they are paired),
+    driven cases over the replicas (the cases of one replica share its jitter, so they are paired),
     `sem^2 = grad f(m)^T C grad f(m) / R`.
     """
     r = replica_gains.shape[-2]
     if r == 1:
         return np.full(replica_gains.shape[:-2], np.nan)
-    high = _high(gate, DRIVEN)
+    high = _high(gate, cases(arity(gate))[1:])
     m = replica_gains.mean(-2)
     hi = np.sum(np.where(high, m, 0), -1) / high.sum()
     lo = np.sum(np.where(~high, m, 0), -1) / (~high).sum()

@@ -8,8 +8,9 @@ Inputs, outputs and contrasts are those of `jaxgran.measurement`. Two drives:
 - `"sequential"`: each tone driven alone, from the relaxed state, one run per (tone, case); the
   authors' plots drove w1, a rest, then w2, which is this up to the transient left by the first segment.
 
-Without source disks case `"00"` drives nothing: the material rests at its FIRE minimum and its output
-is 0, so it is not simulated (`tests/test_multifunction.py` simulates it and checks); with sources
+A scene of `n` inputs has the `2^n` cases `measurement.cases(n)` (two inputs: 00, 01, 10, 11; three:
+a full adder's eight). Without source disks the all-zero case drives nothing: the material rests at its
+relaxed state and its output is 0, so it is not simulated (`tests/test_multifunction.py` simulates it and checks); with sources
 (GECCO 2023) it is run like the others. Every driven case is run `R` times
 (replicas, `measurement.jitter`); outputs are replica means, and `measurement.worst_contrast` is the
 contrast that separates every replica.
@@ -22,13 +23,14 @@ from typing import NamedTuple
 import numpy as np
 
 from jaxgran import evaluation, materials, measurement, physics, spectra
-from jaxgran.measurement import CASES
+from jaxgran.measurement import cases
 from jaxgran.scene import Scene
 
 
 class Response(NamedTuple):
-    """Outputs of `G` materials at `F` tones, `R` replicas: `replica_outputs [G, R, F, 4]` (cases
-    `CASES`), their mean `outputs` and sample std `outputs_std [G, F, 4]` (NaN for one replica);
+    """Outputs of `G` materials at `F` tones, `R` replicas: `replica_outputs [G, R, F, 2^n]` (every case
+    of the scene's `n` inputs, `measurement.cases(n)`: `CASES` for two), their mean `outputs` and sample
+    std `outputs_std [G, F, 2^n]` (NaN for one replica);
     `genomes` (int8 bits, or None unless every material is a binary genome at the scene's ports) and
     `materials`; per material `converged` (FIRE), `finite` (every run), `retried` (some run re-run over
     a wider table, `evaluation.wider_tables`), `valid` (converged to a stable minimum, every run finite
@@ -75,7 +77,7 @@ def respond(genomes, scene: Scene | None = None, frequencies=None, drive: str = 
     measured = out.swapaxes(2, 3) if drive == "superposed" else out.reshape(g, replicas, f, c)
     if scene.source_disks:
         per_case = measured
-    else:  # case 00 reads 0
+    else:  # the all-zero case reads 0
         per_case = np.concatenate([np.zeros(measured.shape[:-1] + (1,)), measured], axis=-1)
     stats = measurement.replica_summary(per_case, 1, measurement.chaos_floor(scene, jitter))
     finite = runs.finite.all(-1)
@@ -86,17 +88,25 @@ def respond(genomes, scene: Scene | None = None, frequencies=None, drive: str = 
                     relaxed.converged, finite, runs.retried.any(-1), valid)
 
 
-def half_adder(response: Response) -> list[dict]:
-    """The half adder read from a two-tone response: carry (AND) at the first tone, sum (XOR) at the
-    second. One record per genome: `{"genome", "frequencies", "drive", "replicas", "carry": {case:
-    mean output}, "sum": {...}, "carry_std", "sum_std", "carry_contrast", "sum_contrast" (of the
+ADDERS = {2: ("AND", "XOR"), 3: ("MAJ3", "XOR3")}  # inputs -> (carry, sum): the half and the full adder
+
+
+def adder(response: Response) -> list[dict]:
+    """The adder read from a two-tone response: carry at the first tone, sum at the second; of two
+    inputs the half adder (carry AND, sum XOR), of three the full adder (carry MAJ3, the majority; sum
+    XOR3, the parity). One record per genome: `{"genome", "frequencies", "drive", "replicas", "carry":
+    {case: mean output}, "sum": {...}, "carry_std", "sum_std", "carry_contrast", "sum_contrast" (of the
     means), "carry_contrast_worst", "sum_contrast_worst" (separating every replica), "valid"}`."""
     if len(response.frequencies) != 2:
-        raise ValueError(f"a half adder reads two tones (carry, sum), got frequencies {response.frequencies}")
+        raise ValueError(f"an adder reads two tones (carry, sum), got frequencies {response.frequencies}")
+    n = int(np.log2(response.outputs.shape[-1]))
+    if n not in ADDERS:
+        raise ValueError(f"an adder has 2 inputs (half adder) or 3 (full adder), the scene has {n}")
+    carry, total = ADDERS[n]
     records = []
     for i, genome in enumerate(response.genomes):
         out, std, reps = response.outputs[i], response.outputs_std[i], response.replica_outputs[i]
-        by_case = lambda v: dict(zip(CASES, map(float, v)))
+        by_case = lambda v: dict(zip(cases(n), map(float, v)))
         records.append({
             "genome": "".join(map(str, genome)),
             "frequencies": {"carry": float(response.frequencies[0]), "sum": float(response.frequencies[1])},
@@ -106,10 +116,10 @@ def half_adder(response: Response) -> list[dict]:
             "sum": by_case(out[1]),
             "carry_std": by_case(std[0]),
             "sum_std": by_case(std[1]),
-            "carry_contrast": float(measurement.contrast(out[0], "AND")),
-            "sum_contrast": float(measurement.contrast(out[1], "XOR")),
-            "carry_contrast_worst": float(measurement.worst_contrast(reps[:, 0], "AND")),
-            "sum_contrast_worst": float(measurement.worst_contrast(reps[:, 1], "XOR")),
+            "carry_contrast": float(measurement.contrast(out[0], carry)),
+            "sum_contrast": float(measurement.contrast(out[1], total)),
+            "carry_contrast_worst": float(measurement.worst_contrast(reps[:, 0], carry)),
+            "sum_contrast_worst": float(measurement.worst_contrast(reps[:, 1], total)),
             "valid": bool(response.valid[i]),
         })
     return records
@@ -117,10 +127,11 @@ def half_adder(response: Response) -> list[dict]:
 
 def traces(genome, scene: Scene | None = None, frequencies=None, drive: str = "superposed"):
     """The output disk's displacement from rest along the drive axis over the recorded window, for one
-    material (`Materials` of one, or a binary genome), all four cases simulated (00 included), all pairs
-    computed, no jitter. Returns `[T, 4, window]`: `T = 1` superposed, one per tone sequential."""
+    material (`Materials` of one, or a binary genome), every case simulated (the all-zero one included), all pairs
+    computed, no jitter. Returns `[T, 2^n, window]`: `T = 1` superposed, one per tone sequential."""
     scene = _scene_with(Scene() if scene is None else scene, frequencies)
-    plan = measurement.drive_plan(scene, drive, CASES)
+    every = cases(len(scene.input_disks))
+    plan = measurement.drive_plan(scene, drive, every)
     m = materials.validate(genome, scene)
     relaxed, _ = evaluation.relax(m, scene)
     n_runs = len(plan.w)
@@ -132,4 +143,4 @@ def traces(genome, scene: Scene | None = None, frequencies=None, drive: str = "s
     out = physics.drive_fn(scene.replace(candidate_shells=None), record=True)(
         r0, k, *physics.batch_last((plan.w, plan.amplitudes, plan.bin0)), ports=ports, mass=mass)
     record = np.asarray(out.record) - relaxed.position[0][scene.output_disk, scene.axis]  # [window, R]
-    return physics.batch_first(record).reshape(-1, len(CASES), scene.window)
+    return physics.batch_first(record).reshape(-1, len(every), scene.window)

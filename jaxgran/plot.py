@@ -5,7 +5,7 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
-from jaxgran import contacts
+from jaxgran import contacts, measurement
 from jaxgran.scene import Scene
 
 
@@ -214,7 +214,7 @@ def design(genome: str, scene: Scene, path) -> dict:
     ax.set_ylabel("eigenfrequency ω")
     ax.legend(fontsize=8)
     ax.set_title("vibrational spectrum at the relaxed state", fontsize=9)
-    for c, case in enumerate(multifunction.CASES):
+    for c, case in enumerate(measurement.CASES):
         for f, (gate, color) in enumerate((("AND", "C0"), ("XOR", "C1"))):
             _response_axes(fig.add_subplot(grid[c + 1, 2 * f]), fig.add_subplot(grid[c + 1, 2 * f + 1]),
                            tr[f, c], scene, (tones[f],), color, f"{gate} at w={tones[f]:g}, case {case}")
@@ -223,25 +223,29 @@ def design(genome: str, scene: Scene, path) -> dict:
     return {"genome": genome, "andness": float(result.andness[0]), "xorness": float(result.xorness[0])}
 
 
-def half_adder(genome: str, scene: Scene, path=None, drive: str = "superposed") -> dict:
-    """Fig. 6: the half adder, carry (AND) at w1 and sum (XOR) at w2. `drive="superposed"` (the paper's
+def adder(genome: str, scene: Scene, path=None, drive: str = "superposed") -> dict:
+    """Fig. 6: the half adder, carry (AND) at w1 and sum (XOR) at w2; of a scene of three inputs, the
+    full adder (carry MAJ3, sum XOR3, `multifunction.adder`). `drive="superposed"` (the paper's
     description): each active input carries w1 + w2 in one run. `"sequential"` (the authors' plots): w1
     alone, then w2 alone, each from the relaxed state, drawn one after the other.
 
-    Top: the material and the input signal. Below, for each of the four input cases: the output's time
-    series and its spectrum, with the carry and sum readings marked. Written to `path` (a file name or a
-    binary file), or with no `path` left open, so that a notebook shows it inline. Returns the report.
+    Top: the material and the input signal. Below, for each input case: the output's time series and its
+    spectrum, with the carry and sum readings marked. Written to `path` (a file name or a binary file),
+    or with no `path` left open, so that a notebook shows it inline. Returns the report.
     """
     from jaxgran import multifunction
 
     w1, w2 = scene.frequencies
-    report = multifunction.half_adder(multifunction.respond(genome, scene, drive=drive))[0]
-    tr = multifunction.traces(genome, scene, drive=drive)  # [1 or 2 tones, 4, window]
-    fig = plt.figure(figsize=(11, 11), constrained_layout=True)
-    grid = fig.add_gridspec(5, 2)
+    report = multifunction.adder(multifunction.respond(genome, scene, drive=drive))[0]
+    tr = multifunction.traces(genome, scene, drive=drive)  # [1 or 2 tones, 2^n, window]
+    every = measurement.cases(len(scene.input_disks))
+    carry, total = (measurement.truth_table(g) for g in multifunction.ADDERS[len(scene.input_disks)])
+    names = multifunction.ADDERS[len(scene.input_disks)]
+    fig = plt.figure(figsize=(11, 2.2 * (1 + len(every))), constrained_layout=True)
+    grid = fig.add_gridspec(1 + len(every), 2)
     draw_material(fig.add_subplot(grid[0, 0]), genome, scene,
-                  f"{genome}, {drive} drive\ncarry contrast {report['carry_contrast']:.2f} (AND at w={w1:g}), "
-                  f"sum contrast {report['sum_contrast']:.2f} (XOR at w={w2:g})")
+                  f"{genome}, {drive} drive\ncarry contrast {report['carry_contrast']:.2f} ({names[0]} at w={w1:g}), "
+                  f"sum contrast {report['sum_contrast']:.2f} ({names[1]} at w={w2:g})")
     ax = fig.add_subplot(grid[0, 1])
     t = np.arange(0, 400) * scene.time_step
     if drive == "superposed":
@@ -254,12 +258,12 @@ def half_adder(genome: str, scene: Scene, path=None, drive: str = "superposed") 
                      fontsize=9)
     ax.set_xlabel("time (simulation units)")
     ax.set_ylabel("active input x - rest")
-    for c, case in enumerate(multifunction.CASES):
+    for c, case in enumerate(every):
         ax_t, ax_f = fig.add_subplot(grid[c + 1, 0]), fig.add_subplot(grid[c + 1, 1])
         for f, color in zip(range(len(tr)), ("C2",) if len(tr) == 1 else ("C0", "C1")):
             _response_axes(ax_t, ax_f, tr[f, c], scene, (w1, w2), color, f"case {case}",
                            shift=f * scene.window * scene.time_step)
-        truth = f"C={int(case == '11')} S={int(case in ('01', '10'))}"
+        truth = f"C={carry[case]} S={total[case]}"
         ax_f.set_title(f"case {case} (should read {truth}): carry {1e3 * report['carry'][case]:.3f}e-3, "
                        f"sum {1e3 * report['sum'][case]:.3f}e-3", fontsize=9)
     if path is not None:

@@ -51,7 +51,7 @@ class Scene:
     Driven runs: velocity Verlet with time step `dt` (default `D/40`) for `steps` steps, `a = F/m`, linear
     drag `drag` (force `-drag*v`), each disk tethered to its rest position by an on-site spring of
     force `-tether*u/(D/2)^2` at displacement `u` (`tether=0`: none, the 2022 paper; 1: the
-    EvoApplications mass model, their `Force_FixedPos_YFixed_calc`), inputs `input_disks` (the default ports: a material may bring its own) driven as
+    EvoApplications mass model, their `Force_FixedPos_YFixed_calc`), inputs `input_disks` (two or more: the default ports; a material may bring its own) driven as
     `amplitude*sin(w*t)` along `drive_axis` for each `w` in `frequencies` (angular frequencies; one
     amplitude per frequency in `tone_amplitudes`, when given), the `source_disks` driven alike in every
     case (case 00 included), every driven disk held at rest when off and in the other axis; the output
@@ -465,8 +465,8 @@ def _validate(s: Scene):
         raise ValueError("Scene.gain_reference must be 'driven' with source_disks: case 00 drives no input, so "
                          f"a gain referred to the inputs divides by 0 (source_disks {s.source_disks})")
     disks = s.input_disks + s.source_disks + (s.output_disk,)
-    if len(s.input_disks) != 2 or len(set(disks)) != len(disks):
-        raise ValueError(f"Scene.input_disks must be two distinct disks, other than output_disk and the "
+    if len(s.input_disks) < 2 or len(set(disks)) != len(disks):
+        raise ValueError(f"Scene.input_disks must be two or more distinct disks, other than output_disk and the "
                          f"source_disks; got inputs {s.input_disks}, sources {s.source_disks}, output {s.output_disk}")
     for i in disks:
         if not isinstance(i, int) or not 0 <= i < s.n_disks:

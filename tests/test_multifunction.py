@@ -85,7 +85,7 @@ def test_bad_input(short):
     with pytest.raises(ValueError, match="frequencies"):
         multifunction.respond("0" * 30, short, frequencies=(7.0, 1e4))
     with pytest.raises(ValueError, match="two tones"):
-        multifunction.half_adder(multifunction.respond("0" * 30, short, frequencies=(7.0,)))
+        multifunction.adder(multifunction.respond("0" * 30, short, frequencies=(7.0,)))
     with pytest.raises(ValueError, match="case 00"):
         Objective(("AND", "OR"), "contrast")
     with pytest.raises(ValueError, match="frequencies"):
@@ -120,3 +120,49 @@ def test_half_adder_cli():
                                                                                   record["carry"]["10"]))
     bad = subprocess.run(cmd[:5] + ["--set", "frequencies=7"], capture_output=True, text=True, timeout=600)
     assert bad.returncode == 2 and "two frequencies" in bad.stderr and not bad.stdout
+
+
+# ---- more than two inputs: the full adder's scenes ------------------------------------------------
+def test_three_input_truth_tables_are_the_full_adders():
+    """Of three bits, XOR3 is the full adder's sum and MAJ3 its carry: `a + b + c == 2*carry + sum`."""
+    assert measurement.cases(3) == ("000", "001", "010", "011", "100", "101", "110", "111")
+    for case in measurement.cases(3):
+        total = sum(int(b) for b in case)
+        assert total == 2 * measurement.truth_table("MAJ3")[case] + measurement.truth_table("XOR3")[case]
+    with pytest.raises(ValueError, match="gate must be one of"):
+        measurement.truth_table("XOR1")
+
+
+def test_three_inputs_drive_the_right_disks(random_genomes):
+    """A scene of three inputs: each case drives its inputs and holds the others at rest, as the NumPy
+    transcription of the driven run does (`numpy_driven_run`, the same amplitudes), to 1e-13."""
+    from numpy_reference import numpy_driven_run
+
+    scene = jaxgran.physical(input_disks=(1, 3, 5), steps=400, record_start=0, frequencies=(10.0, 10.0))
+    genome = random_genomes[0]
+    traces = multifunction.traces(genome, scene, drive="sequential")  # [2, 8, 400]
+    r0 = jaxgran.evaluation.relax(genome, scene)[0].position[0]
+    for c, case in ((5, "101"), (3, "011")):
+        amps = np.array([scene.amplitude * int(b) for b in case])
+        record = numpy_driven_run(r0, genome, scene, 10.0, amps, 400) - r0[scene.output_disk, 0]
+        np.testing.assert_allclose(traces[0, c], record, atol=1e-13)
+
+
+def test_full_adder_reading(short, random_genomes):
+    scene = short.replace(input_disks=(1, 3, 5))
+    response = multifunction.respond(random_genomes[:2], scene, replicas=2)
+    assert response.outputs.shape == (2, 2, 8) and (response.outputs[:, :, 0] == 0).all()
+    record = multifunction.adder(response)[0]
+    out = response.outputs[0]
+    parity = np.array([sum(map(int, c)) % 2 for c in measurement.cases(3)], bool)
+    np.testing.assert_allclose(record["sum_contrast"], out[1, parity].min() / out[1, ~parity].max())
+    majority = np.array([sum(map(int, c)) >= 2 for c in measurement.cases(3)], bool)
+    np.testing.assert_allclose(record["carry_contrast"], out[0, majority].min() / out[0, ~majority].max())
+    f = Objective(("XOR3", "MAJ3"), "contrast")(random_genomes[:2], scene.replace(frequencies=(10.0, 7.0)), 2)
+    assert f.shape == (2, 2)
+    with pytest.raises(ValueError, match="gate 'AND' has 2 inputs, the scene 3"):
+        Objective(("AND", "XOR"), "contrast").check(scene)
+    with pytest.raises(ValueError, match=r"inputs must have shape \[3\] or \[G, 3\]"):
+        jaxgran.evaluate(jaxgran.Materials(np.ones((1, 30)), np.array([1, 3])), scene)
+    with pytest.raises(ValueError, match="two or more distinct disks"):
+        jaxgran.physical(input_disks=(2,))

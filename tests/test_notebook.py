@@ -89,7 +89,7 @@ def test_quickstart_search_and_half_adder_outputs(executed):
     # figures, all inline: response/spectrum, the search, and Fig. 6; nothing written where it runs
     inline = [o for c in code for o in c.outputs if "image/png" in o.get("data", {})]
     assert len(inline) >= 3, [o.get("output_type") for c in code for o in c.outputs]
-    half_adder = next(o for o in code[[i for i, c in enumerate(code) if "plot.half_adder" in c.source][0]].outputs
+    half_adder = next(o for o in code[[i for i, c in enumerate(code) if "plot.adder" in c.source][0]].outputs
                       if "image/png" in o.get("data", {}))
     image = matplotlib.image.imread(io.BytesIO(base64.b64decode(half_adder["data"]["image/png"])))
     assert image.ndim == 3 and min(image.shape[:2]) > 200 and image.std() > 0.01, image.shape

@@ -1,4 +1,5 @@
-"""What a search maximises: one logic function per drive frequency, measured one of two ways.
+"""What a search maximises: one logic function per drive frequency (of the scene's inputs: two, or
+more, e.g. the full adder's `("XOR3", "MAJ3")`), measured one of three ways.
 
 - `measure="gain"` (the paper): each tone driven alone, one run per (tone, driven case), and the
   gain-ratio `measurement.gateness` of the function at its tone. `("AND", "XOR")` at `(7, 10)` are exactly the
@@ -54,20 +55,26 @@ class Objective:
             raise ValueError("functions must name at least one gate")
         for gate in self.functions:  # unknown gates and gates this measure cannot tell apart are refused
             if self.measure == "gain":
-                measurement.gateness(np.ones(3), gate)
+                measurement.gateness(np.ones(2 ** measurement.arity(gate) - 1), gate)
                 continue
             if self.measure == "error":
                 measurement.truth_table(gate)
                 continue
             table = measurement.truth_table(gate)
-            if table["00"] == 1 or all(table[c] == 1 for c in measurement.DRIVEN):
-                raise ValueError(f"gate {gate!r} has no contrast to search for: case 00 drives nothing and "
-                                 "always reads 0, so a gate needing 1 there, or 0 only there, is fixed by it")
+            zero, *driven = measurement.cases(measurement.arity(gate))
+            if table[zero] == 1 or all(table[c] == 1 for c in driven):
+                raise ValueError(f"gate {gate!r} has no contrast to search for: the all-zero case (case 00 of two "
+                                 "inputs) drives nothing and always reads 0, so a gate needing 1 there, or 0 "
+                                 "only there, is fixed by it")
 
     def check(self, scene: Scene) -> None:
         if len(self.functions) != len(scene.frequencies):
             raise ValueError(f"functions {list(self.functions)} need one Scene.frequencies entry each, "
                              f"got frequencies {scene.frequencies}")
+        for gate in self.functions:
+            if measurement.arity(gate) != len(scene.input_disks):
+                raise ValueError(f"gate {gate!r} has {measurement.arity(gate)} inputs, the scene "
+                                 f"{len(scene.input_disks)} (Scene.input_disks {scene.input_disks})")
         if self.measure == "contrast":  # superposed tones: one amplitude for all, refused before any run
             measurement.drive_plan(scene, "superposed")
         if self.measure == "error" and not scene.source_disks:

@@ -96,8 +96,8 @@ def _design(out: pathlib.Path, config: dict, front_path: pathlib.Path) -> dict:
         for drive in ("superposed", "sequential"):
             response = multifunction.respond(genome, scene, drive=drive, replicas=config["half_adder_replicas"],
                                              seed=config["seed"], first_replica=1)
-            summary[f"half_adder_{drive}"] = multifunction.half_adder(response)[0]
-            folder.write(f"half_adder_{drive}.png", lambda file: plot.half_adder(genome, scene, file, drive=drive))
+            summary[f"half_adder_{drive}"] = multifunction.adder(response)[0]
+            folder.write(f"half_adder_{drive}.png", lambda file: plot.adder(genome, scene, file, drive=drive))
         run_folder.write_json(out / "summary.json", summary)
         return summary
 

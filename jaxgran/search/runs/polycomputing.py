@@ -160,6 +160,9 @@ def scene_of(config: dict) -> Scene:
     if not scene.source_disks:
         raise ValueError(f"polycomputing measures all four cases: the scene needs source disks, preset "
                          f"{config['preset']!r} has none")
+    if len(scene.input_disks) != 2:
+        raise ValueError(f"the authors' genome evolves two input ports: the scene needs two input_disks, got "
+                         f"{scene.input_disks}")
     check_stiffness_range(scene)
     return scene
 
