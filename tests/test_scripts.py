@@ -38,6 +38,8 @@ TINY = {
     "experiments/extract_gecco2023_bests.py": ["--help"],  # the authors' repository
     "experiments/judge_mass_model.py": ["--help"],  # the authors' code
     "experiments/judge_with_authors.py": ["--help"],  # the authors' code
+    "experiments/half_adder_arms.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",
+                                       "--out", "{tmp}/arms", *SHORT],
     "experiments/plot_design.py": ["--genome", GENOME, "--out", "{tmp}/figures", *SHORT],
     "experiments/reproduce_paper.py": ["--help"],  # tests/test_paper.py runs it, at its tiny size, in process
     "experiments/run_evoapps2022.py": ["--runs", "2", "--population", "4", "--generations", "2", "--confirm", "2",

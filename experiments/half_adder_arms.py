@@ -1,0 +1,108 @@
+"""The paper's conclusions tested at an equal budget: the half-adder search three ways (docs/search.md,
+"Beyond the paper").
+
+    python experiments/half_adder_arms.py [--out runs/half-adder-arms] [--arms a b c] [--runs 5]
+                                          [--population 50] [--generations 250] [--confirm 32]
+
+The half-adder search (NSGA-II on the worst-replica carry and sum contrasts under the superposed drive,
+`--functions AND XOR --measure contrast`, physical model), the same seeds and sizes in every arm:
+- (a) the paper's 5 x 6 sheet at w = 7 and 10;
+- (b) the 5 x 6 sheet at two frequencies farther apart in the spectrum: its quartiles, the 25th and
+  75th percentiles of the eigenfrequencies of 64 random materials (`default_rng(0)`), rounded to 0.5,
+  so that half of a random sheet's modes lie between them (w = 13.5 and 41.5; 7 and 10 are its 3rd and
+  11th percentiles). The paper's conclusion: "frequencies that are further away from each other in the
+  spectrum";
+- (c) a 10 x 12 sheet (ports by the paper's rule, `scene.sheet`) at w = 7 and 10 ("more particles ...
+  more freedom in designing the material").
+Each arm is a run folder `--out/<arm>` (`jaxgran.search.runs.experiment`: resumable, settings
+refused if changed); every final-front material is confirmed with `--confirm` fresh replicas. Writes
+`--out/arms.json`: per arm its scene, wall time, replica-runs and the 5 distinct front materials with
+the largest confirmed min(carry, sum) worst-replica contrast.
+"""
+
+import argparse
+import pathlib
+import sys
+
+import jaxgran
+
+jaxgran.configure()
+import numpy as np  # noqa: E402
+
+from jaxgran import evaluation  # noqa: E402
+from jaxgran.scene import sheet_fields  # noqa: E402
+from jaxgran.search.runs import experiment, run_folder  # noqa: E402
+
+ARMS = ("a", "b", "c")
+
+
+def spread_frequencies(samples: int = 64, seed: int = 0) -> tuple[float, float]:
+    """Arm (b)'s tones: the 25th and 75th percentiles of the eigenfrequencies (above the spectrum cutoff)
+    of `samples` random materials of the paper's sheet, rounded to 0.5."""
+    scene = jaxgran.physical()
+    genomes = np.random.default_rng(seed).integers(0, 2, (samples, scene.n_disks))
+    _, freqs = evaluation.relax(genomes, scene)
+    modes = freqs[freqs > scene.spectrum_cutoff]
+    return tuple(float(np.round(2 * np.percentile(modes, q)) / 2) for q in (25, 75))
+
+
+def arm_scene(arm: str) -> dict:
+    """The Scene field changes of an arm (to the physical preset)."""
+    if arm == "a":
+        return {}
+    if arm == "b":
+        return {"frequencies": list(spread_frequencies())}
+    fields = sheet_fields(10, 12)
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in fields.items()}
+
+
+def top(front: list, count: int = 5) -> list:
+    """The `count` distinct front materials with the largest confirmed min(carry, sum) contrast."""
+    best = lambda p: min(p["confirmed"]["and_contrast"] or 0, p["confirmed"]["xor_contrast"] or 0)
+    distinct = {p["genome"]: p for p in front}.values()
+    return [{"genome": p["genome"], "run": p["run"], "carry_search": p["and_contrast"], "sum_search": p["xor_contrast"],
+             "carry_worst": p["confirmed"]["and_contrast"], "sum_worst": p["confirmed"]["xor_contrast"],
+             "valid": p["confirmed"]["valid"], "chaotic": p["confirmed"]["chaotic"]}
+            for p in sorted(distinct, key=lambda p: -best(p))[:count]]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/half-adder-arms"))
+    parser.add_argument("--arms", nargs="+", default=list(ARMS), choices=ARMS)
+    parser.add_argument("--runs", type=int, default=5)
+    parser.add_argument("--population", type=int, default=50)
+    parser.add_argument("--generations", type=int, default=250)
+    parser.add_argument("--confirm", type=int, default=32)
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        help="a Scene change for every arm (e.g. a shorter record for a smoke test)")
+    args = parser.parse_args()
+    result = {}
+    try:
+        common = jaxgran.scene.parse_assignments(jaxgran.physical(), args.set)
+        for arm in args.arms:
+            changes = {**{k: list(v) if isinstance(v, tuple) else v for k, v in common.items()}, **arm_scene(arm)}
+            config = experiment.default_config(preset="physical", seed=0, functions=["AND", "XOR"], measure="contrast",
+                                               runs=args.runs, population=args.population,
+                                               generations=args.generations, confirm=args.confirm, scene=changes)
+            summary = experiment.run(args.out / arm, config)
+            scene = experiment.scene(config)
+            result[arm] = {"scene": {"rows": scene.rows, "cols": scene.cols, "frequencies": list(scene.frequencies),
+                                     "input_disks": list(scene.input_disks), "output_disk": scene.output_disk},
+                           "wall_seconds": summary["wall_seconds"], "replica_runs": summary["replica_runs"],
+                           "top": top(run_folder.read_json(args.out / arm / "front.json"))}
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    run_folder.write_json(args.out / "arms.json", result)
+    for arm, r in result.items():
+        best = r["top"][0] if r["top"] else None
+        print(f"arm {arm} ({r['scene']['rows']}x{r['scene']['cols']} at w = {r['scene']['frequencies']}): "
+              + (f"best worst-replica carry {best['carry_worst']}, sum {best['sum_worst']}" if best else "no material")
+              + f"; {r['replica_runs']} replica-runs, {r['wall_seconds'] / 60:.1f} min")
+    print(f"results in {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
