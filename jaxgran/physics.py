@@ -222,14 +222,31 @@ class FireState(NamedTuple):
 
 
 class Relaxation(NamedTuple):
-    """Result of a relaxation (FIRE or steepest descent): positions `[N, 2, *B]`; converged, steps, L1 force residual and `unproven` (a pair
-    outside the computed table may have touched: re-run with all pairs) `[*B]`."""
+    """Result of a relaxation (FIRE or steepest descent): positions `[N, 2, *B]`; converged, steps, L1
+    force residual and `unproven` (a pair outside the computed table may have touched: re-run with all
+    pairs) `[*B]`."""
 
     position: Array
     converged: Array
     steps: Array
     residual: Array
     unproven: Array
+
+
+def _relaxation_start(scene: Scene, k: Stiffness, r0, table: PairTable, others, forces) -> tuple:
+    """What a relaxation starts from: positions `r0 [N, 2, *B]` (default the ideal lattice) in the
+    scene's dtype, the contact record there (`contacts_at`: in gecco2022 the authors' list, kept for the
+    whole relaxation), the stiffness of each pair of `table` and of each disk against the walls, and
+    the forces at `r0`."""
+    dtype = jnp.dtype(scene.dtype)
+    batch = k.wall.shape[1:]
+    if r0 is None:
+        r0 = jnp.broadcast_to(jnp.asarray(lattice(scene), dtype).reshape((-1, 2) + (1,) * len(batch)),
+                              k.wall.shape[:1] + (2,) + batch)
+    r0 = jnp.asarray(r0, dtype)
+    contacts = contacts_at(scene, r0, table, others)
+    k_pairs, k_wall = pair_stiffness(k, table).astype(dtype), k.wall.astype(dtype)
+    return r0, contacts, k_pairs, k_wall, forces(r0, k_pairs, k_wall, contacts.mask)
 
 
 def fire_fn(scene: Scene, table: Optional[PairTable] = None) -> tuple[Callable, Callable]:
@@ -264,13 +281,7 @@ def fire_fn(scene: Scene, table: Optional[PairTable] = None) -> tuple[Callable, 
 
     def init_fn(k: Stiffness, r0: Optional[Array] = None) -> FireState:
         batch = k.wall.shape[1:]
-        if r0 is None:
-            r0 = jnp.broadcast_to(jnp.asarray(lattice(scene), dtype).reshape((-1, 2) + (1,) * len(batch)),
-                                  k.wall.shape[:1] + (2,) + batch)
-        r0 = jnp.asarray(r0, dtype)
-        contacts = contacts_at(scene, r0, table, others)
-        k_pairs, k_wall = pair_stiffness(k, table).astype(dtype), k.wall.astype(dtype)
-        f0 = forces(r0, k_pairs, k_wall, contacts.mask)
+        r0, contacts, k_pairs, k_wall, f0 = _relaxation_start(scene, k, r0, table, others, forces)
         zero = jnp.zeros(batch, jnp.int32)
         full = lambda v: jnp.full(batch, v, dtype)
         return FireState(r0, jnp.zeros_like(r0), f0, full(dt0), full(scene.fire_alpha_start), zero, zero, zero,
@@ -350,14 +361,8 @@ def descent_fn(scene: Scene, table: Optional[PairTable] = None) -> tuple[Callabl
 
     def init_fn(k: Stiffness, mass: Optional[Array] = None, r0: Optional[Array] = None) -> DescentState:
         batch = k.wall.shape[1:]
-        if r0 is None:
-            r0 = jnp.broadcast_to(jnp.asarray(lattice(scene), dtype).reshape((-1, 2) + (1,) * len(batch)),
-                                  k.wall.shape[:1] + (2,) + batch)
-        r0 = jnp.asarray(r0, dtype)
+        r0, contacts, k_pairs, k_wall, f0 = _relaxation_start(scene, k, r0, table, others, forces)
         mass = jnp.full(k.wall.shape, scene.mass, dtype) if mass is None else jnp.asarray(mass, dtype)
-        contacts = contacts_at(scene, r0, table, others)
-        k_pairs, k_wall = pair_stiffness(k, table).astype(dtype), k.wall.astype(dtype)
-        f0 = forces(r0, k_pairs, k_wall, contacts.mask)
         return DescentState(r0, f0, jnp.zeros(batch, jnp.int32), l1(f0), jnp.zeros(batch, bool), k_pairs, k_wall,
                             mass, contacts)
 
