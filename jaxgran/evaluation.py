@@ -37,11 +37,11 @@ class Evaluation(NamedTuple):
     when the scene has source disks).
 
     genomes: int8 `[G, N]` when every material is a binary genome at the scene's ports, else None;
-    materials: the `Materials` (stiffness `[G, N]`, inputs `[G, 2]`).
+    materials: the `Materials` (stiffness and masses `[G, N]`, inputs `[G, n]`).
     andness: `[G]`, AND-ness of the replica-mean gains of the driven cases 01, 10, 11 at
       `Scene.frequencies[0]`; xorness: `[G]`, XOR-ness at `Scene.frequencies[-1]` (a scene of `n > 2`
-      inputs: of its `2^n - 1` driven cases, `AND{n}`, all inputs on, and `XOR{n}`, their parity); andness_sem,
-      xorness_sem: `[G]`, their standard errors over the replicas (delta method,
+      inputs: of its `2^n - 1` driven cases, `AND{n}`, all inputs on, and `XOR{n}`, their parity);
+      andness_sem, xorness_sem: `[G]`, their standard errors over the replicas (delta method,
       `measurement.gateness_sem`; NaN for one replica).
     gains: `[G, F, C]`, replica mean of the output gain per frequency and case; gains_std: the
       sample std over the replicas (NaN for one replica); replica_gains: `[G, R, F, C]`, every replica.

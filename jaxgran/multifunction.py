@@ -10,7 +10,8 @@ Inputs, outputs and contrasts are those of `jaxgran.measurement`. Two drives:
 
 A scene of `n` inputs has the `2^n` cases `measurement.cases(n)` (two inputs: 00, 01, 10, 11; three:
 a full adder's eight). Without source disks the all-zero case drives nothing: the material rests at its
-relaxed state and its output is 0, so it is not simulated (`tests/test_multifunction.py` simulates it and checks); with sources
+relaxed state and its output is 0, so it is not simulated (`tests/test_multifunction.py` simulates it
+and checks); with sources
 (GECCO 2023) it is run like the others. Every driven case is run `R` times
 (replicas, `measurement.jitter`); outputs are replica means, and `measurement.worst_contrast` is the
 contrast that separates every replica.

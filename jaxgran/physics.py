@@ -557,8 +557,8 @@ def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, di
     stepped in `jax.lax.scan`.
 
     Returns `run(r0 [N,2,*B], k: Stiffness, w [F,*B], amplitudes [P,*B], bin0 [F,*B], u0=None,
-    ports=None, mass=None) -> DriveResult` (`mass [N, *B]`: each disk's, see `drive`). The driven disks (`ports [P, *B]`, default the scene's, see `drive`)
-    follow `r0 + amplitudes * sum_f sin(w_f*n*dt)` along the drive axis (clamped in the other):
+    ports=None, mass=None) -> DriveResult` (`mass [N, *B]`: each disk's, see `drive`). The driven disks
+    (`ports [P, *B]`, default the scene's, see `drive`) follow `r0 + amplitudes * sum_f sin(w_f*n*dt)` along the drive axis (clamped in the other):
     `F = 1` is the paper's single-frequency drive, `F > 1` the superposed drive of the half adder. The
     DFT of the output disk's coordinate along the drive axis is accumulated over the recorded window at integer bins `bin0` and
     `bin0 + 1` of each tone. `u0 [N, 2, *B]` starts the disks that far from `r0` (the input disks

@@ -51,7 +51,8 @@ class Scene:
     Driven runs: velocity Verlet with time step `dt` (default `D/40`) for `steps` steps, `a = F/m`, linear
     drag `drag` (force `-drag*v`), each disk tethered to its rest position by an on-site spring of
     force `-tether*u/(D/2)^2` at displacement `u` (`tether=0`: none, the 2022 paper; 1: the
-    EvoApplications mass model, their `Force_FixedPos_YFixed_calc`), inputs `input_disks` (two or more: the default ports; a material may bring its own) driven as
+    EvoApplications mass model, their `Force_FixedPos_YFixed_calc`), inputs `input_disks` (two or more:
+    the default ports; a material may bring its own) driven as
     `amplitude*sin(w*t)` along `drive_axis` for each `w` in `frequencies` (angular frequencies; one
     amplitude per frequency in `tone_amplitudes`, when given), the `source_disks` driven alike in every
     case (case 00 included), every driven disk held at rest when off and in the other axis; the output
@@ -399,8 +400,8 @@ def _integer(scene: Scene, name: str, low: int, high: Optional[int] = None):
 
 
 def _validate(s: Scene):
-    for name in ("d0", "dphi", "k_soft", "k_stiff", "mass", "mass_heavy", "descent_rate", "drag", "amplitude", "verlet_cutoff",
-                 "verlet_skin", "fire_dt_max_ratio", "fire_dt_min_ratio", "fire_f_inc", "fire_f_dec",
+    for name in ("d0", "dphi", "k_soft", "k_stiff", "mass", "mass_heavy", "descent_rate", "drag", "amplitude",
+                 "verlet_cutoff", "verlet_skin", "fire_dt_max_ratio", "fire_dt_min_ratio", "fire_f_inc", "fire_f_dec",
                  "fire_alpha_start", "fire_f_alpha", "spectrum_cutoff"):
         _positive(s, name)
     for name in ("k_mixed", "dt", "fire_dt0", "fire_tolerance"):
