@@ -111,3 +111,22 @@ def test_steepest_descent_steps_are_the_authors():
         x = x + 0.1 * np.asarray(forces(x, kp, kw)) / mass[:, None, None] * scene.diameter / 40
     assert int(ours.steps[0]) == 10 and not bool(ours.converged[0])
     np.testing.assert_allclose(np.asarray(ours.position), x, rtol=0, atol=1e-15)
+
+
+# genome -> their gains at w = 7, cases 01, 10, 11, unperturbed, 7 significant digits (module docstring)
+AUTHORS = {
+    "000000000000000000000000000000": (0.0001021725, 0.0001039493, 9.912991e-05),
+    "111111111111111111111111111111": (0.7489155, 0.7482982, 0.2890102),
+    "111000000111111111110110011011": (0.08194286, 0.04542131, 0.01995506),
+    "100101000000000111011001110111": (0.1541452, 0.01497355, 0.05287102),
+}
+
+
+@pytest.mark.slow  # the model's full protocol (1e4 steps, the steepest descent)
+def test_the_authors_mass_model_values():
+    """Four of the ten materials the judge ran: all light, all heavy, two random (measured: 30 of 30 cases
+    within 9e-10 of their code, absolute; here to 1e-6 relative, their 7 digits)."""
+    e = jaxgran.evaluate(list(AUTHORS), MASS, replicas=1)
+    order = [measurement.DRIVEN.index(c) for c in ("01", "10", "11")]
+    np.testing.assert_allclose(e.gains[:, 0][:, order], np.array(list(AUTHORS.values())), rtol=1e-6)
+    assert e.valid.all() and e.relaxation.converged.all()
