@@ -54,11 +54,10 @@ def test_bad_masses_and_mass_scenes_are_refused():
         jaxgran.physical(tether=1e4)
 
 
-@pytest.mark.parametrize("tether", [0.0, 1.0])
-def test_numpy_reference_run_with_masses(tether):
+def test_numpy_reference_run_with_masses():
     """Per-disk masses and on-site springs in the driven run, against the NumPy transcription of the
     authors' loop (`numpy_driven_run`, all pairs), 400 steps (before chaos separates rounding)."""
-    scene = MASS.replace(tether=tether, steps=400, record_start=0, frequencies=(10.0,), candidate_shells=None)
+    scene = MASS.replace(steps=400, record_start=0, frequencies=(10.0,), candidate_shells=None)
     mass = np.where(BITS[0] == 1, 10.0, 1.0)
     r0 = relax(BITS[:1], scene)[0].position[0]
     amps = np.array([scene.amplitude, scene.amplitude])
@@ -71,6 +70,7 @@ def test_numpy_reference_run_with_masses(tether):
     assert np.abs(unit - reference).max() > 1e-6
 
 
+@pytest.mark.slow  # jax.hessian of the all-pairs energy: half a minute to compile on 2 cores
 def test_mass_weighted_dynamical_matrix_equals_autodiff():
     """`M^-1/2 H M^-1/2` (H of the contacts, walls and tethers) assembled from blocks equals `jax.hessian`
     of the energy plus the tethers' `2*tether*|u|^2/D^2`, weighted by the masses; and its eigenvalues

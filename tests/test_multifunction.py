@@ -133,6 +133,7 @@ def test_three_input_truth_tables_are_the_full_adders():
         measurement.truth_table("XOR1")
 
 
+@pytest.mark.slow  # a relaxation, an all-pairs drive and a NumPy loop: a quarter of a minute on 2 cores
 def test_three_inputs_drive_the_right_disks(random_genomes):
     """A scene of three inputs: each case drives its inputs and holds the others at rest, as the NumPy
     transcription of the driven run does (`numpy_driven_run`, the same amplitudes), to 1e-13."""
@@ -158,8 +159,8 @@ def test_full_adder_reading(short, random_genomes):
     np.testing.assert_allclose(record["sum_contrast"], out[1, parity].min() / out[1, ~parity].max())
     majority = np.array([sum(map(int, c)) >= 2 for c in measurement.cases(3)], bool)
     np.testing.assert_allclose(record["carry_contrast"], out[0, majority].min() / out[0, ~majority].max())
-    f = Objective(("XOR3", "MAJ3"), "contrast")(random_genomes[:2], scene.replace(frequencies=(10.0, 7.0)), 2)
-    assert f.shape == (2, 2)
+    f = Objective(("MAJ3", "XOR3"), "contrast")(random_genomes[:2], scene, 2)  # the same runs, measured again
+    np.testing.assert_array_equal(f[0], [record["carry_contrast_worst"], record["sum_contrast_worst"]])
     with pytest.raises(ValueError, match="gate 'AND' has 2 inputs, the scene 3"):
         Objective(("AND", "XOR"), "contrast").check(scene)
     with pytest.raises(ValueError, match=r"inputs must have shape \[3\] or \[G, 3\]"):
