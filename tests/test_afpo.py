@@ -11,6 +11,7 @@ from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
 import jaxgran
 from jaxgran.search.algorithms import afpo
+from jaxgran.search.objectives import Objective
 from jaxgran.search.runs import polycomputing
 
 SCENE = jaxgran.gecco2023()
@@ -157,7 +158,11 @@ def test_polycomputing_run_resumes_and_extends_bit_for_bit(tmp_path):
 def test_polycomputing_run_with_no_valid_material_reports_none(tmp_path, monkeypatch):
     """A run whose every material is invalid ends with no best (None), not an error; the authors' bests
     are still confirmed beside it."""
-    monkeypatch.setattr(polycomputing, "objectives", lambda e, gate: np.full((len(e.valid), 2), -np.inf))
+    class Invalid(Objective):  # the search finds every material invalid; the confirmation measures as ever
+        def __call__(self, population, *args, **kwargs):
+            return np.full((len(population.stiffness), 2), -np.inf)
+
+    monkeypatch.setattr(polycomputing, "objective", lambda scene, gate="NAND": Invalid((gate, gate), "error"))
     config = polycomputing.default_config(runs=1, population=4, generations=1, confirm=2,
                                           scene={"steps": 1000, "record_start": 500})
     summary = polycomputing.run(tmp_path, config)
