@@ -91,6 +91,27 @@ def verdict(cases: list, replicas: int) -> str:
     return text
 
 
+def report(out, checkout, setup: str, timing: str, materials: list, cases: list, draws: int, replicas: int,
+           seconds: float) -> str:
+    """Write `out/authors.json` (the protocol: their code at its commit, `setup` of both sides, the judging
+    rule and `timing`; the `materials` records; the `verdict` over their `cases`), print the verdict and
+    the file, and return the verdict. Call after `jaxgran.configure()`."""
+    from jaxgran.search.runs import run_folder
+
+    name = commit(checkout)
+    text = verdict(cases, replicas)
+    result = {"protocol": (f"Their code (github {setup.format(commit=name[:7])}. A regular case (ours not flagged "
+                           f"chaotic) must agree with ours to {TOLERANCE:g} in every draw; a chaotic one is judged by "
+                           f"|their draw - our mean| / our std. Their code took {timing}."),
+              "materials": materials, "verdict": text, "authors_commit": name, "draws": draws, "replicas": replicas,
+              "nudge": NUDGE, "their_wall_seconds": seconds, "provenance": run_folder.provenance()}
+    out.mkdir(parents=True, exist_ok=True)
+    run_folder.write_json(out / "authors.json", result)
+    print(text)
+    print(f"written {out / 'authors.json'}")
+    return text
+
+
 def commit(checkout) -> str:
     """The git commit of a checkout of their code ("unknown" where it is not one)."""
     out = subprocess.run(["git", "-C", str(checkout), "rev-parse", "HEAD"], capture_output=True, text=True)

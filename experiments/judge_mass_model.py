@@ -88,7 +88,6 @@ def main() -> int:
     jaxgran.configure(cpu_devices=1)
     from jaxgran import measurement
     from jaxgran.search import confirm
-    from jaxgran.search.runs import run_folder
 
     chosen = genomes(args.materials, args.seed)
     start = time.perf_counter()
@@ -112,23 +111,12 @@ def main() -> int:
                         "ours_andness_sem": float(ours.andness_sem[i]), "ours_xorness": float(ours.xorness[i]),
                         "ours_xorness_sem": float(ours.xorness_sem[i]), "ours_valid": bool(ours.valid[i])})
         cases += mine
-    verdict = their.verdict(cases, args.replicas)
-    commit = their.commit(args.authors)
-    result = {"protocol": (f"Their code (github AtoosaParsa/AcousticLogicGates, AND-ness, commit {commit[:7]}; run "
-                           f"unchanged beside ours, not part of jaxgran): their steepest descent once (their cache), "
-                           f"then {args.draws} draws per case at w = {W:g}: unperturbed, and nudged by {NUDGE:g} D. "
-                           f"Ours: {args.replicas} replicas of evoapps2022_mass, replica 0 unperturbed. A regular case "
-                           f"(ours not flagged chaotic) must agree with ours to {their.TOLERANCE:g} in every draw; a "
-                           f"chaotic one is judged by |their draw - our mean| / our std. Their code took "
-                           f"{their_seconds:.0f} s in all on {args.workers} worker(s)."),
-              "materials": records, "verdict": verdict, "authors_commit": commit, "draws": args.draws,
-              "replicas": args.replicas, "nudge": NUDGE, "their_wall_seconds": their_seconds,
-              "provenance": run_folder.provenance()}
-    out = args.out / "authors"
-    out.mkdir(parents=True, exist_ok=True)
-    run_folder.write_json(out / "authors.json", result)
-    print(verdict)
-    print(f"written {out / 'authors.json'}")
+    their.report(args.out / "authors", args.authors,
+                 f"AtoosaParsa/AcousticLogicGates, AND-ness, commit {{commit}}; run unchanged beside ours, not part of "
+                 f"jaxgran): their steepest descent once (their cache), then {args.draws} draws per case at w = {W:g}: "
+                 f"unperturbed, and nudged by {NUDGE:g} D. Ours: {args.replicas} replicas of evoapps2022_mass, replica "
+                 f"0 unperturbed", f"{their_seconds:.0f} s in all on {args.workers} worker(s)", records, cases,
+                 args.draws, args.replicas, their_seconds)
     return 0
 
 

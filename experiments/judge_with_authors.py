@@ -122,23 +122,12 @@ def main() -> int:
                     theirs[i, :, f, j], ours.replica_gains[i, :, f, order[j]], not bool(ours.chaotic[i, f, order[j]]))})
         records.append({"genome": genome, "role": role, "cases": mine})
         cases += mine
-    verdict = their.verdict(cases, args.replicas)
-    commit = their.commit(args.authors)
-    result = {"protocol": (f"Their code (github AtoosaParsa/gecco-2022, AND-XOR, commit {commit[:7]}; "
-                           f"run unchanged beside ours, not part of jaxgran): their FIRE, then {args.draws} draws per "
-                           f"case: unperturbed, and nudged by {NUDGE:g} D. Ours: {args.replicas} replicas of gecco2022, "
-                           f"replica 0 unperturbed. A regular case (ours not flagged chaotic) must agree with ours to "
-                           f"{their.TOLERANCE:g} in every draw; a chaotic one is judged by |their draw - our mean| / our "
-                           f"std. Their code took {their_seconds / len(genomes) / args.draws:.0f} s per evaluation "
-                           f"(FIRE + 6 runs) on {args.workers} worker(s)."),
-              "materials": records, "verdict": verdict, "authors_commit": commit, "draws": args.draws,
-              "replicas": args.replicas, "nudge": NUDGE, "their_wall_seconds": their_seconds,
-              "provenance": run_folder.provenance()}
-    out = args.out / "gecco2022" / "authors"
-    out.mkdir(parents=True, exist_ok=True)
-    run_folder.write_json(out / "authors.json", result)
-    print(verdict)
-    print(f"written {out / 'authors.json'}")
+    their.report(args.out / "gecco2022" / "authors", args.authors,
+                 f"AtoosaParsa/gecco-2022, AND-XOR, commit {{commit}}; run unchanged beside ours, not part of jaxgran): "
+                 f"their FIRE, then {args.draws} draws per case: unperturbed, and nudged by {NUDGE:g} D. Ours: "
+                 f"{args.replicas} replicas of gecco2022, replica 0 unperturbed",
+                 f"{their_seconds / len(genomes) / args.draws:.0f} s per evaluation (FIRE + 6 runs) on {args.workers} "
+                 f"worker(s)", records, cases, args.draws, args.replicas, their_seconds)
     return 0
 
 
