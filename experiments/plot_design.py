@@ -1,5 +1,6 @@
 """Fig. 5 and Fig. 6 of the paper for one material: the design (AND at w1, XOR at w2, each tone alone)
-and the half adder (both tones superposed).
+and the half adder (both tones superposed); of a scene of three inputs (`--set input_disks=1,3,5`), the
+full adder alone (carry MAJ3 at w1, sum XOR3 at w2, all 8 cases).
 
     python experiments/plot_design.py (--genome BITS | --front runs/X/front.json [--choose product|min])
                                       [--preset physical]
@@ -8,7 +9,8 @@ and the half adder (both tones superposed).
 With --front, the material is taken from a search's final front: by default the one with the largest
 product of its objectives (the balanced choice, like the paper's magenta square), with `--choose min`
 the one whose smaller objective is largest (the best half adder of a contrast search). Writes `design.png` (Fig. 5),
-`half_adder.png` (Fig. 6) and `design.json` (the objectives and the half-adder report drawn).
+`half_adder.png` (Fig. 6; `full_adder.png` of three inputs) and `design.json` (the objectives and the
+adder's report drawn).
 """
 
 import argparse
@@ -27,9 +29,16 @@ from jaxgran.search.runs import run_folder  # noqa: E402
 
 
 def chosen(front: list, rule: str) -> dict:
-    """The front member with the largest product of its objectives, or the largest smallest one."""
-    values = lambda d: [v for k, v in d.items() if k not in ("run", "genome")]
-    return max(front, key=lambda d: float(np.prod(values(d)) if rule == "product" else min(values(d))))
+    """The member of a search's `front.json` with the largest product of its objectives, or the largest
+    smallest one: the confirmed values where the front was confirmed (an objective is a key with a `_sem`
+    beside it); a member with an invalid (null) value comes last."""
+    def score(d):
+        shown = d.get("confirmed", d)
+        values = [shown[k] for k in d if f"{k}_sem" in d]
+        if any(v is None for v in values):
+            return -np.inf
+        return float(np.prod(values) if rule == "product" else min(values))
+    return max(front, key=score)
 
 
 def main() -> int:
@@ -50,12 +59,15 @@ def main() -> int:
         scene = scene.replace(**parse_assignments(scene, args.set))
         genome = args.genome or chosen(json.loads(args.front.read_text()), args.choose)["genome"]
         materials.validate(genome, scene)
+        if len(scene.input_disks) not in (2, 3):
+            raise ValueError(f"Scene.input_disks must be 2 (half adder) or 3 (full adder) disks, got {scene.input_disks}")
     except (ValueError, OSError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
-    result = {"design": plot.design(genome, scene, args.out / "design.png"),
-              "half_adder": plot.adder(genome, scene, args.out / "half_adder.png")}
+    adder = "half_adder" if len(scene.input_disks) == 2 else "full_adder"
+    result = {"design": plot.design(genome, scene, args.out / "design.png")} if adder == "half_adder" else {}
+    result[adder] = plot.adder(genome, scene, args.out / f"{adder}.png")
     run_folder.write_json(args.out / "design.json", result)
     print(json.dumps(result, indent=1))
     return 0

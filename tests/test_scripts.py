@@ -5,6 +5,7 @@ needs what a test machine lacks (numba, several processes, the authors' code) ru
 which still imports it and builds its command line; `NOT_SCRIPTS` names the files that are modules.
 """
 
+import importlib.util
 import pathlib
 import subprocess
 import sys
@@ -50,6 +51,7 @@ TINY = {
                                          "--out", "{tmp}/poly", *SHORT],
     "experiments/run_random_search.py": ["--samples", "4", "--confirm", "2", "--out", "{tmp}/random"],
     "experiments/run_relax.py": ["--designs", "1", "--steps", "2", "--no-log", "--out", "{tmp}/relax", *SHORT],
+    "experiments/screen_full_adder.py": ["--samples", "2", "--out", "{tmp}/screen.json", *SHORT],
     "experiments/winners_curse.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",
                                      "--out", "{tmp}/curse", *SHORT],
 }
@@ -69,3 +71,18 @@ def test_script_runs_at_a_tiny_size(script, tmp_path):
     out = subprocess.run([sys.executable, str(ROOT / script), *args], capture_output=True, text=True, timeout=900,
                          cwd=tmp_path)
     assert out.returncode == 0, f"{script} {' '.join(args)}\n{out.stdout[-2000:]}\n{out.stderr[-4000:]}"
+
+
+def test_plot_design_chooses_from_a_confirmed_front():
+    """`--front` reads today's front.json: the confirmed values decide, a null one comes last."""
+    spec = importlib.util.spec_from_file_location("plot_design", ROOT / "experiments/plot_design.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    member = lambda genome, searched, confirmed: {
+        "run": 0, "genome": genome, "and_contrast": searched[0], "xor_contrast": searched[1],
+        "and_contrast_sem": None, "xor_contrast_sem": None, "replicas": 1,
+        "confirmed": {"and_contrast": confirmed[0], "xor_contrast": confirmed[1], "valid": True, "replicas": 32}}
+    front = [member("a", (9.0, 9.0), (1.0, 8.0)), member("b", (3.0, 4.0), (3.0, 2.5)),
+             member("c", (5.0, 5.0), (None, 9.0))]
+    assert module.chosen(front, "min")["genome"] == "b"  # the search's values would pick a
+    assert module.chosen(front, "product")["genome"] == "a"
