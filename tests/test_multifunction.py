@@ -167,3 +167,20 @@ def test_full_adder_reading(short, random_genomes):
         jaxgran.evaluate(jaxgran.Materials(np.ones((1, 30)), np.array([1, 3])), scene)
     with pytest.raises(ValueError, match="two or more distinct disks"):
         jaxgran.physical(input_disks=(2,))
+
+
+@pytest.mark.slow  # two drives of 8 materials over all 8 cases: a minute and a half on 2 cores
+def test_small_drives_obey_superposition_bounds(short, random_genomes):
+    """What limits a full adder (docs/search.md, "A full adder in one material"): at a small drive a
+    sheet is linear (outputs scale with the amplitude), so each case's output bin is the sum of the single
+    inputs' complex bins a, b, c. By the triangle inequality |a+b+c| <= (|a+b| + |b+c| + |a+c|)/2, so a
+    linear sheet's XOR3 contrast is at most 3/2; |a+b| <= |a| + |b| bounds MAJ3's and AND's at 2. Only
+    contact nonlinearity can do better. Of these 8 materials 5 are linear at this drive (their outputs
+    double with it to 1e-3; the other 3 do not, and were not examined further): the bounds are checked
+    on those."""
+    scene = short.replace(input_disks=(1, 3, 5), amplitude=1e-4)
+    small, twice = (multifunction.respond(random_genomes, scene.replace(amplitude=a)).outputs for a in (1e-4, 2e-4))
+    linear = np.all(np.abs(twice[..., 1:] - 2 * small[..., 1:]) <= 1e-3 * 2 * small[..., 1:], axis=(1, 2))
+    carry, parity = (measurement.contrast(small[:, f], g) for f, g in enumerate(("MAJ3", "XOR3")))
+    assert linear.sum() >= 4
+    assert (carry[linear] <= 2 * (1 + 1e-3)).all() and (parity[linear] <= 1.5 * (1 + 1e-3)).all(), (carry, parity)
