@@ -16,8 +16,10 @@ The half-adder search (NSGA-II on the worst-replica carry and sum contrasts unde
   more freedom in designing the material").
 Each arm is a run folder `--out/<arm>` (`jaxgran.search.runs.experiment`: resumable, settings
 refused if changed); every final-front material is confirmed with `--confirm` fresh replicas. Writes
-`--out/arms.json`: per arm its scene, wall time, replica-runs and the 5 distinct front materials with
-the largest confirmed min(carry, sum) worst-replica contrast.
+`--out/arms.json`: per arm its scene, wall time, replica-runs, the 5 distinct front materials with
+the largest confirmed min(carry, sum) worst-replica contrast, how many distinct front materials are half
+adders in every replica (both worst-replica contrasts above 1), the per-run confirmed hypervolumes, and
+for (b) and (c) the one-sided Mann-Whitney p of the claim that the arm's hypervolumes are larger than (a)'s.
 """
 
 import argparse
@@ -28,6 +30,7 @@ import jaxgran
 
 jaxgran.configure()
 import numpy as np  # noqa: E402
+from scipy import stats  # noqa: E402
 
 from jaxgran import evaluation  # noqa: E402
 from jaxgran.scene import sheet_fields  # noqa: E402
@@ -66,6 +69,13 @@ def top(front: list, count: int = 5) -> list:
             for p in sorted(distinct, key=lambda p: -best(p))[:count]]
 
 
+def half_adders(front: list) -> dict:
+    """How many distinct front materials separate every case in every confirmed replica."""
+    distinct = {p["genome"]: p["confirmed"] for p in front}.values()
+    every = sum(1 for c in distinct if min(c["and_contrast"] or 0, c["xor_contrast"] or 0) > 1)
+    return {"in_every_replica": every, "distinct": len(distinct)}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/half-adder-arms"))
@@ -90,7 +100,13 @@ def main() -> int:
             result[arm] = {"scene": {"rows": scene.rows, "cols": scene.cols, "frequencies": list(scene.frequencies),
                                      "input_disks": list(scene.input_disks), "output_disk": scene.output_disk},
                            "wall_seconds": summary["wall_seconds"], "replica_runs": summary["replica_runs"],
-                           "top": top(run_folder.read_json(args.out / arm / "front.json"))}
+                           "top": top(run_folder.read_json(args.out / arm / "front.json")),
+                           "half_adders": half_adders(run_folder.read_json(args.out / arm / "front.json")),
+                           "confirmed_hypervolumes": summary["confirmed_hypervolume"]["per_run"]}
+        for arm in sorted(set(result) & {"b", "c"}) if "a" in result else []:
+            test = stats.mannwhitneyu(result[arm]["confirmed_hypervolumes"], result["a"]["confirmed_hypervolumes"],
+                                      alternative="greater")
+            result[arm]["mann_whitney"] = {"U": float(test.statistic), "p_greater_than_a": float(test.pvalue)}
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
@@ -99,7 +115,11 @@ def main() -> int:
         best = r["top"][0] if r["top"] else None
         print(f"arm {arm} ({r['scene']['rows']}x{r['scene']['cols']} at w = {r['scene']['frequencies']}): "
               + (f"best worst-replica carry {best['carry_worst']}, sum {best['sum_worst']}" if best else "no material")
-              + f"; {r['replica_runs']} replica-runs, {r['wall_seconds'] / 60:.1f} min")
+              + f"; half adders in every replica: {r['half_adders']['in_every_replica']} of "
+              f"{r['half_adders']['distinct']} front materials; {r['replica_runs']} replica-runs, "
+              f"{r['wall_seconds'] / 60:.1f} min"
+              + (f"; hypervolume larger than (a)'s: one-sided Mann-Whitney p = {r['mann_whitney']['p_greater_than_a']:.3g}"
+                 if "mann_whitney" in r else ""))
     print(f"results in {args.out}")
     return 0
 
