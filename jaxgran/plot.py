@@ -74,7 +74,8 @@ def fronts(objectives: np.ndarray, labels, path, chosen=None) -> None:
 
 def confirmed_front(front: list, names, labels, path) -> None:
     """Each run's final front in its first two objectives: the search's own value of each material
-    (open marker) joined to its confirmed mean with its standard error (`confirm`: fresh replicas)."""
+    (open marker) joined to its confirmed value (`confirm`: fresh replicas), a mean with its standard
+    error, or for contrasts the worst replica's."""
     fig, ax = plt.subplots(figsize=(5.4, 4.4), constrained_layout=True)
     runs = sorted({p["run"] for p in front})
     invalid = 0
@@ -96,7 +97,9 @@ def confirmed_front(front: list, names, labels, path) -> None:
     ax.set_ylabel(labels[1])
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_title(f"final fronts: search value (open) and confirmed mean ± sem ({replicas} fresh replicas)"
+    spread = any(p["confirmed"][f"{names[0]}_sem"] is not None for p in front)  # none for a worst-replica contrast
+    ax.set_title(f"final fronts: search value (open) and confirmed {'mean ± sem' if spread else 'worst replica'} "
+                 f"({replicas} fresh replicas)"
                  + (f"; {invalid} invalid when confirmed" if invalid else ""), fontsize=8)
     if runs:
         ax.legend(fontsize=7)
