@@ -59,21 +59,17 @@ def arm_scene(arm: str) -> dict:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in fields.items()}
 
 
-def top(front: list, count: int = 5) -> list:
-    """The `count` distinct front materials with the largest confirmed min(carry, sum) contrast."""
-    best = lambda p: min(p["confirmed"]["and_contrast"] or 0, p["confirmed"]["xor_contrast"] or 0)
-    distinct = {p["genome"]: p for p in front}.values()
+def confirmed_min(p: dict) -> float:
+    """A front member's confirmed min(carry, sum) worst-replica contrast (0 where one is invalid)."""
+    return min(p["confirmed"]["and_contrast"] or 0, p["confirmed"]["xor_contrast"] or 0)
+
+
+def top(distinct: list, count: int = 5) -> list:
+    """The `count` of the `distinct` front materials with the largest `confirmed_min`."""
     return [{"genome": p["genome"], "run": p["run"], "carry_search": p["and_contrast"], "sum_search": p["xor_contrast"],
              "carry_worst": p["confirmed"]["and_contrast"], "sum_worst": p["confirmed"]["xor_contrast"],
              "valid": p["confirmed"]["valid"], "chaotic": p["confirmed"]["chaotic"]}
-            for p in sorted(distinct, key=lambda p: -best(p))[:count]]
-
-
-def half_adders(front: list) -> dict:
-    """How many distinct front materials separate every case in every confirmed replica."""
-    distinct = {p["genome"]: p["confirmed"] for p in front}.values()
-    every = sum(1 for c in distinct if min(c["and_contrast"] or 0, c["xor_contrast"] or 0) > 1)
-    return {"in_every_replica": every, "distinct": len(distinct)}
+            for p in sorted(distinct, key=lambda p: -confirmed_min(p))[:count]]
 
 
 def main() -> int:
@@ -97,16 +93,19 @@ def main() -> int:
                                                generations=args.generations, confirm=args.confirm, scene=changes)
             summary = experiment.run(args.out / arm, config)
             scene = experiment.scene(config)
+            distinct = list({p["genome"]: p for p in run_folder.read_json(args.out / arm / "front.json")}.values())
             result[arm] = {"scene": {"rows": scene.rows, "cols": scene.cols, "frequencies": list(scene.frequencies),
                                      "input_disks": list(scene.input_disks), "output_disk": scene.output_disk},
                            "wall_seconds": summary["wall_seconds"], "replica_runs": summary["replica_runs"],
-                           "top": top(run_folder.read_json(args.out / arm / "front.json")),
-                           "half_adders": half_adders(run_folder.read_json(args.out / arm / "front.json")),
+                           "top": top(distinct),
+                           "half_adders": {"in_every_replica": sum(confirmed_min(p) > 1 for p in distinct),
+                                           "distinct": len(distinct)},
                            "confirmed_hypervolumes": summary["confirmed_hypervolume"]["per_run"]}
-        for arm in sorted(set(result) & {"b", "c"}) if "a" in result else []:
-            test = stats.mannwhitneyu(result[arm]["confirmed_hypervolumes"], result["a"]["confirmed_hypervolumes"],
-                                      alternative="greater")
-            result[arm]["mann_whitney"] = {"U": float(test.statistic), "p_greater_than_a": float(test.pvalue)}
+        for arm in sorted(set(result) & {"b", "c"}):
+            if "a" in result:
+                test = stats.mannwhitneyu(result[arm]["confirmed_hypervolumes"],
+                                          result["a"]["confirmed_hypervolumes"], alternative="greater")
+                result[arm]["mann_whitney"] = {"U": float(test.statistic), "p_greater_than_a": float(test.pvalue)}
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -23,7 +23,7 @@ import numpy as np
 import jaxgran
 
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
-from jaxgran import materials, plot  # noqa: E402
+from jaxgran import materials, multifunction, plot  # noqa: E402
 from jaxgran.scene import parse_assignments  # noqa: E402
 from jaxgran.search.runs import run_folder  # noqa: E402
 
@@ -59,7 +59,7 @@ def main() -> int:
         scene = scene.replace(**parse_assignments(scene, args.set))
         genome = args.genome or chosen(json.loads(args.front.read_text()), args.choose)["genome"]
         materials.validate(genome, scene)
-        if len(scene.input_disks) not in (2, 3):
+        if len(scene.input_disks) not in multifunction.ADDERS:
             raise ValueError(f"Scene.input_disks must be 2 (half adder) or 3 (full adder) disks, got {scene.input_disks}")
     except (ValueError, OSError) as error:
         print(f"error: {error}", file=sys.stderr)

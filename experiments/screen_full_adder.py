@@ -40,7 +40,8 @@ def main() -> int:
     try:
         if args.samples < 1:
             raise ValueError(f"--samples must be at least 1, got {args.samples}")
-        base = jaxgran.physical().replace(**jaxgran.scene.parse_assignments(jaxgran.physical(), args.set))
+        base = jaxgran.physical()
+        base = base.replace(**jaxgran.scene.parse_assignments(base, args.set))
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
@@ -51,8 +52,9 @@ def main() -> int:
         for tones in TONES:
             start = time.perf_counter()
             f = goal(genomes, base.replace(input_disks=inputs, frequencies=tones), replicas=1, seed=args.seed)
-            worst = np.where(np.isfinite(f).all(-1), f.min(-1), 0.0)
-            row = {"input_disks": list(inputs), "frequencies": list(tones), "valid": int(np.isfinite(f).all(-1).sum()),
+            valid = np.isfinite(f).all(-1)
+            worst = np.where(valid, f.min(-1), 0.0)
+            row = {"input_disks": list(inputs), "frequencies": list(tones), "valid": int(valid.sum()),
                    "p90": float(np.percentile(worst, 90)), "p99": float(np.percentile(worst, 99)),
                    "best": float(worst.max()), "best_genome": "".join(map(str, genomes[worst.argmax()])),
                    "best_carry_sum": [float(v) for v in f[worst.argmax()]], "seconds": time.perf_counter() - start}

@@ -178,7 +178,7 @@ def test_small_drives_obey_superposition_bounds(short, random_genomes):
     contact nonlinearity can do better. Of these 8 materials 5 are linear at this drive (their outputs
     double with it to 1e-3; the other 3 do not, and were not examined further): the bounds are checked
     on those."""
-    scene = short.replace(input_disks=(1, 3, 5), amplitude=1e-4)
+    scene = short.replace(input_disks=(1, 3, 5))
     small, twice = (multifunction.respond(random_genomes, scene.replace(amplitude=a)).outputs for a in (1e-4, 2e-4))
     linear = np.all(np.abs(twice[..., 1:] - 2 * small[..., 1:]) <= 1e-3 * 2 * small[..., 1:], axis=(1, 2))
     carry, parity = (measurement.contrast(small[:, f], g) for f, g in enumerate(("MAJ3", "XOR3")))
