@@ -133,6 +133,7 @@ def main():
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
+        from jaxgran import plot
 
         fig, ax = plt.subplots(figsize=(6, 4.5), constrained_layout=True)
         for i, name in enumerate(methods):
@@ -148,8 +149,7 @@ def main():
             for j, r in enumerate(rows):
                 fresh = confirm.values([p["confirmed"] for p in r["front"]], ["andness", "xorness"])
                 ax.scatter(fresh[:, 0], fresh[:, 1], color=f"C{i}", s=14, alpha=0.7, label=name if j == 0 else None)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
+        plot.log_axes(ax)
         ax.set_xlabel("AND-ness (w=7)")
         ax.set_ylabel("XOR-ness (w=10)")
         ax.set_title(f"confirmed binary fronts, {args.seeds} seeds, budget {args.budget} replica-runs each", fontsize=9)

@@ -4,9 +4,26 @@ from __future__ import annotations
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib import ticker
 
 from jaxgran import contacts, measurement
 from jaxgran.scene import Scene
+
+
+def log_axes(ax, x: bool = True, y: bool = True) -> None:
+    """Log scales on `ax` (its x and/or y axis) with plain labels, 0.5, 1, 20: at every decade, and at 2
+    and 5 between them where the axis spans at most two decades (matplotlib's own labels, 3x10^-1 ...,
+    overlap on narrow ranges)."""
+    def minor(value, axis):
+        low, high = sorted(axis.get_view_interval())
+        digit = round(value / 10 ** np.floor(np.log10(value)), 6)
+        return f"{value:g}" if digit in (2, 5) and high <= 100 * low else ""
+
+    for on, axis, scale in ((x, ax.xaxis, ax.set_xscale), (y, ax.yaxis, ax.set_yscale)):
+        if on:
+            scale("log")
+            axis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+            axis.set_minor_formatter(ticker.FuncFormatter(lambda v, _, axis=axis: minor(v, axis)))
 
 
 def progress(objectives: np.ndarray, labels, path) -> None:
@@ -64,8 +81,7 @@ def fronts(objectives: np.ndarray, labels, path, chosen=None) -> None:
         ax.scatter(*chosen, marker="s", s=90, facecolors="none", edgecolors="magenta", linewidths=2, label="chosen")
     ax.set_xlabel(labels[0])
     ax.set_ylabel(labels[1])
-    ax.set_xscale("log")
-    ax.set_yscale("log")
+    log_axes(ax)
     ax.legend()
     ax.set_title("population of run 0")
     fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1, format="png")  # nothing cut at the edges
@@ -95,8 +111,7 @@ def confirmed_front(front: list, names, labels, path) -> None:
     replicas = front[0]["confirmed"]["replicas"] if front else 0
     ax.set_xlabel(labels[0])
     ax.set_ylabel(labels[1])
-    ax.set_xscale("log")
-    ax.set_yscale("log")
+    log_axes(ax)
     spread = any(p["confirmed"][f"{names[0]}_sem"] is not None for p in front)  # none for a worst-replica contrast
     ax.set_title(f"final fronts: search value (open) and confirmed {'mean ± sem' if spread else 'worst replica'} "
                  f"({replicas} fresh replicas)"
@@ -162,7 +177,7 @@ def histograms(result: dict, path) -> None:
     for ax, (key, label) in zip(axes, keys):
         v = result[key][valid]
         ax.hist(v, bins=np.geomspace(v.min(), v.max(), 40), color="0.6")
-        ax.set_xscale("log")
+        log_axes(ax, y=False)
         for value, name, color in ((v.min(), "worst", "C3"), (v.max(), "best", "C2")):
             ax.axvline(value, color=color, label=f"{name} {value:.3g}")
         ax.set_xlabel(label)

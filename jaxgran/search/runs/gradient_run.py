@@ -111,6 +111,7 @@ def _finish(folder, config, w, rounded, genomes, f, confirmed, history, moved, p
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from jaxgran import plot
 
     valid = np.isfinite(f).all(-1)  # invalid designs carry -inf objectives
     value = lambda x, ok: float(x) if ok else None  # strict JSON: null where not valid
@@ -147,8 +148,7 @@ def _finish(folder, config, w, rounded, genomes, f, confirmed, history, moved, p
                label="binary, polished, valid (colour: AND weight)")
     ax.set_xlabel("AND-ness (w1)")
     ax.set_ylabel("XOR-ness (w2)")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
+    plot.log_axes(ax)
     ax.legend(fontsize=8)
     for i in range(history.shape[1]):
         bx.plot(w[i, 0] * np.log(history[:, i, 0]) + w[i, 1] * np.log(history[:, i, 1]), lw=0.8)
