@@ -1,0 +1,105 @@
+"""What the driven runs' re-runs over wider tables cost, for the gains' runs (each tone alone) and the
+half adder's (both tones superposed), and whether other re-run chunk sizes change that or the numbers.
+
+    python benchmarks/retry_tiers.py [--genomes 100] [--history runs/paper/physical/half_adder/history.npz]
+                                     [--generation 5] [--repeats 4] [--chunks 16,2,1 16,4,2 16,8,4]
+
+The genomes: the distinct members of one generation of a search's `history.npz` (the paper
+reproduction's folder by default, where a search's batches come from), else random ones (`--history
+none`). Physical preset, float64, one replica (as the searches measure), all devices. For each drive,
+each call `evaluation.drive` makes: the table (lattice bonds, then `wider_tables`), runs per device,
+runs and seconds. Then every `--chunks` setting of `evaluation.RETRY_RUN_CHUNKS` (the re-runs per
+device per call of each wider table), timed in alternating rounds after one that compiles: the median
+seconds, its ratio to the first setting's, and whether every output is bit for bit the first's.
+"""
+
+import argparse
+import pathlib
+import time
+
+import jaxgran
+
+jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+
+from jaxgran import evaluation, multifunction  # noqa: E402
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--genomes", type=int, default=100)
+    parser.add_argument("--history", default="runs/paper/physical/half_adder/history.npz")
+    parser.add_argument("--generation", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=4)
+    parser.add_argument("--chunks", nargs="+", default=["16,2,1", "16,4,2", "16,8,4"])
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args()
+    settings = [tuple(int(c) for c in s.split(",")) for s in args.chunks]
+    if any(len(s) != len(evaluation.RETRY_RUN_CHUNKS) or min(s) < 1 for s in settings):
+        parser.error(f"--chunks: each setting is {len(evaluation.RETRY_RUN_CHUNKS)} positive integers, "
+                     f"e.g. 16,2,1; got {args.chunks}")
+    if args.history.lower() == "none":
+        genomes = np.random.default_rng(args.seed).integers(0, 2, (args.genomes, 30))
+        source = f"random (seed {args.seed})"
+    else:
+        with np.load(pathlib.Path(args.history)) as history:
+            genomes = np.unique(history["genomes"][args.generation].reshape(-1, 30), axis=0)[:args.genomes]
+        source = f"generation {args.generation} of {args.history}"
+    scene = jaxgran.physical()
+    drives = {"gains": lambda: evaluation.evaluate(genomes, scene, replicas=1).replica_gains,
+              "superposed": lambda: multifunction.respond(genomes, scene, replicas=1).replica_outputs}
+    print(f"{len(genomes)} genomes, {source}; physical, float64, 1 replica, {jax.local_device_count()} devices")
+
+    calls, blocks, drive, driving = [], evaluation._blocks, evaluation.drive, []
+
+    def logged(fn, arrays, per_device, n_devices):  # the calls of `evaluation.drive` only, timed
+        start = time.perf_counter()
+        out = blocks(fn, arrays, per_device, n_devices)
+        if driving:
+            calls.append((per_device, len(arrays[0]), time.perf_counter() - start))
+        return out
+
+    def logged_drive(*a, **k):
+        driving.append(True)
+        try:
+            return drive(*a, **k)
+        finally:
+            driving.pop()
+
+    evaluation.RETRY_RUN_CHUNKS = settings[0]
+    evaluation._blocks, evaluation.drive = logged, logged_drive
+    tables = ["lattice bonds"] + [f"{s.candidate_shells} shells" if s.candidate_shells else "all pairs"
+                                  for s in evaluation.wider_tables(scene)]
+    for name, run in drives.items():
+        run()
+        calls.clear()
+        run()
+        print(f"{name}: " + "; ".join(f"{t}: {n} runs ({p} per device) {s:.2f} s"
+                                      for t, (p, n, s) in zip(tables, calls)))
+    evaluation._blocks, evaluation.drive = blocks, drive
+
+    times, first, same = {}, {}, {}
+    for chunks in settings:  # compile
+        evaluation.RETRY_RUN_CHUNKS = chunks
+        for name, run in drives.items():
+            out = run()
+            first.setdefault(name, out)
+            same[name, chunks] = np.array_equal(out, first[name], equal_nan=True)
+    for _ in range(args.repeats):
+        for chunks in settings:
+            evaluation.RETRY_RUN_CHUNKS = chunks
+            for name, run in drives.items():
+                start = time.perf_counter()
+                out = run()
+                times.setdefault((name, chunks), []).append(time.perf_counter() - start)
+                same[name, chunks] &= np.array_equal(out, first[name], equal_nan=True)
+    print(f"RETRY_RUN_CHUNKS, {args.repeats} alternating rounds: median s (ratio to {settings[0]}), bit for bit")
+    for name in drives:
+        median = {c: np.median(times[name, c]) for c in settings}
+        print(f"  {name:<10} " + "   ".join(f"{c}: {median[c]:.2f} ({median[c] / median[settings[0]]:.2f}x, "
+                                         f"{'same' if same[name, c] else 'DIFFERENT'})" for c in settings))
+
+
+if __name__ == "__main__":
+    main()
