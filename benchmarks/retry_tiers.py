@@ -3,6 +3,7 @@ half adder's (both tones superposed), and whether other re-run chunk sizes chang
 
     python benchmarks/retry_tiers.py [--genomes 100] [--history runs/paper/physical/half_adder/history.npz]
                                      [--generation 5] [--repeats 4] [--chunks 16,2,1 16,4,2 16,8,4]
+                                     [--steps 10000]
 
 The genomes: the distinct members of one generation of a search's `history.npz` (the paper
 reproduction's folder by default, where a search's batches come from), else random ones (`--history
@@ -11,6 +12,9 @@ each call `evaluation.drive` makes: the table (lattice bonds, then `wider_tables
 runs and seconds. Then every `--chunks` setting of `evaluation.RETRY_RUN_CHUNKS` (the re-runs per
 device per call of each wider table), timed in alternating rounds after one that compiles: the median
 seconds, its ratio to the first setting's, and whether every output is bit for bit the first's.
+Then, for a re-run that would resume from where its first pass failed instead of from the start: how
+many runs the first pass leaves unproven after their first `k` steps (a run's first steps do not depend
+on its length), and whether the runs it proves give bit for bit the same DFT bins over the wider tables.
 """
 
 import argparse
@@ -23,7 +27,16 @@ jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: 
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxgran import evaluation, multifunction  # noqa: E402
+from jaxgran import evaluation, materials, measurement, multifunction  # noqa: E402
+
+
+def first_pass(m, start, plan, scene):
+    """`evaluation.drive` over `scene`'s table alone, no wider table: `Runs`, `retried` = unproven."""
+    wider, evaluation.wider_tables = evaluation.wider_tables, lambda scene: []
+    try:
+        return evaluation.drive(m, start, plan, scene)
+    finally:
+        evaluation.wider_tables = wider
 
 
 def main():
@@ -34,6 +47,8 @@ def main():
     parser.add_argument("--repeats", type=int, default=4)
     parser.add_argument("--chunks", nargs="+", default=["16,2,1", "16,4,2", "16,8,4"])
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--steps", type=int, default=jaxgran.physical().steps,
+                        help="the runs' length (the record its last half); shorter for a smoke test")
     args = parser.parse_args()
     settings = [tuple(int(c) for c in s.split(",")) for s in args.chunks]
     if any(len(s) != len(evaluation.RETRY_RUN_CHUNKS) or min(s) < 1 for s in settings):
@@ -46,7 +61,9 @@ def main():
         with np.load(pathlib.Path(args.history)) as history:
             genomes = np.unique(history["genomes"][args.generation].reshape(-1, 30), axis=0)[:args.genomes]
         source = f"generation {args.generation} of {args.history}"
-    scene = jaxgran.physical()
+    if args.steps < 1000:
+        parser.error(f"--steps must be >= 1000 (a record long enough for the tones), got {args.steps}")
+    scene = jaxgran.physical(steps=args.steps, record_start=args.steps // 2)
     drives = {"gains": lambda: evaluation.evaluate(genomes, scene, replicas=1).replica_gains,
               "superposed": lambda: multifunction.respond(genomes, scene, replicas=1).replica_outputs}
     print(f"{len(genomes)} genomes, {source}; physical, float64, 1 replica, {jax.local_device_count()} devices")
@@ -99,6 +116,24 @@ def main():
         median = {c: np.median(times[name, c]) for c in settings}
         print(f"  {name:<10} " + "   ".join(f"{c}: {median[c]:.2f} ({median[c] / median[settings[0]]:.2f}x, "
                                          f"{'same' if same[name, c] else 'DIFFERENT'})" for c in settings))
+
+    m = materials.validate(genomes, scene)
+    start = evaluation.relax(m, scene)[0].position
+    plans = {"gains": lambda sc: measurement.drive_plan(sc),
+             "superposed": lambda sc: measurement.drive_plan(sc, "superposed")}
+    for name, plan in plans.items():
+        lengths = [k for k in (1000, 2000, 5000) if k < scene.steps] + [scene.steps]
+        counts = [int(first_pass(m, start, plan(sc), sc).retried.sum()) for sc in
+                  (scene.replace(steps=k, record_start=max(0, k - scene.window)) for k in lengths)]
+        ref = first_pass(m, start, plan(scene), scene)
+        same = []
+        for wider in evaluation.wider_tables(scene)[::2]:  # one more shell, and all pairs
+            other = first_pass(m, start, plan(scene), wider)
+            both = ~ref.retried & ~other.retried
+            same.append(f"{int(np.all(ref.bins[both] == other.bins[both], axis=(-2, -1)).sum())} of {int(both.sum())}")
+        shells = evaluation.wider_tables(scene)[0].candidate_shells
+        print(f"{name}: unproven after the first k steps: " + ", ".join(f"{k}: {c}" for k, c in zip(lengths, counts))
+              + f"; proven runs bit for bit over {shells} shells: {same[0]}, over all pairs: {same[1]}")
 
 
 if __name__ == "__main__":
