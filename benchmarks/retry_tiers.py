@@ -54,6 +54,8 @@ def main():
     if any(len(s) != len(evaluation.RETRY_RUN_CHUNKS) or min(s) < 1 for s in settings):
         parser.error(f"--chunks: each setting is {len(evaluation.RETRY_RUN_CHUNKS)} positive integers, "
                      f"e.g. 16,2,1; got {args.chunks}")
+    if args.steps < 1000:
+        parser.error(f"--steps must be >= 1000 (a record long enough for the tones), got {args.steps}")
     if args.history.lower() == "none":
         genomes = np.random.default_rng(args.seed).integers(0, 2, (args.genomes, 30))
         source = f"random (seed {args.seed})"
@@ -61,11 +63,10 @@ def main():
         with np.load(pathlib.Path(args.history)) as history:
             genomes = np.unique(history["genomes"][args.generation].reshape(-1, 30), axis=0)[:args.genomes]
         source = f"generation {args.generation} of {args.history}"
-    if args.steps < 1000:
-        parser.error(f"--steps must be >= 1000 (a record long enough for the tones), got {args.steps}")
     scene = jaxgran.physical(steps=args.steps, record_start=args.steps // 2)
     drives = {"gains": lambda: evaluation.evaluate(genomes, scene, replicas=1).replica_gains,
               "superposed": lambda: multifunction.respond(genomes, scene, replicas=1).replica_outputs}
+    wider_tables = evaluation.wider_tables(scene)  # 2 shells, 3 shells, all pairs
     print(f"{len(genomes)} genomes, {source}; physical, float64, 1 replica, {jax.local_device_count()} devices")
 
     calls, blocks, drive, driving = [], evaluation._blocks, evaluation.drive, []
@@ -87,7 +88,7 @@ def main():
     evaluation.RETRY_RUN_CHUNKS = settings[0]
     evaluation._blocks, evaluation.drive = logged, logged_drive
     tables = ["lattice bonds"] + [f"{s.candidate_shells} shells" if s.candidate_shells else "all pairs"
-                                  for s in evaluation.wider_tables(scene)]
+                                  for s in wider_tables]
     for name, run in drives.items():
         run()
         calls.clear()
@@ -119,21 +120,21 @@ def main():
 
     m = materials.validate(genomes, scene)
     start = evaluation.relax(m, scene)[0].position
-    plans = {"gains": lambda sc: measurement.drive_plan(sc),
-             "superposed": lambda sc: measurement.drive_plan(sc, "superposed")}
-    for name, plan in plans.items():
-        lengths = [k for k in (1000, 2000, 5000) if k < scene.steps] + [scene.steps]
-        counts = [int(first_pass(m, start, plan(sc), sc).retried.sum()) for sc in
+    lengths = [k for k in (1000, 2000, 5000) if k < scene.steps] + [scene.steps]
+    for name, drive_mode in (("gains", "sequential"), ("superposed", "superposed")):
+        counts = [int(first_pass(m, start, measurement.drive_plan(sc, drive_mode), sc).retried.sum()) for sc in
                   (scene.replace(steps=k, record_start=max(0, k - scene.window)) for k in lengths)]
-        ref = first_pass(m, start, plan(scene), scene)
-        same = []
-        for wider in evaluation.wider_tables(scene)[::2]:  # one more shell, and all pairs
-            other = first_pass(m, start, plan(scene), wider)
+        plan = measurement.drive_plan(scene, drive_mode)
+        ref = first_pass(m, start, plan, scene)
+        bitwise = []
+        for wider in wider_tables[::2]:  # one more shell, and all pairs
+            other = first_pass(m, start, plan, wider)
             both = ~ref.retried & ~other.retried
-            same.append(f"{int(np.all(ref.bins[both] == other.bins[both], axis=(-2, -1)).sum())} of {int(both.sum())}")
-        shells = evaluation.wider_tables(scene)[0].candidate_shells
+            equal = np.all(ref.bins[both] == other.bins[both], axis=(-2, -1))
+            bitwise.append(f"{int(equal.sum())} of {int(both.sum())}")
         print(f"{name}: unproven after the first k steps: " + ", ".join(f"{k}: {c}" for k, c in zip(lengths, counts))
-              + f"; proven runs bit for bit over {shells} shells: {same[0]}, over all pairs: {same[1]}")
+              + f"; proven runs bit for bit over {wider_tables[0].candidate_shells} shells: {bitwise[0]}, "
+              f"over all pairs: {bitwise[1]}")
 
 
 if __name__ == "__main__":
