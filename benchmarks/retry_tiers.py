@@ -1,20 +1,22 @@
 """What the driven runs' re-runs over wider tables cost, for the gains' runs (each tone alone) and the
-half adder's (both tones superposed), and whether other re-run chunk sizes change that or the numbers.
+half adder's (both tones superposed), and whether resuming them or other re-run chunk sizes change that
+or the numbers.
 
     python benchmarks/retry_tiers.py [--genomes 100] [--history runs/paper/physical/half_adder/history.npz]
-                                     [--generation 5] [--repeats 4] [--chunks 16,2,1 16,4,2 16,8,4]
-                                     [--steps 10000]
+                                     [--generation 5] [--repeats 4]
+                                     [--settings start:16,2,1 resume:16,2,1 resume:8,2,1] [--steps 10000]
 
 The genomes: the distinct members of one generation of a search's `history.npz` (the paper
 reproduction's folder by default, where a search's batches come from), else random ones (`--history
 none`). Physical preset, float64, one replica (as the searches measure), all devices. For each drive,
 each call `evaluation.drive` makes: the table (lattice bonds, then `wider_tables`), runs per device,
-runs and seconds. Then every `--chunks` setting of `evaluation.RETRY_RUN_CHUNKS` (the re-runs per
-device per call of each wider table), timed in alternating rounds after one that compiles: the median
-seconds, its ratio to the first setting's, and whether every output is bit for bit the first's.
-Then, for a re-run that would resume from where its first pass failed instead of from the start: how
-many runs the first pass leaves unproven after their first `k` steps (a run's first steps do not depend
-on its length), and whether the runs it proves give bit for bit the same DFT bins over the wider tables.
+runs and seconds. Then every `--settings` of `evaluation.RESUME_RERUNS` (resume: a re-run resumes
+from its last proven guard segment; start: from the start) and `evaluation.RETRY_RUN_CHUNKS` (the
+re-runs per device per call of each wider table), timed in alternating rounds after one that compiles:
+the median seconds, its ratio to the first setting's, and whether every output is bit for bit the first's.
+Then what a resumed re-run rests on: how many runs the first pass leaves unproven after their first `k`
+steps (a run's first steps do not depend on its length; a resumed re-run skips those before its last
+proven segment), and whether the runs it proves give bit for bit the same DFT bins over the wider tables.
 """
 
 import argparse
@@ -45,15 +47,20 @@ def main():
     parser.add_argument("--history", default="runs/paper/physical/half_adder/history.npz")
     parser.add_argument("--generation", type=int, default=5)
     parser.add_argument("--repeats", type=int, default=4)
-    parser.add_argument("--chunks", nargs="+", default=["16,2,1", "16,4,2", "16,8,4"])
+    parser.add_argument("--settings", nargs="+", default=["start:16,2,1", "resume:16,2,1", "resume:8,2,1"])
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--steps", type=int, default=jaxgran.physical().steps,
                         help="the runs' length (the record its last half); shorter for a smoke test")
     args = parser.parse_args()
-    settings = [tuple(int(c) for c in s.split(",")) for s in args.chunks]
-    if any(len(s) != len(evaluation.RETRY_RUN_CHUNKS) or min(s) < 1 for s in settings):
-        parser.error(f"--chunks: each setting is {len(evaluation.RETRY_RUN_CHUNKS)} positive integers, "
-                     f"e.g. 16,2,1; got {args.chunks}")
+    try:
+        settings = [(mode == "resume", tuple(int(c) for c in chunks.split(",")))
+                    for mode, chunks in (s.split(":") for s in args.settings)]
+        ok = all(mode in ("resume", "start") for mode in (s.split(":")[0] for s in args.settings))
+    except ValueError:
+        ok = False
+    if not ok or any(len(c) != len(evaluation.RETRY_RUN_CHUNKS) or min(c) < 1 for _, c in settings):
+        parser.error(f"--settings: each is resume: or start: and {len(evaluation.RETRY_RUN_CHUNKS)} positive "
+                     f"integers, e.g. resume:16,2,1; got {args.settings}")
     if args.steps < 1000:
         parser.error(f"--steps must be >= 1000 (a record long enough for the tones), got {args.steps}")
     if args.history.lower() == "none":
@@ -85,7 +92,7 @@ def main():
         finally:
             driving.pop()
 
-    evaluation.RETRY_RUN_CHUNKS = settings[0]
+    evaluation.RESUME_RERUNS, evaluation.RETRY_RUN_CHUNKS = settings[0]
     evaluation._blocks, evaluation.drive = logged, logged_drive
     tables = ["lattice bonds"] + [f"{s.candidate_shells} shells" if s.candidate_shells else "all pairs"
                                   for s in wider_tables]
@@ -98,25 +105,28 @@ def main():
     evaluation._blocks, evaluation.drive = blocks, drive
 
     times, first, same = {}, {}, {}
-    for chunks in settings:  # compile
-        evaluation.RETRY_RUN_CHUNKS = chunks
+    for setting in settings:  # compile
+        evaluation.RESUME_RERUNS, evaluation.RETRY_RUN_CHUNKS = setting
         for name, run in drives.items():
             out = run()
             first.setdefault(name, out)
-            same[name, chunks] = np.array_equal(out, first[name], equal_nan=True)
+            same[name, setting] = np.array_equal(out, first[name], equal_nan=True)
     for _ in range(args.repeats):
-        for chunks in settings:
-            evaluation.RETRY_RUN_CHUNKS = chunks
+        for setting in settings:
+            evaluation.RESUME_RERUNS, evaluation.RETRY_RUN_CHUNKS = setting
             for name, run in drives.items():
                 start = time.perf_counter()
                 out = run()
-                times.setdefault((name, chunks), []).append(time.perf_counter() - start)
-                same[name, chunks] &= np.array_equal(out, first[name], equal_nan=True)
-    print(f"RETRY_RUN_CHUNKS, {args.repeats} alternating rounds: median s (ratio to {settings[0]}), bit for bit")
+                times.setdefault((name, setting), []).append(time.perf_counter() - start)
+                same[name, setting] &= np.array_equal(out, first[name], equal_nan=True)
+    evaluation.RESUME_RERUNS, evaluation.RETRY_RUN_CHUNKS = settings[0]
+    print(f"{args.repeats} alternating rounds: median s of the whole drive (speed-up over {args.settings[0]}), "
+          f"bit for bit")
     for name in drives:
-        median = {c: np.median(times[name, c]) for c in settings}
-        print(f"  {name:<10} " + "   ".join(f"{c}: {median[c]:.2f} ({median[c] / median[settings[0]]:.2f}x, "
-                                         f"{'same' if same[name, c] else 'DIFFERENT'})" for c in settings))
+        median = {s: np.median(times[name, s]) for s in settings}
+        print(f"  {name:<10} " + "   ".join(
+            f"{label}: {median[s]:.2f} ({median[settings[0]] / median[s]:.2f}x, {'same' if same[name, s] else 'DIFFERENT'})"
+            for label, s in zip(args.settings, settings)))
 
     m = materials.validate(genomes, scene)
     start = evaluation.relax(m, scene)[0].position

@@ -104,6 +104,8 @@ def _sharded(fn, n_args: int, n_devices: int):
 RELAX_CHUNK = 8  # materials per device per FIRE call
 RUN_CHUNK = 64  # driven runs per device per call
 RETRY_RUN_CHUNKS = (16, 2, 1)  # re-runs per device per call over each of `wider_tables` (few runs need them)
+RESUME_RERUNS = True  # a re-run resumes from its last proven guard segment (False: from the start; the same
+# numbers, tests/test_drive.py; benchmarks/retry_tiers.py measures the steps and time it saves)
 ACCELERATOR_SCALE = 64  # the sizes above times this on a GPU (one device, thousands of lanes): not measured
 # yet (no GPU lent); 64 puts 4096 runs in one drive call, 5000 genomes of the paper in 8 calls, not 470
 
@@ -164,14 +166,19 @@ def _materials(s, mass, scene: Scene):
     return relaxed, matrices
 
 
-def _runs(scene: Scene, s, mass, ports, r, w, amplitudes, bin0):
+def _runs(scene: Scene, s, mass, ports, r, w, amplitudes, bin0, resume=None):
     """Driven runs, one per item: materials `s [M, N]` (stiffness fractions) of masses `mass [M, N]`,
     driven disks `ports [M, P]`, starting positions `r [M, N, 2]`, tones and their DFT bins `w, bin0
-    [M, F]`, `amplitudes [M, P]`. Returns complex bins `[M, F, 2]`, unproven contacts, finite, list
-    rebuilds and resolved (the dtype resolved the output) `[M]`."""
-    r, s, mass, ports, w, amplitudes, bin0 = physics.batch_last((r, s, mass, ports, w, amplitudes, bin0))
-    out = physics.drive_fn(scene)(r, physics.stiffness(s, scene), w, amplitudes, bin0, ports=ports, mass=mass)
-    return physics.batch_first((out.bins, out.contacts.unproven, out.finite, out.contacts.rebuilds, out.resolved))
+    [M, F]`, `amplitudes [M, P]`, resumed from `resume` (a batch-first `physics.DriveCheckpoint`, or
+    None: from the start). Returns complex bins `[M, F, 2]`, unproven contacts, finite, list rebuilds
+    and resolved (the dtype resolved the output) `[M]`, and the batch-first checkpoint of the proven
+    part (None over all pairs)."""
+    r, s, mass, ports, w, amplitudes, bin0, resume = physics.batch_last((r, s, mass, ports, w, amplitudes, bin0,
+                                                                         resume))
+    out = physics.drive_fn(scene)(r, physics.stiffness(s, scene), w, amplitudes, bin0, ports=ports, mass=mass,
+                                  resume=resume)
+    return physics.batch_first((out.bins, out.contacts.unproven, out.finite, out.contacts.rebuilds, out.resolved,
+                                out.proven))
 
 
 @functools.partial(jax.jit, static_argnums=(2, 3))
@@ -180,10 +187,10 @@ def _relax_batch(s: Array, mass: Array, scene: Scene, n_devices: int):
     return _sharded(lambda si, mi: _materials(si, mi, scene), 2, n_devices)(s, mass)
 
 
-@functools.partial(jax.jit, static_argnums=(7, 8))
-def _drive_batch(s, mass, ports, r, w, amplitudes, bin0, scene: Scene, n_devices: int):
+@functools.partial(jax.jit, static_argnums=(8, 9))
+def _drive_batch(s, mass, ports, r, w, amplitudes, bin0, resume, scene: Scene, n_devices: int):
     """`_runs` split over devices."""
-    return _sharded(lambda *a: _runs(scene, *a), 7, n_devices)(s, mass, ports, r, w, amplitudes, bin0)
+    return _sharded(lambda *a: _runs(scene, *a), 8, n_devices)(s, mass, ports, r, w, amplitudes, bin0, resume)
 
 
 def _device_count(n_devices: int | None) -> int:
@@ -263,17 +270,29 @@ def drive(m: Materials, positions: np.ndarray, plan: measurement.DrivePlan, scen
              np.repeat(m.mass.astype(scene.dtype), t, axis=0),
              np.repeat(materials.ports(m, scene).astype(np.int32), t, axis=0), positions.reshape(g * t, -1, 2),
              per_run(plan.w), per_run(plan.amplitudes), per_run(plan.bin0)]
-    call = lambda sc: (lambda *a: _drive_batch(*a, sc, n_dev))
-    bins, unproven, finite, rebuilds, resolved = _blocks(call(scene), items, per_device(RUN_CHUNK, scene), n_dev)
+    def call(sc: Scene, checkpoints=None):  # checkpoints: the treedef of the runs' `DriveCheckpoint`s
+        resume = lambda leaves: None if checkpoints is None else jax.tree.unflatten(checkpoints, leaves)
+        return lambda *a: _drive_batch(*a[:7], resume(a[7:]), sc, n_dev)
+
+    bins, unproven, finite, rebuilds, resolved, proven = _blocks(call(scene), items, per_device(RUN_CHUNK, scene),
+                                                                 n_dev)
     retried, pending = unproven.copy(), unproven
     for wider, chunk in zip(wider_tables(scene), RETRY_RUN_CHUNKS):
         (ri,) = np.nonzero(pending)
         if not len(ri):
             break
-        out = _blocks(call(wider), [a[ri] for a in items], per_device(chunk, scene), n_dev)
+        if RESUME_RERUNS:  # latest checkpoints first: a call's runs resume near one another, and its
+            ri = ri[np.argsort(-proven.step[ri], kind="stable")]  # padding (copies of its first) skips most
+            leaves, checkpoints = jax.tree.flatten(proven)
+            out = _blocks(call(wider, checkpoints), [a[ri] for a in items + leaves], per_device(chunk, scene), n_dev)
+        else:
+            out = _blocks(call(wider), [a[ri] for a in items], per_device(chunk, scene), n_dev)
         bins[ri], finite[ri], rebuilds[ri], resolved[ri] = out[0], out[2], out[3], out[4]
         pending = np.zeros_like(pending)
         pending[ri] = out[1]
+        if out[5] is not None:  # a wider partial table: its own checkpoints for the next
+            for a, b in zip(jax.tree.leaves(proven), jax.tree.leaves(out[5])):
+                a[ri] = b
     shaped = lambda a: a.reshape((g, t) + a.shape[1:])
     return Runs(shaped(bins), shaped(finite), shaped(retried), shaped(rebuilds), shaped(resolved))
 

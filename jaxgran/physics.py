@@ -443,6 +443,26 @@ class DriveState(NamedTuple):
     contacts: Contacts
 
 
+class DriveCheckpoint(NamedTuple):
+    """Driven runs at the end of their last guard segment that the proof covered (`drive_fn`), to resume
+    from over a wider table: the same numbers as running that table from the start, in fewer steps.
+
+    step: int `[*B]`, the next step to run (a segment's start; 0: the run's start).
+    position, velocity, acceleration: `[N, 2, *B]`, `DriveState`'s.
+    sums: `[F, 2, 2, *B]`, the DFT sums so far (`drive_fn`'s, in float64 where enabled).
+    rebuilds: int `[*B]`, gecco2022's list rebuilds so far; built: `[N, 2, *B]`, the positions (as the
+      forces see them) of the list's last build (None in the physical model).
+    """
+
+    step: Array
+    position: Array
+    velocity: Array
+    acceleration: Array
+    sums: Array
+    rebuilds: Array
+    built: Optional[Array]
+
+
 class DriveFns(NamedTuple):
     """The functions of a driven run (`drive`): `init_fn, step_fn, close_fn = drive(...)`."""
 
@@ -456,8 +476,10 @@ def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Opt
     """Driven velocity-Verlet runs (docs/protocol.md, section 4) of materials `k` at rest at `r0 [N, 2, *B]`.
 
     jax-md style (`simulate.nve`): pure, jittable functions of a `DriveState`.
-    - `init_fn(u0=None) -> DriveState`: at rest, displaced from `r0` by `u0 [N, 2, *B]` (default none;
-      the input disks stay at `r0`), with a fresh contact record.
+    - `init_fn(u0=None, checkpoint=None) -> DriveState`: at rest, displaced from `r0` by `u0 [N, 2, *B]`
+      (default none; the input disks stay at `r0`), with a fresh contact record; or at a
+      `DriveCheckpoint`'s state, with a record over this table as its run had it there (gecco2022: the
+      list over this table at the checkpoint's last build).
     - `step_fn(state, signal [*B]) -> DriveState`: one step: `x += v*dt + a_old*dt^2/2`; the driven
       disks `ports [P, *B]` (default the scene's `input_disks + source_disks`, the same for every run) to
       `r0 + amplitudes*signal` along `Scene.drive_axis` and to `r0` in the other axis (`amplitudes
@@ -506,7 +528,12 @@ def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Opt
     k_pairs, k_wall = pair_stiffness(k, table).astype(dtype), k.wall.astype(dtype)
     mass = scene.mass if mass is None else jnp.asarray(mass, dtype)[:, None]
 
-    def init_fn(u0: Optional[Array] = None) -> DriveState:
+    def init_fn(u0: Optional[Array] = None, checkpoint: Optional[DriveCheckpoint] = None) -> DriveState:
+        if checkpoint is not None:  # a record as at the segment's close: reference here, no move since
+            built = seen(checkpoint.position) if checkpoint.built is None else checkpoint.built
+            c = contacts_at(scene, built, table, frame=frame)
+            c = c._replace(reference=seen(checkpoint.position), rebuilds=checkpoint.rebuilds)
+            return DriveState(checkpoint.position, checkpoint.velocity, checkpoint.acceleration, c)
         u = jnp.zeros(origin.shape, dtype) if u0 is None else jnp.where(is_input, 0, jnp.asarray(u0, dtype))
         zero = jnp.zeros_like(u)
         return DriveState(u, zero, zero, contacts_at(scene, seen(u), table, frame=frame))
@@ -534,7 +561,8 @@ class DriveResult(NamedTuple):
     """Driven runs: the two DFT bins around each drive frequency (complex `[F, 2, *B]`), the contact
     record (positions as `DriveState`'s), positions and velocities (`[N, 2, *B]`) at the end, whether
     each run stayed finite and whether its dtype resolved its output (`[*B]`), and the output disk's x
-    over the recorded window (`[window, *B]`, when asked for).
+    over the recorded window (`[window, *B]`, when asked for), and with a partial table the
+    `DriveCheckpoint` at the end of the last segment the proof covered (the end, for a proven run).
 
     Resolved: the output's spectrum at the larger bin is at least `RESOLUTION` roundings `eps*D` of a
     separation near contact, 1.3e-7 in float32 (float64: any nonzero output). Measured on the paper's
@@ -549,6 +577,7 @@ class DriveResult(NamedTuple):
     finite: Array
     resolved: Array
     record: Optional[Array]
+    proven: Optional[DriveCheckpoint]
 
 
 def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, direct_phases: bool = False,
@@ -557,7 +586,7 @@ def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, di
     stepped in `jax.lax.scan`.
 
     Returns `run(r0 [N,2,*B], k: Stiffness, w [F,*B], amplitudes [P,*B], bin0 [F,*B], u0=None,
-    ports=None, mass=None) -> DriveResult` (`mass [N, *B]`: each disk's, see `drive`). The driven disks
+    ports=None, mass=None, resume=None) -> DriveResult` (`mass [N, *B]`: each disk's, see `drive`). The driven disks
     (`ports [P, *B]`, default the scene's, see `drive`) follow `r0 + amplitudes * sum_f sin(w_f*n*dt)` along the drive axis (clamped in the other):
     `F = 1` is the paper's single-frequency drive, `F > 1` the superposed drive of the half adder. The
     DFT of the output disk's coordinate along the drive axis is accumulated over the recorded window at integer bins `bin0` and
@@ -574,6 +603,12 @@ def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, di
     totals at its end, in float64 where enabled. `direct_phases=True` takes sin and cos of every step's
     phases instead (the reference path). `offsets`: see `drive`.
 
+    `resume`: a `DriveCheckpoint` of these runs (`DriveResult.proven` over a narrower table): each run
+    continues from its checkpoint's step, over this scene's table (no record, no remat). A segment
+    that no run of the batch needs is skipped. The runs' steps up to there are the checkpoint run's,
+    which its proof showed felt no force from a pair outside its table, so the same as over this one;
+    the state is carried over, bit for bit (tests/test_drive.py).
+
     `remat`: for reverse-mode gradients, scan over groups of `remat` steps, each a `jax.checkpoint`:
     the backward pass keeps one state per group and recomputes one group at a time (memory per run
     ~ `steps/remat + remat` states instead of `steps`; one extra forward pass of compute).
@@ -586,8 +621,14 @@ def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, di
     precise = precise_dtype(dtype)
     dt, out, window, start = scene.time_step, scene.output_disk, scene.window, scene.record_start
     axis = scene.axis
+    guarded = scene.candidate_shells is not None  # a partial table: checkpoints where its proof holds
 
-    def run(r0, k: Stiffness, w, amplitudes, bin0, u0=None, ports=None, mass=None) -> DriveResult:
+    def run(r0, k: Stiffness, w, amplitudes, bin0, u0=None, ports=None, mass=None, resume=None) -> DriveResult:
+        if resume is not None and (record or remat is not None):
+            raise ValueError("resume: a resumed run keeps no record and no remat; build drive_fn without them")
+        if resume is not None:
+            types = (jnp.int32, dtype, dtype, dtype, precise, jnp.int32, dtype)
+            resume = DriveCheckpoint(*(None if a is None else jnp.asarray(a, d) for a, d in zip(resume, types)))
         init_fn, step_fn, close_fn = drive(scene, r0, k, amplitudes, offsets, ports, mass)
         origin_out = jnp.asarray(r0, precise)[out, axis]
         w = jnp.asarray(w, precise)
@@ -625,17 +666,39 @@ def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, di
                 trace = (origin_out + x_out).astype(dtype) if record and recording else None
                 return (state, part), trace
 
-            state, acc = carry
+            state, acc, proven = carry
             (state, part), trace = jax.lax.scan(body, (state, jnp.zeros_like(acc)), rows)
             if recording:  # sum x cos(a + b) = cos a sum x cos b - sin a sum x sin b, and sin likewise
                 cos_sum, sin_sum = part[:, :, 0], part[:, :, 1]
                 acc = acc + jnp.stack([dft_cos0 * cos_sum - dft_sin0 * sin_sum,
                                        -(dft_sin0 * cos_sum + dft_cos0 * sin_sum)], axis=2)
-            return (close_fn(state), acc), trace
+            state = close_fn(state)
+            if guarded:  # the proof holds so far (`unproven` stays set once set): a checkpoint here
+                here = checkpoint(state, acc, n0 + length)
+                proven = jax.tree.map(lambda a, b: jnp.where(state.contacts.unproven, b, a), here, proven)
+            return (state, acc, proven), trace
+
+        def resumed(segment_fn):
+            """`segment_fn` for resumed runs: each run from its checkpoint's step on, none before."""
+            def run_from(carry, n0, *args):
+                active = n0 >= resume.step
+
+                def advance(carry):
+                    new, _ = segment_fn(carry, n0, *args)
+                    return jax.tree.map(lambda a, b: jnp.where(active, a, b), new, carry)
+
+                return jax.lax.cond(jnp.any(active), advance, lambda carry: carry, carry), None
+            return segment_fn if resume is None else run_from
+
+        def checkpoint(state, acc, step):
+            c = state.contacts
+            return DriveCheckpoint(jnp.full(batch, step, jnp.int32), state.position, state.velocity,
+                                   state.acceleration, acc, c.rebuilds, c.built)
 
         def steps(carry, first: int, last: int, recording: bool):
             full, tail = divmod(last - first, seg)
-            body = lambda cr, n0: segment(cr, n0, seg, recording)
+            segment_at = resumed(segment)
+            body = lambda cr, n0: segment_at(cr, n0, seg, recording)
             starts = first + seg * jnp.arange(full)
             if remat is None:
                 carry, trace = jax.lax.scan(body, carry, starts)
@@ -644,13 +707,18 @@ def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, di
                 carry, trace = jax.lax.scan(group, carry, starts.reshape(-1, remat // seg))
             traces = [] if trace is None else [trace.reshape((-1,) + batch)]
             if tail:
-                carry, last_trace = segment(carry, jnp.asarray(first + full * seg), tail, recording)
+                carry, last_trace = segment_at(carry, jnp.asarray(first + full * seg), tail, recording)
                 traces += [] if last_trace is None else [last_trace]
             return carry, jnp.concatenate(traces) if traces else None
 
-        acc = jnp.zeros(bins.shape[:2] + (2,) + w.shape[1:], precise)
-        carry, _ = steps((init_fn(u0), acc), 0, start, False)
-        (state, acc), trace = steps(carry, start, scene.steps, True)
+        if resume is None:
+            state, acc = init_fn(u0), jnp.zeros(bins.shape[:2] + (2,) + w.shape[1:], precise)
+            proven = checkpoint(state, acc, 0) if guarded else None
+        else:
+            state, acc = init_fn(checkpoint=resume), jnp.asarray(resume.sums, precise)
+            proven = resume if guarded else None
+        carry, _ = steps((state, acc, proven), 0, start, False)
+        (state, acc, proven), trace = steps(carry, start, scene.steps, True)
         x, v = state.position, state.velocity
         finite = (jnp.all(jnp.isfinite(x), axis=(0, 1)) & jnp.all(jnp.isfinite(v), axis=(0, 1))
                   & jnp.all(jnp.isfinite(acc), axis=(0, 1, 2)))
@@ -658,6 +726,6 @@ def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, di
         resolved = spectrum >= RESOLUTION * jnp.finfo(dtype).eps * scene.diameter
         position = (jnp.asarray(r0, precise) + x).astype(dtype)
         bins_out = (acc[:, :, 0] + 1j * acc[:, :, 1]).astype(jnp.result_type(dtype, jnp.complex64))
-        return DriveResult(bins_out, state.contacts, position, v, finite, resolved, trace if record else None)
+        return DriveResult(bins_out, state.contacts, position, v, finite, resolved, trace if record else None, proven)
 
     return run

@@ -211,3 +211,39 @@ def test_unproven_runs_fall_back_to_all_pairs(short, random_genomes, changes):
     exact = evaluation.drive(m, relaxed.position, plan, scene.replace(candidate_shells=None))
     assert guarded.retried.any() and not exact.retried.any()
     np.testing.assert_allclose(guarded.bins, exact.bins, rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("preset", ["physical", "gecco2022"])
+def test_resumed_run_equals_the_run_from_the_start(preset, random_genomes):
+    """A run resumed over all pairs from the checkpoint its lattice-bond pass proved (`DriveResult.proven`)
+    is the all-pairs run from the start, bit for bit (bins, end state, list rebuilds), at every step
+    where it resumes; a batch resumes each run at its own step. A strong drive (0.03 D) leaves contacts
+    beyond the lattice bonds in some runs, at a few hundred to a few thousand steps."""
+    scene = getattr(jaxgran, preset)(steps=3000, record_start=1500, amplitude=0.03)
+    r0, k, w, amplitudes, bin0, _ = runs(scene, random_genomes)
+    lattice = jax.jit(physics.drive_fn(scene))(r0, k, w, amplitudes, bin0)
+    exact = physics.drive_fn(scene.replace(candidate_shells=None))
+    start = jax.jit(exact)(r0, k, w, amplitudes, bin0)
+    resumed = jax.jit(exact)(r0, k, w, amplitudes, bin0, resume=lattice.proven)
+    unproven, step = np.asarray(lattice.contacts.unproven), np.asarray(lattice.proven.step)
+    assert 0 < unproven.sum() < len(unproven) and (step[~unproven] == scene.steps).all()
+    assert len(np.unique(step[unproven])) > 2 and (0 < step[unproven]).any()
+    for a, b in [(start.bins, resumed.bins), (start.position, resumed.position), (start.velocity, resumed.velocity),
+                 (start.contacts.rebuilds, resumed.contacts.rebuilds)]:
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    with pytest.raises(ValueError, match="resume"):
+        physics.drive_fn(scene, record=True)(r0, k, w, amplitudes, bin0, resume=lattice.proven)
+
+
+def test_resumed_reruns_keep_the_numbers(short, random_genomes, monkeypatch):
+    """`evaluation.drive`'s cascade of re-runs gives the same numbers bit for bit whether each re-run
+    resumes from its last proven guard segment (`RESUME_RERUNS`, the default) or starts again."""
+    scene = short.replace(amplitude=0.03)
+    relaxed, _ = evaluation.relax(random_genomes, scene)
+    plan, m = measurement.drive_plan(scene), materials.validate(random_genomes, scene)
+    resumed = evaluation.drive(m, relaxed.position, plan, scene)
+    monkeypatch.setattr(evaluation, "RESUME_RERUNS", False)
+    again = evaluation.drive(m, relaxed.position, plan, scene)
+    assert resumed.retried.any()
+    for a, b in zip(resumed, again):
+        np.testing.assert_array_equal(a, b)

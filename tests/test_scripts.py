@@ -25,7 +25,7 @@ TINY = {
     "benchmarks/phases.py": ["--genomes", "2", "--repeats", "1"],
     "benchmarks/profile_drive.py": ["--sizes", "2x3", "--runs", "2", "--steps", "2000", "--repeats", "1"],
     "benchmarks/retry_tiers.py": ["--genomes", "2", "--history", "none", "--repeats", "1",
-                                  "--chunks", "16,2,1", "8,2,1", "--steps", "1000"],
+                                  "--settings", "start:16,2,1", "resume:8,2,1", "--steps", "1000"],
     "benchmarks/scaling.py": ["--sizes", "3x2", "--batches", "1", "--repeats", "1", "--out", "{tmp}/scaling"],
     "benchmarks/sheet_sizes.py": ["--sizes", "3x2", "4x3", "--genomes", "1"],
     "benchmarks/shortcuts.py": ["--genomes", "2"],

@@ -40,6 +40,7 @@ class State(NamedTuple):
     generation: Array
 
 
+@jax.jit  # called on the host too (`first_front`, a search's loop): unjitted, its scan compiled anew each call
 def non_dominated_rank(f: Array) -> Array:
     """Front index of each point of `f [n, M]` (0 = non-dominated; maximised; equal points share a front)."""
     n = f.shape[0]

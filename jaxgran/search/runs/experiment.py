@@ -176,6 +176,9 @@ def run(out: pathlib.Path, config: dict) -> dict:
         return _run(folder)
 
 
+_ranks = jax.jit(jax.vmap(nsga2.non_dominated_rank))  # of each run's population, `[runs, mu]`
+
+
 def _guarded(state, previous_front, offspring, f, cache, select, r_max):
     """`select(state, f)`, the selection of `offspring [runs, mu, L]` (objectives `f [runs * mu, M]`)
     into `state`, made again after measuring more each entrant that would demote a member of
@@ -187,7 +190,7 @@ def _guarded(state, previous_front, offspring, f, cache, select, r_max):
         population, objectives = np.asarray(new.population), np.asarray(new.objectives)
         if r_max <= 1:
             return new, f
-        rank = np.asarray(jax.vmap(nsga2.non_dominated_rank)(new.objectives))
+        rank = np.asarray(_ranks(new.objectives))
         suspects = []
         for r in range(runs):
             parents = {g.tobytes() for g in np.asarray(state.population[r])}
@@ -243,7 +246,7 @@ def _run(folder: run_folder.RunFolder) -> dict:
         offspring = np.asarray(ask(keys, state, params))
         f = cache.objectives(offspring.reshape(-1, length), r0)
         select = lambda state, f: tell(keys, offspring, f.reshape(runs, mu, n_obj), state, params)
-        front = np.asarray(jax.vmap(nsga2.non_dominated_rank)(state.objectives)) == 0
+        front = np.asarray(_ranks(state.objectives)) == 0
         state, f = _guarded(state, front, offspring, f, cache, select, r_max)
         log.append(_log(folder, cache, g, np.asarray(state.population), np.asarray(state.objectives),
                         float(log[-1]["wall_seconds"]) + time.perf_counter() - start))
