@@ -11,7 +11,8 @@ it goes that no other pair came into contact (`contacts.close_segment`), so none
 gecco2022 a pair feels one only if it touches and is on the authors' Verlet list). The runs it cannot
 prove are run again over two, then three lattice shells, each with its own proof, and those still
 unproven with all pairs (`wider_tables`; calls over those runs only); `Evaluation.retried` says which
-genomes needed a re-run.
+genomes needed a re-run. A re-run resumes from the end of the last guard segment its run proved
+(`physics.DriveCheckpoint`; `RESUME_RERUNS`), so it repeats none of the steps the proof covered.
 """
 
 from __future__ import annotations
@@ -257,8 +258,10 @@ def drive(m: Materials, positions: np.ndarray, plan: measurement.DrivePlan, scen
     """The runs of `plan` (`T` of them) for each of `G` materials (`Materials` validated for `scene`:
     `materials.validate`), with the exact fallback.
 
-    Starting `positions [G, N, 2]`, or `[G, T, N, 2]` to start each run elsewhere (the replicas). Runs the guarded search could not prove complete are run again over a wider table
-    (`wider_tables`), in calls over those runs only, until one is proven.
+    Starting `positions [G, N, 2]`, or `[G, T, N, 2]` to start each run elsewhere (the replicas). Runs
+    the guarded search could not prove complete are run again over a wider table (`wider_tables`), in
+    calls over those runs only, until one is proven; each from its last proven guard segment
+    (`RESUME_RERUNS`), the calls' runs in order of it.
     """
     n_dev = _device_count(n_devices)
     g, t = len(materials.require(m, scene).stiffness), len(plan.w)
