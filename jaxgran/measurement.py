@@ -66,6 +66,33 @@ NARY = {"AND": lambda bits: int(all(bits)), "OR": lambda bits: int(any(bits)),
         "XOR": lambda bits: sum(bits) % 2, "MAJ": lambda bits: int(2 * sum(bits) > len(bits))}
 
 
+def case_names(k: int) -> tuple:
+    """The input cases of `k` values measured per run set, `[..., K]`, in the order every record holds them:
+    all of `cases(n)` when `K = 2^n` (the all-zero case first: a scene with source disks, or the contrast
+    measure), the driven ones `cases(n)[1:]` when `K = 2^n - 1` (`DRIVEN` for two inputs)."""
+    if k >= 1 and k & (k + 1) == 0:
+        return cases(k.bit_length())[1:]
+    if k >= 2 and k & (k - 1) == 0:
+        return cases(k.bit_length() - 1)
+    raise ValueError(f"{k} measured cases are neither every case of n inputs (2^n) nor the driven ones (2^n - 1)")
+
+
+def driven(values: Array) -> Array:
+    """The driven cases `[..., 2^n - 1]` of values `[..., K]` over `case_names(K)`: the all-zero case is
+    dropped where it was measured (source disks, contrasts); the one rule for what a gain ratio reads."""
+    return values[..., 1:] if "1" not in case_names(values.shape[-1])[0] else values
+
+
+def chaotic_cases(flags, frequencies) -> list[str]:
+    """`case@w` labels of the chaotic entries of `flags [F][K]` (per drive frequency `frequencies [F]` and
+    case `case_names(K)`, a record's `chaotic`): `["01@7", "11@10"]`; `[]` for None (one replica)."""
+    if flags is None:
+        return []
+    flags = np.asarray(flags, bool)
+    names = case_names(flags.shape[-1])
+    return [f"{c}@{w:g}" for w, row in zip(frequencies, flags) for c, f in zip(names, row) if f]
+
+
 def array_module(*arrays):
     """`jax.numpy` for JAX arrays (traced ones included: the gradient searches), `numpy` for anything else:
     a host-side measurement of a population runs in numpy, with no compile for each population size."""

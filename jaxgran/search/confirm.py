@@ -62,6 +62,12 @@ def confirm(genomes: np.ndarray, scene, objective: Objective, replicas: int = RE
     return [dict(records[c]) for c in copies.reshape(-1)]
 
 
+def weakest(record: dict, names) -> float:
+    """The smallest confirmed objective of `record` over `names`, `-inf` where the record is invalid: a
+    design that must do all of them (the half adder's min(carry, sum) contrast) is as good as this."""
+    return min(record[n] for n in names) if record["valid"] else -np.inf
+
+
 def values(records: list[dict], names) -> np.ndarray:
     """`[n, M]` confirmed objectives of `records`, `-inf` where a design is invalid (so a hypervolume
     counts it for nothing)."""
