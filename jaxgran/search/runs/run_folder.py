@@ -89,6 +89,13 @@ def write_atomic(path: pathlib.Path, write: Callable[[BinaryIO], None]) -> None:
         os.close(folder)
 
 
+def save_figure(fig, path: pathlib.Path, **savefig) -> None:
+    """Save matplotlib figure `fig` to `path` atomically (`write_atomic`), in the format its suffix names
+    (`.png`, `.pdf`, `.svg`); `savefig` goes to `Figure.savefig` (`dpi=120`, `bbox_inches="tight"`)."""
+    path = pathlib.Path(path)
+    write_atomic(path, lambda file: fig.savefig(file, format=path.suffix.lstrip(".").lower(), **savefig))
+
+
 def read_json(path: pathlib.Path):
     """The JSON data of `path`."""
     return json.loads(pathlib.Path(path).read_text())
