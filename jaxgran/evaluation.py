@@ -39,9 +39,10 @@ class Evaluation(NamedTuple):
 
     genomes: int8 `[G, N]` when every material is a binary genome at the scene's ports, else None;
     materials: the `Materials` (stiffness and masses `[G, N]`, inputs `[G, n]`).
-    andness: `[G]`, AND-ness of the replica-mean gains of the driven cases 01, 10, 11 at
-      `Scene.frequencies[0]`; xorness: `[G]`, XOR-ness at `Scene.frequencies[-1]` (a scene of `n > 2`
-      inputs: of its `2^n - 1` driven cases, `AND{n}`, all inputs on, and `XOR{n}`, their parity);
+    andness: `[G]`, AND-ness of the replica-mean gains of the driven cases 01, 10, 11
+      (`measurement.driven`) at `Scene.frequencies[0]`; xorness: `[G]`, XOR-ness at
+      `Scene.frequencies[-1]` (a scene of `n > 2` inputs: of its `2^n - 1` driven cases, `AND{n}`, all
+      inputs on, and `XOR{n}`, their parity: `measurement.paper_gates`);
       andness_sem, xorness_sem: `[G]`, their standard errors over the replicas (delta method,
       `measurement.gateness_sem`; NaN for one replica).
     gains: `[G, F, C]`, replica mean of the output gain per frequency and case; gains_std: the
@@ -59,8 +60,8 @@ class Evaluation(NamedTuple):
     retried: bool `[G]`, some driven run was re-run over a wider table (the lattice-shell shortcut
       unproven: more shells, then all pairs, `wider_tables`).
     rebuilds: int `[G, R, F, C]`, Verlet-list rebuilds per run (gecco2022 model; 0 otherwise).
-    sound: bool `[G]`: relaxation converged to a stable minimum, every run finite and resolved: the
-      simulation can be read, whatever is measured from it.
+    sound: bool `[G]`: relaxation converged to a stable minimum, every run finite and resolved
+      (`measurement.sound`): the simulation can be read, whatever is measured from it.
     valid: bool `[G]`: sound, and AND-ness and XOR-ness finite and positive (`measurement.valid` of the
       paper's objectives; a search on other objectives applies the same rule to its own:
       `search.objectives`).
@@ -359,18 +360,17 @@ def evaluate(population, scene: Scene | None = None, n_devices: int | None = Non
     replica_gains = measurement.gains(outputs.reshape(g, replicas, f, c), scene)
     stats = measurement.replica_summary(replica_gains, 1, measurement.chaos_floor(scene, jitter))
     band = spectra.band_gap(freqs, scene.spectrum_cutoff)
-    n = len(scene.input_disks)
-    driven = slice(c - 2 ** n + 1, c)  # the driven cases (01, 10, 11 for two inputs): the last ones
-    gate_and, gate_xor = ("AND", "XOR") if n == 2 else (f"AND{n}", f"XOR{n}")
-    and_ = np.asarray(measurement.gateness(stats.mean[:, 0, driven], gate_and))
-    xor_ = np.asarray(measurement.gateness(stats.mean[:, -1, driven], gate_xor))
+    gate_and, gate_xor = measurement.paper_gates(len(scene.input_disks))
+    mean, driven = measurement.driven(stats.mean), measurement.driven(replica_gains)  # 01, 10, 11 for two inputs
+    and_ = np.asarray(measurement.gateness(mean[:, 0], gate_and))
+    xor_ = np.asarray(measurement.gateness(mean[:, -1], gate_xor))
     finite = runs.finite.all(-1)
     stable = np.asarray(spectra.stable(freqs))
     resolved = runs.resolved.all(-1)
-    sound = np.asarray(relaxed.converged) & stable & finite & resolved
+    sound = measurement.sound(np.asarray(relaxed.converged), stable, finite, resolved)
     return Evaluation(m.bits, m, and_, xor_,
-                      measurement.gateness_sem(replica_gains[:, :, 0, driven], gate_and),
-                      measurement.gateness_sem(replica_gains[:, :, -1, driven], gate_xor), stats.mean, stats.std,
+                      measurement.gateness_sem(driven[:, :, 0], gate_and),
+                      measurement.gateness_sem(driven[:, :, -1], gate_xor), stats.mean, stats.std,
                       replica_gains, stats.chaotic, replicas, band, np.asarray(freqs), stable, relaxed, finite, resolved,
                       runs.retried.any(-1), runs.rebuilds.reshape(g, replicas, f, c), sound,
                       measurement.valid(sound, np.stack([and_, xor_], -1)))

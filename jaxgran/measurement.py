@@ -83,6 +83,12 @@ def driven(values: Array) -> Array:
     return values[..., 1:] if "1" not in case_names(values.shape[-1])[0] else values
 
 
+def paper_gates(n: int) -> tuple[str, str]:
+    """The paper's two functions of `n` inputs, what `Evaluation.andness` and `xorness` measure: AND and
+    XOR of two inputs, `AND{n}` (all inputs on) and `XOR{n}` (their parity) of `n >= 3`."""
+    return ("AND", "XOR") if n == 2 else (f"AND{n}", f"XOR{n}")
+
+
 def chaotic_cases(flags, frequencies) -> list[str]:
     """`case@w` labels of the chaotic entries of `flags [F][K]` (per drive frequency `frequencies [F]` and
     case `case_names(K)`, a record's `chaotic`): `["01@7", "11@10"]`; `[]` for None (one replica)."""
@@ -203,6 +209,15 @@ class GateErrorStats(NamedTuple):
     mean_sem: np.ndarray
     worst: np.ndarray
     worst_sem: np.ndarray
+
+
+def sound(converged, stable, finite, resolved, proven=True):
+    """bool `[G]`: whether a simulation can be read, whatever is measured from it, the one rule of
+    `evaluate`, `multifunction.respond` and the gradient objectives: the relaxation `converged` to a
+    `stable` minimum, every driven run `finite` and `resolved` by the float type, and, where a gradient
+    needs every contact (the implicit gradient at the minimum, the runs' adjoints), every contact search
+    `proven` (a value is re-run over all pairs instead). Numpy or JAX arrays `[G]` (or scalars)."""
+    return converged & stable & finite & resolved & proven
 
 
 def valid(sound: np.ndarray, objectives: np.ndarray, ratio: bool = True) -> np.ndarray:

@@ -82,7 +82,7 @@ def respond(genomes, scene: Scene | None = None, frequencies=None, drive: str = 
         per_case = np.concatenate([np.zeros(measured.shape[:-1] + (1,)), measured], axis=-1)
     stats = measurement.replica_summary(per_case, 1, measurement.chaos_floor(scene, jitter))
     finite = runs.finite.all(-1)
-    valid = (relaxed.converged & np.asarray(spectra.stable(freqs)) & finite & runs.resolved.all(-1)
+    valid = (measurement.sound(relaxed.converged, np.asarray(spectra.stable(freqs)), finite, runs.resolved.all(-1))
              & np.isfinite(per_case).all((1, 2, 3)))
     return Response(m.bits, m, np.array(scene.frequencies), drive, stats.mean,
                     stats.std, per_case,

@@ -87,7 +87,7 @@ def test_bad_input(short):
     with pytest.raises(ValueError, match="two tones"):
         multifunction.adder(multifunction.respond("0" * 30, short, frequencies=(7.0,)))
     with pytest.raises(ValueError, match="case 00"):
-        Objective(("AND", "OR"), "contrast")
+        Objective(("AND", "OR"), "contrast").check(short)
     with pytest.raises(ValueError, match="frequencies"):
         Objective(("AND", "XOR", "AND")).check(short)
 

@@ -29,6 +29,19 @@ def test_binary_s_equals_evaluate(short, random_genomes):
     assert np.asarray(relaxed.ok).all()
 
 
+def test_binary_s_equals_evaluate_on_three_inputs():
+    """A scene of three inputs (7 driven cases): the relaxed AND3-ness and XOR3-ness at binary s are
+    `evaluate`'s, which reads them over all 7 (`Evaluation.andness` of n inputs is AND{n}); two-input gates
+    are refused there, not read off 3 of its 7 cases."""
+    scene = sheet(3, 4, input_disks=(0, 1, 2), steps=1000, record_start=500)
+    genomes = np.random.default_rng(5).integers(0, 2, (2, scene.n_disks))
+    out = jaxgran.evaluate(genomes, scene, replicas=1)
+    relaxed = gradient.objectives(genomes.astype(float), scene, ("AND3", "XOR3"), log=False)
+    np.testing.assert_allclose(np.asarray(relaxed.value), np.stack([out.andness, out.xorness], -1), rtol=1e-10)
+    with pytest.raises(ValueError, match="gate 'AND' has 2 inputs, the scene 3"):
+        gradient.objective_fn(scene, ("AND", "XOR"))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("objective", [0, 1])
 def test_gradient_equals_finite_differences_full_protocol(objective):
@@ -98,6 +111,38 @@ def test_unproven_relaxation_is_unsound(short, random_genomes, monkeypatch):
     monkeypatch.setattr(physics, "relax_fn", unproven_first)
     out = jax.jit(gradient.objective_fn(short, remat=None))(random_genomes[:2].astype(float))
     assert np.asarray(out.ok).tolist() == [False, True]
+
+
+def test_an_unresolved_run_is_unsound(short, random_genomes, monkeypatch):
+    """A driven run whose output the float type did not resolve (here: said so for material 1's runs)
+    cannot be read, as in `evaluate` (`measurement.sound`): `ok` is False there."""
+    drive_fn = physics.drive_fn
+
+    def unresolved_second(scene, **kwargs):
+        run = drive_fn(scene, **kwargs)
+
+        def driven(*args, **kw):
+            out = run(*args, **kw)
+            n = out.resolved.shape[-1] // 2  # runs material-major: material 1's are the second half
+            return out._replace(resolved=out.resolved.at[n:].set(False))
+
+        return driven
+
+    monkeypatch.setattr(physics, "drive_fn", unresolved_second)
+    out = jax.jit(gradient.objective_fn(short, remat=None))(random_genomes[:2].astype(float))
+    assert np.asarray(out.ok).tolist() == [True, False]
+
+
+@pytest.mark.parametrize("changes, message", [
+    (dict(polish_replicas=0), r"polish_replicas must be None or an integer >= 1, got 0"),
+    (dict(penalty=float("nan")), r"penalty must be a finite number >= 0, got nan"),
+    (dict(polish=-2), r"polish must be an integer >= 0 \(bit-flip passes\), got -2"),
+    (dict(remat=7), r"remat must be a positive divisor of record_start"),
+    (dict(log="yes"), r"log must be True or False"),
+])
+def test_relaxed_design_settings_are_refused_by_name(changes, message):
+    with pytest.raises(ValueError, match=message):
+        gradient_run.default_config(**changes)
 
 
 def test_frozen_designs_keep_their_adam_state():
@@ -183,7 +228,8 @@ def test_invalid_designs_are_reported_invalid_in_strict_json(tmp_path):
                  {"andness": None, "xorness": None, "andness_sem": None, "xorness_sem": None, "valid": False}]
     summary = gradient_run._finish(run_folder.RunFolder(tmp_path, {}), {"designs": 2, "confirm": 2, "confirm_seed": 7},
                                    gradient_run.weights(2), genomes, genomes, f, confirmed, history,
-                                   np.ones((3, 2), bool), 62, 1.0)
+                                   np.ones((3, 2), bool), 62, 1.0, ["andness", "xorness"],
+                                   ["AND-ness (w=7)", "XOR-ness (w=10)"])
 
     def strict(name):
         return json.loads((tmp_path / name).read_text(), parse_constant=lambda c: pytest.fail(f"{name}: {c}"))

@@ -53,13 +53,26 @@ def confirm(genomes: np.ndarray, scene, objective: Objective, replicas: int = RE
     f, sem = objective.score(values, sound)
     chaotic = measurement.replica_summary(values, 1, measurement.chaos_floor(scene)).chaotic
     names = objective.names(scene)
-    records = []
-    for fi, si, ci in zip(f, sem, chaotic):
-        ok = bool(np.isfinite(fi).all())
-        records.append({**{n: float(v) if ok else None for n, v in zip(names, fi)},
-                        **{f"{n}_sem": float(e) if ok and np.isfinite(e) else None for n, e in zip(names, si)},
-                        "valid": ok, "chaotic": ci.tolist(), "replicas": replicas, "seed": seed})
+    records = [record(dict(zip(names, fi)), dict(zip(names, si)), np.isfinite(fi).all(), ci, replicas, seed)
+               for fi, si, ci in zip(f, sem, chaotic)]
     return [dict(records[c]) for c in copies.reshape(-1)]
+
+
+def record(values: dict, sems: dict, valid, chaotic, replicas: int, seed: int) -> dict:
+    """The confirmed record of one design, as every search writes it (strict JSON): each objective of
+    `values` (name -> a number, or a dict of numbers per frequency) under its name, its standard error
+    of `sems` (the same names) as `<name>_sem`, None where the design is not `valid` or a number is not
+    finite (a standard error of one replica); `valid`; `chaotic` (`[F][K]` bools per frequency and
+    case `measurement.case_names(K)`, None for one replica); the `replicas` and `seed` it was measured
+    with."""
+    def number(v):
+        if isinstance(v, dict):
+            return {k: number(x) for k, x in v.items()}
+        return float(v) if valid and np.isfinite(v) else None
+
+    return {**{n: number(v) for n, v in values.items()}, **{f"{n}_sem": number(e) for n, e in sems.items()},
+            "valid": bool(valid), "chaotic": None if chaotic is None else np.asarray(chaotic).tolist(),
+            "replicas": replicas, "seed": seed}
 
 
 def weakest(record: dict, names) -> float:

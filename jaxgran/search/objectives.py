@@ -43,7 +43,10 @@ def lcb_quantile(level: float, replicas: int) -> float:
 
 @dataclasses.dataclass(frozen=True)
 class Objective:
-    """`functions`: one gate (a `measurement.TRUTH_TABLES` name) per entry of `Scene.frequencies`."""
+    """`functions`: one gate (a `measurement.truth_table` name or table, of the scene's inputs) per entry
+    of `Scene.frequencies`. A contrast compares every case, the all-zero one included: without source
+    disks it drives nothing and reads 0, so a gate that needs 1 there (NAND) is refused by `check`; with
+    them (GECCO 2023) it is measured like the others."""
 
     functions: tuple = ("AND", "XOR")
     measure: str = "gain"
@@ -60,12 +63,7 @@ class Objective:
             if self.measure == "error":
                 measurement.truth_table(gate)
                 continue
-            table = measurement.truth_table(gate)
-            zero, *driven = measurement.cases(measurement.arity(gate))
-            if table[zero] == 1 or all(table[c] == 1 for c in driven):
-                raise ValueError(f"gate {gate!r} has no contrast to search for: the all-zero case (case 00 of two "
-                                 "inputs) drives nothing and always reads 0, so a gate needing 1 there, or 0 "
-                                 "only there, is fixed by it")
+            measurement.contrast(np.ones(2 ** measurement.arity(gate)), gate)
 
     def check(self, scene: Scene) -> None:
         if len(self.functions) != len(scene.frequencies):
@@ -77,6 +75,13 @@ class Objective:
                                  f"{len(scene.input_disks)} (Scene.input_disks {scene.input_disks})")
         if self.measure == "contrast":  # superposed tones: one amplitude for all, refused before any run
             measurement.drive_plan(scene, "superposed")
+        for gate in self.functions if self.measure == "contrast" and not scene.source_disks else ():
+            table = measurement.truth_table(gate)
+            zero, *driven = measurement.cases(measurement.arity(gate))
+            if table[zero] == 1 or all(table[c] == 1 for c in driven):
+                raise ValueError(f"gate {gate!r} has no contrast to search for without source disks: the all-zero "
+                                 "case (case 00 of two inputs) drives nothing and always reads 0, so a gate "
+                                 "needing 1 there, or 0 only there, is fixed by it")
         if self.measure == "error" and not scene.source_disks:
             raise ValueError("measure 'error' reads all four cases: the scene needs source disks (case 00 "
                              "drives nothing without them)")
@@ -98,8 +103,8 @@ class Objective:
     def sample(self, genomes: np.ndarray, scene: Scene, replicas: int | None = None, first_replica=0,
                seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Replicas `first_replica, ...` of each material (binary genomes `[G, N]`, or `Materials`):
-        `(values [G, R, F, K], sound [G])`, the gains (`K` the measured cases: the 3 driven ones, all 4
-        with source disks) or the outputs (`K = 4` cases), and whether the simulation is sound (relaxed
+        `(values [G, R, F, K], sound [G])`, the gains (`K` the measured cases `measurement.case_names(K)`:
+        the `2^n - 1` driven ones, all `2^n` with source disks) or the outputs (`K = 2^n`), and whether the simulation is sound (relaxed
         to a stable minimum, every run finite and resolved). Samples of one material from several calls
         may be pooled (`score`)."""
         self.check(scene)
@@ -114,7 +119,8 @@ class Objective:
               lcb_level: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Objectives and their standard errors `[G, M]` from replica samples `values [G, R, F, K]`.
 
-        gain: the gate-ness of the replica-mean gains, standard error by the delta method (NaN for one
+        gain: the gate-ness of the replica-mean gains of the driven cases (`measurement.driven`: case 00
+        left out where a scene with source disks measured it), standard error by the delta method (NaN for one
         replica); with `lcb_level`, the one-sided lower confidence bound at that level,
         `mean - t * sem` with `t` the Student-t quantile for `R - 1` degrees of freedom (12.7 at
         level 0.975 for 2 replicas, 1.96 for many), which may be 0 or less for a valid material.
@@ -124,9 +130,10 @@ class Objective:
         (for a gain or a contrast: not positive), gets `-inf`.
         """
         if self.measure == "gain":
-            f = np.stack([np.asarray(measurement.gateness(values[:, :, i].mean(1), g))
+            driven = measurement.driven(values)
+            f = np.stack([np.asarray(measurement.gateness(driven[:, :, i].mean(1), g))
                           for i, g in enumerate(self.functions)], -1)
-            sem = np.stack([measurement.gateness_sem(values[:, :, i], g) for i, g in enumerate(self.functions)], -1)
+            sem = np.stack([measurement.gateness_sem(driven[:, :, i], g) for i, g in enumerate(self.functions)], -1)
         elif self.measure == "error":
             stats = [measurement.gate_error_stats(values[:, :, i:i + 1], g) for i, g in enumerate(self.functions)]
             f = -np.concatenate([e.worst for e in stats], -1)

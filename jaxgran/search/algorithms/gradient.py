@@ -40,8 +40,9 @@ Array = jax.Array
 
 
 def _relaxed_positions(s: Array, scene: Scene):
-    """FIRE minima `[N, 2, B]` of materials `s [N, B]` with the implicit gradient, and `sound [B]`: FIRE
-    converged to a minimum (`spectra.stable`) with its contact search proven complete."""
+    """FIRE minima `[N, 2, B]` of materials `s [N, B]` with the implicit gradient, and per material `[B]`
+    whether FIRE converged, to a minimum (`spectra.stable`), with its contact search proven complete (the
+    first, second and last of `measurement.sound`)."""
     k = physics.stiffness(s, scene)
     fire = physics.relax_fn(scene)(jax.lax.stop_gradient(k))
     r_star = jax.lax.stop_gradient(fire.position)
@@ -59,13 +60,13 @@ def _relaxed_positions(s: Array, scene: Scene):
     step, curvatures = jax.vmap(newton)(physics.batch_first(r_star), physics.batch_first(k))  # [B, N, 2], [B, 2N]
     step = physics.batch_last(step - jax.lax.stop_gradient(step))
     minimum = spectra.stable(spectra.signed_sqrt(curvatures))
-    return r_star + step, fire.converged & ~fire.unproven & minimum
+    return r_star + step, fire.converged, minimum, ~fire.unproven
 
 
 class RelaxedObjectives(NamedTuple):
-    """Objectives `[B, M]` (logarithms when `log`), and per material `ok [B]`: FIRE converged to a
-    minimum (`spectra.stable`), runs finite, the contact searches of FIRE and of every run proven
-    complete."""
+    """Objectives `[B, M]` (logarithms when `log`), and per material `ok [B]` (`measurement.sound`): FIRE
+    converged to a minimum (`spectra.stable`), runs finite and resolved, the contact searches of FIRE and
+    of every run proven complete."""
 
     value: Array
     ok: Array
@@ -88,9 +89,9 @@ def objective_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True, remat
     if scene.contact_model != "physical":
         raise ValueError("gradients are defined for the physical contact model (gecco2022's Verlet lists "
                          f"are discrete events), got contact_model={scene.contact_model!r}")
-    if len(functions) != len(scene.frequencies):
-        raise ValueError(f"functions {list(functions)} need one Scene.frequencies entry each, got "
-                         f"{scene.frequencies}")
+    from jaxgran.search.objectives import Objective
+
+    Objective(tuple(functions), "error" if measure == "error" else "gain").check(scene)  # gates of the scene's inputs
     w, amplitudes, bin0, fraction = measurement.drive_plan(scene)  # runs ordered (tone, case)
     run = physics.drive_fn(scene, remat=remat)
     n_runs = len(w)
@@ -98,20 +99,20 @@ def objective_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True, remat
     def f(s: Array) -> RelaxedObjectives:
         s = physics.batch_last(jnp.asarray(s, scene.dtype))  # [N, B]
         b = s.shape[1]
-        r, sound = _relaxed_positions(s, scene)
+        r, converged, minimum, proven = _relaxed_positions(s, scene)
         rep = lambda a: jnp.repeat(a, n_runs, axis=-1)  # [..., B] -> [..., B*R], material-major
         tile = lambda a: jnp.tile(physics.batch_last(jnp.asarray(a)), (1, b))  # [R, X] -> [X, B*R]
         out = run(rep(r), physics.stiffness(rep(s), scene), tile(w), tile(amplitudes), tile(bin0))
         magnitude = measurement.interpolate(physics.batch_first(out.bins[0]).reshape(b, n_runs, 2), fraction[:, 0],
                                             scene.window)
-        cases = measurement.measured_cases(scene)
-        gains = measurement.gains(magnitude.reshape(b, len(scene.frequencies), len(cases)), scene)
-        ok = (sound & out.finite.reshape(b, n_runs).all(-1)
-              & ~out.contacts.unproven.reshape(b, n_runs).any(-1))
+        per_run = lambda a: a.reshape(b, n_runs)
+        gains = measurement.gains(magnitude.reshape(b, len(scene.frequencies), -1), scene)
+        ok = measurement.sound(converged, minimum, per_run(out.finite).all(-1), per_run(out.resolved).all(-1),
+                               proven & ~per_run(out.contacts.unproven).any(-1))
         if measure == "error":
             value = jnp.stack([-measurement.gate_errors(gains[:, i], g, None).mean for i, g in enumerate(functions)], -1)
             return RelaxedObjectives(value, ok)
-        driven = gains[..., len(cases) - len(measurement.DRIVEN):]
+        driven = measurement.driven(gains)
         value = jnp.stack([measurement.gateness(driven[:, i], g) for i, g in enumerate(functions)], axis=-1)
         return RelaxedObjectives(jnp.log(value) if log else value, ok)
 

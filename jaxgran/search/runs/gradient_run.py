@@ -3,7 +3,8 @@ optimised together with optax, rounded and polished, checkpointed every step int
 
 Folder (`run_folder`): `config.json`, `checkpoint.npz` (logits, optimiser state leaves, per-step
 objectives; rewritten atomically each step), and at the end `designs.json` (per design: weights,
-genome, `valid`, the exact AND-ness and XOR-ness the polish saw, null where not valid, and its
+genome, `valid`, the exact objectives the polish saw (`objective`: `andness` and `xorness` of two inputs,
+`and3ness` and `xor3ness` of three ...), null where not valid, and its
 `confirmed` record: `confirm` fresh replicas, `jaxgran.search.confirm`), `history.npz`, `summary.json`
 (the polish's and the confirmed hypervolume of the binary designs, budget used, wall time) and
 `front.png`, all strict JSON. Re-running on the same folder resumes; a different configuration is
@@ -21,6 +22,7 @@ import numpy as np
 from tqdm import tqdm
 
 import jaxgran
+from jaxgran import measurement, physics
 from jaxgran.search import confirm
 from jaxgran.search.algorithms import gradient
 from jaxgran.search.runs import run_folder
@@ -45,8 +47,28 @@ def default_config(**changes) -> dict:
     for name in ("learning_rate", "clip"):
         if not config[name] > 0:
             raise ValueError(f"{name} must be > 0, got {config[name]!r}")
-    scene(config)
+    if isinstance(config["penalty"], bool) or not isinstance(config["penalty"], (int, float)) \
+            or not 0 <= config["penalty"] < np.inf:
+        raise ValueError(f"penalty must be a finite number >= 0, got {config['penalty']!r}")
+    if isinstance(config["polish"], bool) or not isinstance(config["polish"], int) or config["polish"] < 0:
+        raise ValueError(f"polish must be an integer >= 0 (bit-flip passes), got {config['polish']!r}")
+    replicas = config["polish_replicas"]
+    if replicas is not None and (isinstance(replicas, bool) or not isinstance(replicas, int) or replicas < 1):
+        raise ValueError(f"polish_replicas must be None or an integer >= 1, got {replicas!r}")
+    if not isinstance(config["log"], bool):
+        raise ValueError(f"log must be True or False, got {config['log']!r}")
+    sim = scene(config)
+    objective(sim).check(sim)
+    if config["remat"] is not None:
+        physics.drive_fn(sim, remat=config["remat"])  # refuses a remat that does not divide the record
     return config
+
+
+def objective(sim) -> Objective:
+    """The paper's two gain ratios of the scene's inputs (`measurement.paper_gates`: AND and XOR of two,
+    AND{n} and XOR{n} of n), at `Scene.frequencies[0]` and `[-1]`: what the designs are optimised,
+    polished and confirmed on."""
+    return Objective(measurement.paper_gates(len(sim.input_disks)))
 
 
 def scene(config: dict):
@@ -72,7 +94,8 @@ def _run(folder: run_folder.RunFolder) -> dict:
     sim = scene(config)
     params = gradient.DesignParams(config["learning_rate"], config["clip"], config["penalty"], config["steps"])
     w = jnp.asarray(weights(config["designs"]))
-    grad_fn = gradient.scalarised_grad_fn(sim, log=config["log"], remat=config["remat"])
+    goal = objective(sim)
+    grad_fn = gradient.scalarised_grad_fn(sim, goal.functions, log=config["log"], remat=config["remat"])
     state = gradient.design_init(jax.random.PRNGKey(config["seed"]), config["designs"], sim, params)
     leaves, treedef = jax.tree.flatten(state.opt_state)
     history, moved_log, wall = [], [], 0.0
@@ -94,19 +117,20 @@ def _run(folder: run_folder.RunFolder) -> dict:
                     moved=np.stack(moved_log), wall_seconds=wall,
                     **{f"opt_{i}": np.asarray(x) for i, x in enumerate(jax.tree.leaves(state.opt_state))})
         f = history[-1]
-        bar.set_postfix(AND=f"{f[:, 0].max():.3g}", XOR=f"{f[:, 1].max():.3g}", stuck=int((~moved).sum()),
+        bar.set_postfix(**{g: f"{f[:, i].max():.3g}" for i, g in enumerate(goal.functions)}, stuck=int((~moved).sum()),
                         s_binary=f"{np.mean(np.abs(jax.nn.sigmoid(state.theta) - 0.5) > 0.45):.2f}")
     start = time.perf_counter()
     rounded = (np.asarray(jax.nn.sigmoid(state.theta)) > 0.5).astype(np.int8)
-    genomes, f, polish_runs = gradient.polish(rounded, np.asarray(w), sim, passes=config["polish"],
+    genomes, f, polish_runs = gradient.polish(rounded, np.asarray(w), sim, goal.functions, passes=config["polish"],
                                               replicas=config["polish_replicas"])
     wall += time.perf_counter() - start
-    confirmed = confirm.confirm(genomes, sim, Objective(), config["confirm"], config["confirm_seed"])
+    confirmed = confirm.confirm(genomes, sim, goal, config["confirm"], config["confirm_seed"])
     return _finish(folder, config, np.asarray(w), rounded, genomes, f, confirmed, np.stack(history),
-                   np.stack(moved_log), polish_runs, wall)
+                   np.stack(moved_log), polish_runs, wall, goal.names(sim), goal.labels(sim))
 
 
-def _finish(folder, config, w, rounded, genomes, f, confirmed, history, moved, polish_runs, wall) -> dict:
+def _finish(folder, config, w, rounded, genomes, f, confirmed, history, moved, polish_runs, wall, names,
+            labels) -> dict:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -117,19 +141,17 @@ def _finish(folder, config, w, rounded, genomes, f, confirmed, history, moved, p
     value = lambda x, ok: float(x) if ok else None  # strict JSON: null where not valid
     out = folder.out
     designs = [{"weights": wi.tolist(), "genome": "".join(map(str, g)), "rounded": "".join(map(str, r)),
-                "valid": bool(ok), "andness": value(fi[0], ok), "xorness": value(fi[1], ok), "confirmed": c}
+                "valid": bool(ok), **{n: value(x, ok) for n, x in zip(names, fi)}, "confirmed": c}
                for wi, g, r, fi, ok, c in zip(w, genomes, rounded, f, valid, confirmed)]
     run_folder.write_json(out / "designs.json", designs)
     folder.write("history.npz", lambda file: np.savez(file, objectives=history, moved=moved, genomes=genomes,
                                                       rounded=rounded))
-    names = ["andness", "xorness"]
     best = {n: max((c[n] for c in confirmed if c["valid"]), default=None) for n in names}
     summary = {
         "hypervolume": hypervolume(f, REFERENCE),
         "confirmed_hypervolume": confirm.hypervolumes(confirmed, np.zeros(len(confirmed)), 1, names, REFERENCE)[0],
-        "hypervolume_reference_point": {"andness": REFERENCE, "xorness": REFERENCE},
-        "best_andness": best["andness"],
-        "best_xorness": best["xorness"],
+        "hypervolume_reference_point": {n: REFERENCE for n in names},
+        **{f"best_{n}": best[n] for n in names},
         "valid_designs": int(valid.sum()),
         "confirmed_valid_designs": sum(c["valid"] for c in confirmed),
         "confirmation": {"replicas": config["confirm"], "seed": config["confirm_seed"],
@@ -145,9 +167,9 @@ def _finish(folder, config, w, rounded, genomes, f, confirmed, history, moved, p
     relaxed = history[-1]
     ax.scatter(relaxed[:, 0], relaxed[:, 1], marker="x", label="continuous s, last step")
     ax.scatter(f[valid, 0], f[valid, 1], c=w[valid, 0], cmap="viridis", vmin=0, vmax=1,
-               label="binary, polished, valid (colour: AND weight)")
-    ax.set_xlabel("AND-ness (w1)")
-    ax.set_ylabel("XOR-ness (w2)")
+               label=f"binary, polished, valid (colour: weight of {labels[0]})")
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
     plot.log_axes(ax)
     ax.legend(fontsize=8)
     for i in range(history.shape[1]):
