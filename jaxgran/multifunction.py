@@ -95,7 +95,8 @@ ADDERS = {2: ("AND", "XOR"), 3: ("MAJ3", "XOR3")}  # inputs -> (carry, sum): the
 def adder(response: Response) -> list[dict]:
     """The adder read from a two-tone response: carry at the first tone, sum at the second; of two
     inputs the half adder (carry AND, sum XOR), of three the full adder (carry MAJ3, the majority; sum
-    XOR3, the parity). One record per genome: `{"genome", "frequencies", "drive", "replicas", "carry":
+    XOR3, the parity). One record per material: `{"genome"` (a binary genome's bits; any other material:
+    `"stiffness"` and `"inputs"`, lists), `"frequencies", "drive", "replicas", "carry":
     {case: mean output}, "sum": {...}, "carry_std", "sum_std", "carry_contrast", "sum_contrast" (of the
     means), "carry_contrast_worst", "sum_contrast_worst" (separating every replica), "valid"}`."""
     if len(response.frequencies) != 2:
@@ -104,12 +105,13 @@ def adder(response: Response) -> list[dict]:
     if n not in ADDERS:
         raise ValueError(f"an adder has 2 inputs (half adder) or 3 (full adder), the scene has {n}")
     carry, total = ADDERS[n]
-    records = []
-    for i, genome in enumerate(response.genomes):
+    m, records = response.materials, []
+    for i in range(len(m.stiffness)):
         out, std, reps = response.outputs[i], response.outputs_std[i], response.replica_outputs[i]
         by_case = lambda v: dict(zip(cases(n), map(float, v)))
         records.append({
-            "genome": "".join(map(str, genome)),
+            **({"genome": "".join(map(str, response.genomes[i]))} if response.genomes is not None
+               else {"stiffness": m.stiffness[i].tolist(), "inputs": m.inputs[i].tolist()}),
             "frequencies": {"carry": float(response.frequencies[0]), "sum": float(response.frequencies[1])},
             "drive": response.drive,
             "replicas": int(reps.shape[0]),

@@ -122,6 +122,22 @@ def test_half_adder_cli():
     assert bad.returncode == 2 and "two frequencies" in bad.stderr and not bad.stdout
 
 
+def test_adder_of_continuous_materials():
+    """A response of materials that are not binary genomes (GECCO 2023's stiffnesses, evolved ports): each
+    record names the material by its stiffnesses and input disks. Hand-made outputs (00, 01, 10, 11),
+    one replica: carry (AND at w1) (0.5, 1, 2, 8): 8 / 2 = 4; sum (XOR at w2) (1, 6, 3, 2): 3 / 2."""
+    m = jaxgran.Materials(np.array([[1.5, 2.0, 9.5]]), np.array([[0, 2]]))
+    outputs = np.array([[[0.5, 1.0, 2.0, 8.0], [1.0, 6.0, 3.0, 2.0]]])  # [G, F, 4]
+    response = multifunction.Response(None, m, np.array([7.0, 10.0]), "superposed", outputs, np.full_like(outputs, np.nan),
+                                      outputs[:, None], np.array([True]), np.array([True]), np.array([False]),
+                                      np.array([True]))
+    (record,) = multifunction.adder(response)
+    assert record["stiffness"] == [1.5, 2.0, 9.5] and record["inputs"] == [0, 2] and "genome" not in record
+    assert (record["carry_contrast"], record["sum_contrast"]) == (4.0, 1.5)
+    assert (record["carry_contrast_worst"], record["sum_contrast_worst"]) == (4.0, 1.5)
+    assert record["sum"] == {"00": 1.0, "01": 6.0, "10": 3.0, "11": 2.0} and record["replicas"] == 1
+
+
 # ---- more than two inputs: the full adder's scenes ------------------------------------------------
 def test_three_input_truth_tables_are_the_full_adders():
     """Of three bits, XOR3 is the full adder's sum and MAJ3 its carry: `a + b + c == 2*carry + sum`."""
@@ -154,13 +170,17 @@ def test_full_adder_reading(short, random_genomes):
     response = multifunction.respond(random_genomes[:2], scene, replicas=2)
     assert response.outputs.shape == (2, 2, 8) and (response.outputs[:, :, 0] == 0).all()
     record = multifunction.adder(response)[0]
-    out = response.outputs[0]
-    parity = np.array([sum(map(int, c)) % 2 for c in measurement.cases(3)], bool)
-    np.testing.assert_allclose(record["sum_contrast"], out[1, parity].min() / out[1, ~parity].max())
-    majority = np.array([sum(map(int, c)) >= 2 for c in measurement.cases(3)], bool)
-    np.testing.assert_allclose(record["carry_contrast"], out[0, majority].min() / out[0, ~majority].max())
+    # the full adder's truth table written out, cases 000, 001, 010, 011, 100, 101, 110, 111
+    carry = np.array([0, 0, 0, 1, 0, 1, 1, 1], bool)  # a + b + c >= 2
+    total = np.array([0, 1, 1, 0, 1, 0, 0, 1], bool)  # a + b + c odd
+    out, reps = response.outputs[0], response.replica_outputs[0]  # [F, 8], [R, F, 8]
+    np.testing.assert_allclose(record["carry_contrast"], out[0, carry].min() / out[0, ~carry].max(), rtol=1e-15)
+    np.testing.assert_allclose(record["sum_contrast"], out[1, total].min() / out[1, ~total].max(), rtol=1e-15)
+    worst = [reps[:, 0, carry].min() / reps[:, 0, ~carry].max(), reps[:, 1, total].min() / reps[:, 1, ~total].max()]
+    np.testing.assert_allclose([record["carry_contrast_worst"], record["sum_contrast_worst"]], worst, rtol=1e-15)
+    assert record["carry"] == dict(zip(["000", "001", "010", "011", "100", "101", "110", "111"], out[0].tolist()))
     f = Objective(("MAJ3", "XOR3"), "contrast")(random_genomes[:2], scene, 2)  # the same runs, measured again
-    np.testing.assert_array_equal(f[0], [record["carry_contrast_worst"], record["sum_contrast_worst"]])
+    np.testing.assert_allclose(f[0], worst, rtol=1e-15)
     with pytest.raises(ValueError, match="gate 'AND' has 2 inputs, the scene 3"):
         Objective(("AND", "XOR"), "contrast").check(scene)
     with pytest.raises(ValueError, match=r"inputs must have shape \[3\] or \[G, 3\]"):
