@@ -9,7 +9,10 @@ Each arm (model x gate) is a run folder `--out/<model>_<gate>` of `jaxgran.searc
 with the same seeds. Then, per gate, the two models' confirmed final bests are compared by a one-sided
 Mann-Whitney U test (H1: the stiffness runs' bests are larger), and `--out/comparison.json` and
 `--out/curves.png` (best and mean fitness per generation, mean and std over runs, the models side by
-side) are written.
+side) are written; in `comparison.json` null is a best invalid on its fresh replicas (ranked below every
+valid one), or a median that falls on one. The arms committed under docs/evoapps2022 hold no
+generations log: run this command on them with their settings to read them back; to extend one, run
+it again from the start in a new --out.
 """
 
 import argparse
@@ -25,14 +28,21 @@ from scipy import stats  # noqa: E402
 from jaxgran.search.runs import evoapps2022, run_folder  # noqa: E402
 
 
+def _number(value) -> float | None:
+    return float(value) if np.isfinite(value) else None
+
+
 def compare(out: pathlib.Path, summaries: dict) -> dict:
-    """Per gate: both models' confirmed bests, medians, and the one-sided Mann-Whitney p (stiffness > mass)."""
+    """Per gate: both models' confirmed bests, medians, and the one-sided Mann-Whitney p (stiffness > mass).
+    An invalid best (on its fresh replicas) ranks below every valid one; in `comparison.json` it is null,
+    and a median is null where it falls on an invalid best."""
     result = {}
     for gate in sorted({g for _, g in summaries}):
         arms = {m: summaries[(m, gate)] for m in evoapps2022.MODELS if (m, gate) in summaries}
         values = {m: [b["confirmed"][s["objective"]] if b["confirmed"]["valid"] else -np.inf for b in s["bests"]]
-                  for m, s in arms.items()}
-        entry = {m: {"confirmed_bests": v, "median": float(np.median(v))} for m, v in values.items()}
+                  for m, s in arms.items()}  # an invalid best ranks below every valid one
+        entry = {m: {"confirmed_bests": [_number(x) for x in v], "median": _number(np.median(v))}
+                 for m, v in values.items()}
         if len(values) == 2:
             test = stats.mannwhitneyu(values["stiffness"], values["mass"], alternative="greater")
             entry["mann_whitney"] = {"U": float(test.statistic), "p_stiffness_greater": float(test.pvalue)}
@@ -62,7 +72,7 @@ def plot(out: pathlib.Path, arms: list) -> None:
         ax.set(xlabel="generation", ylabel=f"{gate}-ness (w = 7), search values", title=f"{gate}: mean ± std over runs")
         ax.legend(fontsize=8)
     fig.tight_layout()
-    run_folder.write_atomic(out / "curves.png", lambda f: fig.savefig(f, format="png", dpi=120))
+    run_folder.save_figure(fig, out / "curves.png", dpi=120)
     plt.close(fig)
 
 

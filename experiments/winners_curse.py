@@ -34,7 +34,7 @@ jaxgran.configure()
 import numpy as np  # noqa: E402
 import scipy.stats  # noqa: E402
 
-from jaxgran.scene import parse_assignments  # noqa: E402
+from jaxgran.cli import parse_assignments  # noqa: E402
 from jaxgran.search import confirm  # noqa: E402
 from jaxgran.search.runs import experiment, run_folder  # noqa: E402
 
@@ -50,13 +50,14 @@ def judge(out: pathlib.Path, config: dict) -> dict:
     front = json.loads((out / "front.json").read_text())
     summary = json.loads((out / "summary.json").read_text())
     names = experiment.objective(config).names(experiment.scene(config))
-    search = np.array([[p[n] for n in names] for p in front]).reshape(-1, len(names))
+    search = np.array([[np.nan if p[n] is None else p[n] for n in names] for p in front],  # null: invalid
+                      float).reshape(-1, len(names))
     search_sem = np.array([[p[f"{n}_sem"] if p[f"{n}_sem"] is not None else 0.0 for n in names]
                            for p in front]).reshape(-1, len(names))
     confirmed = confirm.values([p["confirmed"] for p in front], names)
     confirmed_sem = np.array([[p["confirmed"][f"{n}_sem"] or 0.0 if p["confirmed"]["valid"] else np.nan for n in names]
                               for p in front]).reshape(-1, len(names))
-    valid = np.isfinite(confirmed).all(-1)
+    valid = np.isfinite(confirmed).all(-1) & np.isfinite(search).all(-1)  # valid in the search and confirmed
     # the search value's error: its own replicas' spread where it had several, else the fresh spread
     spread = confirmed_sem * np.sqrt(config["confirm"])
     n_rep = np.array([p["replicas"] for p in front])[:, None]
@@ -71,7 +72,7 @@ def judge(out: pathlib.Path, config: dict) -> dict:
         "search_hypervolume": summary["search_hypervolume"],
         "median_search_over_confirmed": {n: float(np.median(search[valid, i] / confirmed[valid, i])) if valid.any()
                                          else None for i, n in enumerate(names)},
-        "invalid_when_confirmed": int((~valid).sum()),
+        "invalid_when_confirmed": int((~np.isfinite(confirmed).all(-1)).sum()),
         "confirmed_share": float(agrees.mean()) if len(front) else None,
         "wall_seconds": summary["wall_seconds"],
     }

@@ -2,7 +2,10 @@
 reduction loop (AtoosaParsa/AcousticLogicGates, `genome_seed_binary.py`, `afpo_seed_binary.py`), and
 their experiment's run folder: resume bit for bit, confirmation by the exact preset."""
 
+import importlib.util
 import json
+import pathlib
+import shutil
 
 import jax
 import jax.numpy as jnp
@@ -10,6 +13,7 @@ import numpy as np
 import pytest
 
 from jaxgran.search.algorithms import afpo
+from jaxgran.search.objectives import Objective
 from jaxgran.search.runs import evoapps2022
 
 
@@ -101,3 +105,58 @@ def test_run_resumes_bit_for_bit_and_confirms_with_the_preset(tmp_path):
         assert b["confirmed"]["replicas"] == 2 and b["confirmed"]["valid"]
     history = json.loads((tmp_path / "b" / "config.json").read_text())
     assert history["search_changes"] == {"relaxation": "fire"}
+
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def strict(text: str):
+    """`json.loads` that refuses NaN and the infinities, which are not JSON."""
+    def refuse(constant):
+        raise ValueError(f"{constant} is not JSON")
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_a_run_whose_bests_are_all_invalid_writes_strict_json(tmp_path, monkeypatch):
+    """Every material invalid (fitness -inf): the summary is strict JSON, null where a value is invalid."""
+    monkeypatch.setattr(Objective, "__call__", lambda self, genomes, scene, replicas=None: np.full((len(genomes), 1),
+                                                                                                   -np.inf))
+    invalid = {"andness": None, "andness_sem": None, "valid": False, "chaotic": [[False] * 3], "replicas": 2, "seed": 1}
+    monkeypatch.setattr(evoapps2022.confirm, "confirm", lambda genomes, *a: [dict(invalid) for _ in genomes])
+    summary = evoapps2022.run(tmp_path, evoapps2022.default_config(runs=2, population=3, generations=2, confirm=2))
+    assert strict((tmp_path / "summary.json").read_text()) == summary
+    assert [b["andness"] for b in summary["bests"]] == [None, None] and summary["confirmed_median"] is None
+
+
+def test_the_comparison_is_strict_json_and_ranks_an_invalid_best_lowest(tmp_path):
+    """An arm whose best is invalid when confirmed: null in comparison.json, ranked below every valid best
+    in the Mann-Whitney test (U counted by hand: pairs stiffness > mass, ties a half)."""
+    script = importlib.util.spec_from_file_location("run_evoapps2022", ROOT / "experiments" / "run_evoapps2022.py")
+    module = importlib.util.module_from_spec(script)
+    script.loader.exec_module(module)
+    arm = lambda values: {"objective": "xorness", "bests": [
+        {"confirmed": {"valid": v is not None, "xorness": v}} for v in values]}
+    module.compare(tmp_path, {("mass", "XOR"): arm([3.0, None, None]), ("stiffness", "XOR"): arm([1.0, 2.0, 4.0])})
+    result = strict((tmp_path / "comparison.json").read_text())["XOR"]
+    assert result["mass"] == {"confirmed_bests": [3.0, None, None], "median": None}  # the middle one is invalid
+    assert result["stiffness"] == {"confirmed_bests": [1.0, 2.0, 4.0], "median": 2.0}
+    assert result["mann_whitney"]["U"] == 2 + 2 + 3  # 1 and 2 beat the two invalid, 4 beats all three
+
+
+def test_a_committed_arm_is_read_back_and_its_extension_refused_before_any_work(tmp_path, monkeypatch):
+    """docs/evoapps2022's arms hold their checkpoint but not their generations log: a rerun with their
+    settings reads the summary back; an extension is refused, with what to do, before anything is
+    simulated (it could not rebuild the curves of the first 200 generations)."""
+    arm = tmp_path / "mass_AND"
+    shutil.copytree(ROOT / "docs" / "evoapps2022" / "mass_AND", arm)
+    committed = strict((arm / "summary.json").read_text())
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("simulated before the refusal")
+
+    monkeypatch.setattr(Objective, "__call__", refuse)
+    monkeypatch.setattr(evoapps2022.confirm, "confirm", refuse)
+    config = evoapps2022.default_config(model="mass", gate="AND")
+    assert evoapps2022.run(arm, config) == committed
+    with pytest.raises(ValueError, match="no generations log .* a new --out"):
+        evoapps2022.run(arm, {**config, "generations": 201})

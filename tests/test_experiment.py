@@ -246,3 +246,20 @@ def test_resume_extend_and_budget_in_process(tmp_path):
     budget = int(whole["replica_runs"][1]) + 1
     stopped = experiment.run(tmp_path / "budget", experiment.default_config(generations=50, budget=budget, **settings))
     assert stopped["generations"] == 2 and stopped["replica_runs"] >= budget
+
+
+@pytest.mark.slow  # a tiny NSGA-II run and its confirmation: a minute on 2 cores
+def test_a_finished_run_is_left_as_it_is(tmp_path, monkeypatch):
+    """A rerun of a finished run (every generation done, confirmed, summary written) with the same
+    settings reads its summary back: nothing simulated, confirmed or written again."""
+    config = experiment.default_config(population=2, runs=1, generations=1, confirm=2, scene=TINY)
+    summary = experiment.run(tmp_path, config)
+    files = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file() and p.name != "config.json"}
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a finished run simulated, confirmed or plotted again")
+
+    monkeypatch.setattr(experiment.confirm, "confirm", refuse)
+    monkeypatch.setattr(experiment._Cache, "add", refuse)
+    assert experiment.run(tmp_path, config) == summary
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file() and p.name != "config.json"} == files

@@ -73,3 +73,27 @@ def test_save_figure_is_atomic(tmp_path, monkeypatch, name):
     plt.close(fig)
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == [name]
+
+
+def test_a_random_search_with_no_valid_sample_writes_a_strict_summary(tmp_path, monkeypatch):
+    """Every sample invalid: statistics null (no valid sample to take them over), an empty front, no
+    material to confirm, and strict JSON throughout."""
+    from jaxgran.search.objectives import Objective
+    from jaxgran.search.runs import random_search
+
+    monkeypatch.setattr(Objective, "sample", lambda self, genomes, scene, replicas=None, *a, **k: (
+        np.ones((len(genomes), replicas, 2, 3)), np.zeros(len(genomes), bool)))
+    summary = random_search.run(tmp_path, random_search.default_config(samples=3, chunk=2, replicas=2, confirm=2))
+    assert strict((tmp_path / "summary.json").read_text()) == summary
+    assert strict((tmp_path / "front.json").read_text()) == []
+    assert summary["invalid"] == 3 and summary["marked"] == {}
+    assert summary["andness"] == {k: None for k in ("min", "max", "mean", "mean_sem", "median", "argmin", "argmax")}
+    assert summary["front_hypervolume"] == summary["confirmed_front_hypervolume"] == 0.0
+
+
+@pytest.mark.parametrize("preset", ["evoapps2022_mass", "evoapps2022_stiffness"])
+def test_a_random_search_on_one_frequency_is_refused_before_any_work(tmp_path, preset):
+    from jaxgran.search.runs import random_search
+
+    with pytest.raises(ValueError, match="two drive frequencies"):
+        random_search.default_config(preset=preset)

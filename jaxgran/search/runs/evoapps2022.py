@@ -12,8 +12,14 @@ minimum, docs/search.md); the confirmation uses the preset itself.
 
 Folder: `config.json`; `checkpoint.npz` (every run's AFPO state after the last finished generation);
 `generations/` (per generation: each run's best and mean fitness of the valid, invalid count and best
-genome, and the session's seconds so far); `summary.json` (each run's final best, as searched and
-confirmed with `confirm` fresh replicas); `history.npz` (the curves).
+genome, and the session's seconds so far); `summary.json` (each run's final best, as searched, null
+where a run's whole final population is invalid, and confirmed with `confirm` fresh replicas;
+`confirmed_median` null where no best is valid when confirmed); `history.npz` (the curves).
+A run resumes and extends from its checkpoint and its log, which holds the curves of every generation
+done. A folder with the checkpoint but not the log, as docs/evoapps2022's committed arms (their
+`history.npz` keeps the curves, not the invalid counts), is read back at its own `generations` and
+refused beyond them: to extend such an arm, run it again from the start in a new folder (an arm took
+985 to 1487 s on 2 CPU cores, its `wall_seconds_this_session`).
 """
 
 from __future__ import annotations
@@ -98,15 +104,19 @@ def _run(folder: run_folder.RunFolder) -> dict:
     ask = jax.jit(jax.vmap(lambda k, s: afpo.ask(k, s, prob, "evoapps2022")))
     tell = jax.jit(jax.vmap(lambda k, o, f, s: afpo.tell(k, o, f, s, prob, rules="evoapps2022")))
     saved = folder.load()
-    if saved is not None and int(saved["generations_done"]) >= config["generations"] \
-            and (folder.out / "summary.json").exists():
+    done = 0 if saved is None else int(saved["generations_done"])
+    if done >= config["generations"] and (folder.out / "summary.json").exists():
         return run_folder.read_json(folder.out / "summary.json")
+    if len(folder.log()) < done:  # the curves of the generations done cannot be rebuilt
+        raise ValueError(f"{folder.out} holds a checkpoint after generation {done} but no generations log of them "
+                         f"({folder.out / run_folder.LOG}), as docs/evoapps2022's committed arms: it cannot be "
+                         "resumed or extended; run it from the start in a new --out")
     if saved is None:
         states = jax.vmap(lambda k: afpo.init(k, size, prob, 1))(jax.random.split(base, runs))
         first = 0
     else:
         states = afpo.State(*(jnp.asarray(saved[name]) for name in afpo.State._fields))
-        first = int(saved["generations_done"])
+        first = done
     cache: dict[bytes, float] = {}
     simulated = 0
     start = time.perf_counter()
@@ -153,8 +163,9 @@ def _finish(folder: run_folder.RunFolder, config: dict, seconds: float, simulate
     objective = Objective(functions=(config["gate"],))
     name = objective.names(scene(config))[0]
     records = confirm.confirm(genomes, scene(config), objective, config["confirm"], config["confirm_seed"])
-    bests = [{"run": r, "genome": "".join(map(str, genomes[r])), name: float(best[-1, r]), "confirmed": records[r]}
-             for r in range(config["runs"])]
+    bests = [{"run": r, "genome": "".join(map(str, genomes[r])),
+              name: float(best[-1, r]) if np.isfinite(best[-1, r]) else None, "confirmed": records[r]}
+             for r in range(config["runs"])]  # null: the run's whole population invalid in the search
     confirmed = [b["confirmed"][name] for b in bests if b["confirmed"]["valid"]]
     summary = {"model": config["model"], "gate": config["gate"], "objective": name, "bests": bests,
                "confirmed_median": float(np.median(confirmed)) if confirmed else None,

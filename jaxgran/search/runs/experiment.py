@@ -24,9 +24,10 @@ run simulates the same replicas in the same batches, and repeats exactly what an
 computes.
 
 Folder (`run_folder`): `config.json`, `generations/` (one file per generation, each written once,
-atomically), and at the end `history.npz`, `front.json` (the final front: the search's values and the
-`confirmed` record of each material), `summary.json` (the search's and the confirmed hypervolumes) and
-the figures of `jaxgran.plot`.
+atomically), and at the end `history.npz`, `front.json` (the final front: the search's values, null
+for a material invalid in the search, which a front holds only where a run has no valid member, and
+the `confirmed` record of each material), the figures of `jaxgran.plot`, and last `summary.json` (the
+search's and the confirmed hypervolumes), whose presence marks the run finished.
 """
 
 from __future__ import annotations
@@ -170,8 +171,10 @@ class _Cache:
 
 
 def run(out: pathlib.Path, config: dict) -> dict:
-    """Run (or resume, or extend: `generations` may grow) the experiment of `config` in folder `out`;
-    returns the summary. A folder in use or holding other settings is refused (`run_folder.hold`)."""
+    """Run (or resume, or extend: `generations` or `budget` may grow) the experiment of `config` in
+    folder `out`; returns the summary. A finished run (every generation done, or the budget spent, and
+    its summary written, the last file a run writes) is read back, not confirmed or written again. A
+    folder in use or holding other settings is refused (`run_folder.hold`)."""
     with run_folder.hold(out, config, may_change=("generations", "budget")) as folder:
         return _run(folder)
 
@@ -227,6 +230,11 @@ def _run(folder: run_folder.RunFolder) -> dict:
     log = folder.log()
     for entry in log:
         cache.replay(entry)
+    budget = config["budget"]
+    done = len(log) > config["generations"] or (budget is not None and cache.replica_runs >= budget)
+    summary = folder.out / "summary.json"
+    if log and done and summary.exists() and run_folder.read_json(summary)["generations"] == len(log) - 1:
+        return run_folder.read_json(summary)  # finished: confirmed and written, left as it is
     if not log:
         start = time.perf_counter()
         first = np.asarray(jax.vmap(lambda k: nsga2.init(k, mu, length))(keys_of(0)))
@@ -235,7 +243,6 @@ def _run(folder: run_folder.RunFolder) -> dict:
     state = nsga2.State(jnp.asarray(log[-1]["population"]), jnp.asarray(log[-1]["objectives"]),
                         jnp.full(runs, len(log) - 1, jnp.int32))
 
-    budget = config["budget"]
     bar = tqdm(total=budget or config["generations"], initial=cache.replica_runs if budget else len(log) - 1,
                unit="replica-runs" if budget else "generation", desc="NSGA-II")
     for g in range(len(log), config["generations"] + 1):
@@ -269,6 +276,11 @@ def _log(folder, cache, g, population, objectives, wall) -> dict:
     return entry
 
 
+def _finite(value) -> float | None:
+    """`value` as a JSON number, None (null) where it is not finite: a material invalid in the search."""
+    return float(value) if np.isfinite(value) else None
+
+
 def _finish(folder, config, log, cache) -> dict:
     from jaxgran import plot
 
@@ -292,11 +304,11 @@ def _finish(folder, config, log, cache) -> dict:
             key = genomes[-1, r, i].tobytes()
             mean, sem = (a[0] for a in goal.score(cache.values[key][None], np.array([cache.sound[key]])))
             point = {"run": r, "genome": "".join(map(str, genomes[-1, r, i])),
-                     **{n: float(v) for n, v in zip(names, mean)},
+                     **{n: _finite(v) for n, v in zip(names, mean)},
                      **{f"{n}_sem": float(e) if np.isfinite(e) else None for n, e in zip(names, sem)},
                      "replicas": int(replicas[r, i])}
             if config["objective"] == "lcb":
-                point["lcb"] = {n: float(v) for n, v in zip(names, f[i])}
+                point["lcb"] = {n: _finite(v) for n, v in zip(names, f[i])}
             front.append(point)
             bits.append(genomes[-1, r, i])
     start = time.perf_counter()
@@ -329,10 +341,10 @@ def _finish(folder, config, log, cache) -> dict:
         "wall_seconds": float(log[-1]["wall_seconds"]),
         "devices": [str(d) for d in jax.devices()],
     }
-    run_folder.write_json(out / "summary.json", summary)
     plot.progress(objectives, labels, out / "progress.png")
     if len(names) >= 2:
         plot.fronts(objectives[:, 0], labels, out / "fronts.png")
         plot.confirmed_front(front, names, labels, out / "confirmed_front.png")
     plot.pareto_configs(front, names, sim, out / "pareto_configs.png")
+    run_folder.write_json(out / "summary.json", summary)  # last: a folder with its summary is finished
     return summary

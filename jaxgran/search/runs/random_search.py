@@ -5,8 +5,11 @@ bounded, in a run folder like every search's (`run_folder`), each chunk logged a
 Folder: `config.json` (settings and provenance), `samples.npz` (genomes, objectives and their standard
 errors, chaos flags), `front.json` (the samples' non-dominated materials in AND-ness and XOR-ness, and the
 best and worst of each histogram, each with its `confirmed` record: fresh replicas, `confirm`),
-`summary.json` (statistics beside the paper's, the chaotic share of each case, the front's hypervolume as
-sampled and as confirmed) and `histograms.png` (Fig. 3c).
+`histograms.png` (Fig. 3c; none without a valid sample) and last `summary.json` (statistics beside the paper's, each null where no
+sample is valid; the chaotic share of each case, null for one replica, which cannot tell, or no valid
+sample; the front's hypervolume as sampled and as confirmed), whose presence marks the run finished.
+A scene must drive two frequencies (AND-ness at the first, XOR-ness at the second); one that does not,
+as the evoapps2022 presets, is refused by `default_config`.
 """
 
 from __future__ import annotations
@@ -42,6 +45,11 @@ def default_config(**changes) -> dict:
         raise ValueError(f"unknown random-search settings {sorted(unknown)}")
     config.update(changes)
     scene = jaxgran.preset(config["preset"], dtype=config["dtype"])
+    if len(scene.frequencies) != 2:
+        raise ValueError(f"preset {config['preset']!r} drives {len(scene.frequencies)} frequency "
+                         f"{scene.frequencies}; the random search needs two drive frequencies (AND-ness at the "
+                         "first, XOR-ness at the second): use physical, gecco2022, fast or gecco2023")
+    Objective().check(scene)
     config["dtype"] = scene.dtype
     config["replicas"] = replica_settings(scene, config["replicas"])[0]
     for name in ("samples", "chunk"):
@@ -60,8 +68,8 @@ def sample(samples: int, seed: int, scene, chunk: int = 250, replicas: int | Non
 
     Sampled and scored by the paper's `Objective` (AND-ness and XOR-ness `-inf` where a material is not
     valid, `measurement.valid`). Returns numpy arrays: `genomes [S, N]`; `andness`, `xorness`,
-    `xorness_w1`, `andness_sem`, `xorness_sem`, `valid` `[S]`; `chaotic [S, F, 3]` (per case
-    `measurement.DRIVEN`; all False for one replica, which cannot tell).
+    `xorness_w1`, `andness_sem`, `xorness_sem`, `valid` `[S]`; `chaotic [S, F, K]` (per measured case,
+    `measurement.case_names(K)`; all False for one replica, which cannot tell).
     """
     genomes = np.random.default_rng(seed).integers(0, 2, (samples, scene.n_disks)).astype(np.int8)
     names = ("andness", "xorness", "xorness_w1", "andness_sem", "xorness_sem", "valid", "chaotic")
@@ -74,7 +82,8 @@ def sample(samples: int, seed: int, scene, chunk: int = 250, replicas: int | Non
         f, sem = objective.score(values, sound)
         summary = measurement.replica_summary(values, 1, measurement.chaos_floor(scene))
         chaotic = np.zeros(summary.mean.shape, bool) if summary.chaotic is None else summary.chaotic
-        parts.append((f[:, 0], f[:, 1], np.asarray(measurement.xorness(summary.mean[:, 0])), sem[:, 0], sem[:, 1],
+        xor_w1 = measurement.xorness(measurement.driven(summary.mean[:, 0]))
+        parts.append((f[:, 0], f[:, 1], np.asarray(xor_w1), sem[:, 0], sem[:, 1],
                       np.isfinite(f).all(-1), chaotic))
         if folder is not None:
             folder.append(i, **dict(zip(names, parts[-1])))
@@ -84,13 +93,19 @@ def sample(samples: int, seed: int, scene, chunk: int = 250, replicas: int | Non
 def chaotic_share(result: dict, scene) -> dict:
     """The share of valid materials whose replicas flag each case chaotic, `{"w": {case: share}}`."""
     chaotic = result["chaotic"][result["valid"]]
-    return {f"{w:g}": {c: float(chaotic[:, f, i].mean()) for i, c in enumerate(measurement.DRIVEN)}
+    if not len(chaotic):
+        return None  # no valid material
+    names = measurement.case_names(chaotic.shape[-1])
+    return {f"{w:g}": {c: float(chaotic[:, f, i].mean()) for i, c in enumerate(names)}
             for f, w in enumerate(scene.frequencies)}
 
 
 def statistics(values: np.ndarray, valid: np.ndarray) -> dict:
-    """Min, max, mean with its standard error over the materials, median, and where the extremes are."""
+    """Min, max, mean with its standard error over the materials, median, and where the extremes are;
+    all None (null) where no material is valid."""
     v = values[valid]
+    if not len(v):
+        return dict.fromkeys(("min", "max", "mean", "mean_sem", "median", "argmin", "argmax"))
     return {"min": float(v.min()), "max": float(v.max()), "mean": float(v.mean()),
             "mean_sem": float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else None,
             "median": float(np.median(v)),
@@ -113,7 +128,8 @@ def run(out: pathlib.Path, config: dict) -> dict:
         summary = {key: statistics(result[key], valid) for key in KEYS}
         f = np.where(valid[:, None], np.stack([result["andness"], result["xorness"]], -1), -np.inf)
         on_front = nsga2.first_front(f)
-        marked = {f"{kind}_{key}": summary[key][f"arg{kind}"] for key in KEYS for kind in ("min", "max")}
+        marked = {f"{kind}_{key}": summary[key][f"arg{kind}"] for key in KEYS for kind in ("min", "max")
+                  if valid.any()}
         chosen = sorted(set(on_front.tolist()) | set(marked.values()))
         seed = config["seed"] + confirm.SEED_OFFSET
         records = dict(zip(chosen, confirm.confirm(result["genomes"][chosen], scene, Objective(), config["confirm"],
@@ -136,6 +152,7 @@ def run(out: pathlib.Path, config: dict) -> dict:
             front_hypervolume=hypervolume(f[on_front]), confirmed_front_hypervolume=confirmed,
             confirmation={"replicas": config["confirm"], "seed": seed, "materials": len(chosen)},
             paper=PAPER)
-        run_folder.write_json(out / "summary.json", summary)
-        folder.write("histograms.png", lambda file: plot.histograms(result, file))
+        if valid.any():  # no histogram without a valid sample
+            folder.write("histograms.png", lambda file: plot.histograms(result, file))
+        run_folder.write_json(out / "summary.json", summary)  # last: a folder with its summary is finished
         return summary
