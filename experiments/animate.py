@@ -1,8 +1,8 @@
 """An animation of a material vibrating under the drive (GIF or MP4).
 
-    python experiments/animate.py --genome BITS [--case 11] [--frequency 10] [--preset physical]
-                                  [--set FIELD=VALUE ...] [--frames 120] [--periods 3] [--fps 24]
-                                  [--magnify auto] [--dpi 90] --out F.gif|F.mp4
+    python experiments/animate.py (--genome BITS [--case 11] [--frequency 10] | --trajectory F.npz)
+                                  [--preset physical] [--set FIELD=VALUE ...] [--frames 120] [--periods 3]
+                                  [--fps 24] [--magnify auto] [--dpi 90] --out F.gif|F.mp4
 
 The material is relaxed by FIRE, then driven for `Scene.steps` steps by `physics.drive`'s steps as
 `physics.drive_fn` runs them (one tone `--frequency`, the inputs of `--case` driven, all pairs computed),
@@ -12,6 +12,9 @@ disk's displacement from rest magnified (`auto`: the largest displacement drawn 
 dark and soft disks light as in `jaxgran.plot`, the inputs (red; solid edge: driven, dashed: clamped)
 and the output (blue) marked, and a side panel with the output disk's x over the window and over the
 animated span, a marker at the current time.
+The driven run is recorded once, beside the animation (`F.npz`: `Vibration`'s fields); `--trajectory`
+draws a recorded run again (other frames, another magnification) without simulating, with the scene of
+`--preset` and `--set` it was recorded with.
 GIF is written with Pillow, MP4 with ffmpeg (exit 2 if it is missing). Bad input exits 2 with one line on
 stderr.
 """
@@ -41,7 +44,8 @@ from PIL import Image  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from jaxgran import evaluation, materials, measurement, physics  # noqa: E402
-from jaxgran.scene import Scene, parse_assignments  # noqa: E402
+from jaxgran.cli import parse_assignments  # noqa: E402
+from jaxgran.scene import Scene  # noqa: E402
 
 STIFF, SOFT = "0.25", "0.85"  # jaxgran.plot.draw_material's face colours
 INPUT, OUTPUT = "red", "blue"
@@ -88,6 +92,29 @@ class Vibration(NamedTuple):
     w: float
     converged: bool
     finite: bool
+
+
+def save(vib: Vibration, path) -> None:
+    """Record `vib` to `path` (an NPZ of its fields), atomically."""
+    from jaxgran.search.runs import run_folder
+
+    run_folder.write_atomic(pathlib.Path(path), lambda file: np.savez_compressed(file, **vib._asdict()))
+
+
+def load(path, scene: Scene) -> Vibration:
+    """The `Vibration` recorded at `path` (`save`); ValueError where it is not one of `scene` (its disks
+    and recorded window)."""
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            vib = Vibration(**{k: f[k] for k in Vibration._fields})
+    except (OSError, KeyError, ValueError) as error:
+        raise ValueError(f"--trajectory {path}: not a recorded run ({' '.join(str(error).split())})") from None
+    vib = vib._replace(case=str(vib.case), w=float(vib.w), converged=bool(vib.converged), finite=bool(vib.finite))
+    if vib.positions.shape != (scene.window, scene.n_disks, 2):
+        raise ValueError(f"--trajectory {path}: positions {vib.positions.shape} are not the scene's "
+                         f"(window {scene.window}, {scene.n_disks} disks): give the --preset and --set it was "
+                         "recorded with")
+    return vib
 
 
 def vibrate(genome, scene: Scene, case: str = "11", w: float = 10.0) -> Vibration:
@@ -263,22 +290,22 @@ def _magnify(text: str):
 
 def _scene(args) -> Scene:
     """The checked scene (tone `--frequency`), or ValueError for any bad input."""
-    scene = jaxgran.preset(args.preset)
-    changes = parse_assignments(scene, args.set)
-    if "frequencies" in changes:
+    if any(a.split("=", 1)[0].strip() == "frequencies" for a in args.set):
         raise ValueError("--set frequencies: the drive is one tone, give it as --frequency")
     if args.case not in measurement.DRIVEN:
         raise ValueError(f"--case must be one of {', '.join(measurement.DRIVEN)} (00 drives nothing), "
                          f"got {args.case!r}")
     if not math.isfinite(args.frequency):
         raise ValueError(f"--frequency must be finite, got {args.frequency!r}")
-    try:
-        scene = scene.replace(**changes, frequencies=(args.frequency,))
+    try:  # the tone first: the changes (a shorter record) are checked with it
+        scene = jaxgran.preset(args.preset).replace(frequencies=(args.frequency,))
+        scene = scene.replace(**parse_assignments(scene, args.set))
     except ValueError as error:
         if str(error).startswith("Scene.frequencies"):
             raise ValueError(f"--frequency {args.frequency:g}: {error}") from None
         raise
-    materials.validate(args.genome, scene)
+    if args.genome is not None:
+        materials.validate(args.genome, scene)
     if args.frames < 2:
         raise ValueError(f"--frames must be at least 2, got {args.frames}")
     if args.fps < 1:
@@ -296,7 +323,9 @@ def _scene(args) -> Scene:
 
 def main(argv=None) -> int:
     parser = _Parser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--genome", required=True, help="one bit per disk, 1 = stiff")
+    which = parser.add_mutually_exclusive_group(required=True)
+    which.add_argument("--genome", help="one bit per disk, 1 = stiff")
+    which.add_argument("--trajectory", type=pathlib.Path, help="a recorded run (F.npz) to draw, not simulated")
     parser.add_argument("--case", default="11", help="inputs driven: 01, 10 or 11")
     parser.add_argument("--frequency", type=float, default=10.0, help="angular frequency of the drive")
     parser.add_argument("--preset", default="physical", choices=sorted(jaxgran.PRESETS))
@@ -316,7 +345,15 @@ def main(argv=None) -> int:
     except (_Refused, ValueError, OSError) as error:
         print(f"animate.py: error: {' '.join(str(error).split())}", file=sys.stderr)
         return 2
-    vib = vibrate(args.genome, scene, args.case, args.frequency)
+    if args.trajectory is not None:
+        try:
+            vib = load(args.trajectory, scene)
+        except ValueError as error:
+            print(f"animate.py: error: {error}", file=sys.stderr)
+            return 2
+    else:
+        vib = vibrate(args.genome, scene, args.case, args.frequency)
+        save(vib, args.out.with_suffix(".npz"))
     if not (vib.converged and vib.finite):
         print(f"animate.py: warning: FIRE converged {vib.converged}, run finite {vib.finite}", file=sys.stderr)
     drawn = animate(vib, scene, args.out, args.frames, args.periods, args.fps, args.magnify, args.dpi)

@@ -33,7 +33,10 @@ import numpy as np  # noqa: E402
 from scipy import stats  # noqa: E402
 
 from jaxgran import evaluation  # noqa: E402
+from jaxgran.cli import parse_assignments  # noqa: E402
 from jaxgran.scene import sheet_fields  # noqa: E402
+from jaxgran.search import confirm  # noqa: E402
+from jaxgran.cli import parse_assignments  # noqa: E402
 from jaxgran.search.runs import experiment, run_folder  # noqa: E402
 
 ARMS = ("a", "b", "c")
@@ -60,8 +63,9 @@ def arm_scene(arm: str) -> dict:
 
 
 def confirmed_min(p: dict) -> float:
-    """A front member's confirmed min(carry, sum) worst-replica contrast (0 where one is invalid)."""
-    return min(p["confirmed"]["and_contrast"] or 0, p["confirmed"]["xor_contrast"] or 0)
+    """A front member's confirmed min(carry, sum) worst-replica contrast (`confirm.weakest`: -inf where
+    it is invalid)."""
+    return confirm.weakest(p["confirmed"], ("and_contrast", "xor_contrast"))
 
 
 def top(distinct: list, count: int = 5) -> list:
@@ -85,7 +89,7 @@ def main() -> int:
     args = parser.parse_args()
     result = {}
     try:
-        common = jaxgran.scene.parse_assignments(jaxgran.physical(), args.set)
+        common = parse_assignments(jaxgran.physical(), args.set)
         for arm in args.arms:
             changes = {**{k: list(v) if isinstance(v, tuple) else v for k, v in common.items()}, **arm_scene(arm)}
             config = experiment.default_config(preset="physical", seed=0, functions=["AND", "XOR"], measure="contrast",

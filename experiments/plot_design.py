@@ -3,14 +3,17 @@ and the half adder (both tones superposed); of a scene of three inputs (`--set i
 full adder alone (carry MAJ3 at w1, sum XOR3 at w2, all 8 cases).
 
     python experiments/plot_design.py (--genome BITS | --front runs/X/front.json [--choose product|min])
-                                      [--preset physical]
+                                      [--preset physical] [--replicas 16] [--adder-replicas 32]
                                       [--dtype float64] [--set FIELD=VALUE ...] [--out runs/figures]
 
-With --front, the material is taken from a search's final front: by default the one with the largest
-product of its objectives (the balanced choice, like the paper's magenta square), with `--choose min`
-the one whose smaller objective is largest (the best half adder of a contrast search). Writes `design.png` (Fig. 5),
-`half_adder.png` (Fig. 6; `full_adder.png` of three inputs) and `design.json` (the objectives and the
-adder's report drawn).
+With --front, the material is taken from a search's final front (an NSGA-II run's or a random search's):
+by default the one with the largest product of its objectives (the balanced choice, like the paper's
+magenta square), with `--choose min` the one whose smaller objective is largest (the best half adder of
+a contrast search). The material is measured as the paper's design part measures its chosen one
+(`paper.measure`: `--replicas` fresh replicas for AND-ness and XOR-ness, `--adder-replicas` for the
+adder's contrasts) and its signals simulated once (`plot.signals`); the figures draw those records.
+Writes `design.png` (Fig. 5), `half_adder.png` (Fig. 6; `full_adder.png` of three inputs), `signals.npz`
+and `design.json` (the confirmed values the figures give).
 """
 
 import argparse
@@ -24,17 +27,29 @@ import jaxgran
 
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
 from jaxgran import materials, multifunction, plot  # noqa: E402
-from jaxgran.scene import parse_assignments  # noqa: E402
-from jaxgran.search.runs import run_folder  # noqa: E402
+from jaxgran.cli import parse_assignments  # noqa: E402
+from jaxgran.search import confirm  # noqa: E402
+from jaxgran.search.runs import paper, run_folder  # noqa: E402
+
+
+RANDOM_FRONT = ("andness", "xorness")  # a random search's front is in these (its xorness_w1 is no objective)
+
+
+def objectives(member: dict) -> list[str]:
+    """The objectives of a `front.json` member: a search's, the keys with a `_sem` beside them; a random
+    search's (single draws, a `sample` index, no `_sem`), `RANDOM_FRONT`."""
+    return [k for k in member if f"{k}_sem" in member] or (list(RANDOM_FRONT) if "sample" in member else [])
 
 
 def chosen(front: list, rule: str) -> dict:
-    """The member of a search's `front.json` with the largest product of its objectives, or the largest
-    smallest one: the confirmed values where the front was confirmed (an objective is a key with a `_sem`
-    beside it); a member with an invalid (null) value comes last."""
+    """The member of a search's `front.json` with the largest product of its objectives (`objectives`),
+    or the largest smallest one: the confirmed values where the front was confirmed; a member with an
+    invalid (null) value comes last."""
     def score(d):
         shown = d.get("confirmed", d)
-        values = [shown[k] for k in d if f"{k}_sem" in d]
+        values = [shown[k] for k in objectives(d)]
+        if not values:
+            raise ValueError(f"a front.json member names no objective (keys {sorted(d)})")
         if any(v is None for v in values):
             return -np.inf
         return float(np.prod(values) if rule == "product" else min(values))
@@ -49,6 +64,10 @@ def main() -> int:
     parser.add_argument("--choose", default="product", choices=["product", "min"],
                         help="with --front: the largest product of the objectives, or the largest smallest one")
     parser.add_argument("--preset", default="physical", choices=sorted(jaxgran.PRESETS))
+    parser.add_argument("--replicas", type=int, default=paper.DESIGN_REPLICAS,
+                        help="fresh replicas of AND-ness and XOR-ness (>= 2)")
+    parser.add_argument("--adder-replicas", type=int, default=paper.HALF_ADDER_REPLICAS,
+                        help="fresh replicas of the adder's contrasts (>= 2)")
     parser.add_argument("--dtype", default=None, choices=["float64", "float32"],
                         help="float type (default: the preset's, float32 in fast and float64 otherwise)")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE")
@@ -61,14 +80,21 @@ def main() -> int:
         materials.validate(genome, scene)
         if len(scene.input_disks) not in multifunction.ADDERS:
             raise ValueError(f"Scene.input_disks must be 2 (half adder) or 3 (full adder) disks, got {scene.input_disks}")
+        for name in ("replicas", "adder_replicas"):
+            if getattr(args, name) < 2:
+                raise ValueError(f"--{name.replace('_', '-')} must be >= 2 (a standard error), got {getattr(args, name)}")
     except (ValueError, OSError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     adder = "half_adder" if len(scene.input_disks) == 2 else "full_adder"
-    result = {"design": plot.design(genome, scene, args.out / "design.png")} if adder == "half_adder" else {}
-    result[adder] = plot.adder(genome, scene, args.out / f"{adder}.png")
-    run_folder.write_json(args.out / "design.json", result)
+    result = paper.measure(genome, scene, args.replicas, args.adder_replicas, confirm.SEED_OFFSET, ("superposed",))
+    signals = plot.signals(genome, scene)
+    run_folder.write_atomic(args.out / "signals.npz", lambda file: np.savez_compressed(file, **signals))
+    if adder == "half_adder":
+        plot.design(genome, scene, signals, result["confirmed"], args.out / "design.png")
+    plot.adder(genome, scene, signals, result[f"{adder}_superposed"], args.out / f"{adder}.png")
+    run_folder.write_json(args.out / "design.json", {"genome": genome, **result})
     print(json.dumps(result, indent=1))
     return 0
 

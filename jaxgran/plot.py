@@ -8,6 +8,29 @@ from matplotlib import ticker
 
 from jaxgran import contacts, measurement
 from jaxgran.scene import Scene
+from jaxgran.search.runs import run_folder
+
+
+def save(fig, path, dpi: int = 120) -> None:
+    """Write `fig` as PNG to `path` and close it: a file name replaced atomically (`run_folder.save_figure`:
+    a kill leaves the old figure or the new one), or a binary file; nothing cut at the edges. With no
+    `path` the figure is left open (a notebook shows it inline)."""
+    if path is None:
+        return
+    options = dict(dpi=dpi, bbox_inches="tight", pad_inches=0.1)
+    if hasattr(path, "write"):
+        fig.savefig(path, format="png", **options)
+    else:
+        run_folder.save_figure(fig, path, **options)
+    plt.close(fig)
+
+
+def plus_minus(value, sem, digits: int = 3) -> str:
+    """`value ± sem` as the page and the figures write a confirmed value: `digits` significant digits, the
+    error to 2 (none where `sem` is None or not finite); "invalid" for a None value."""
+    if value is None:
+        return "invalid"
+    return f"{value:.{digits}g}" + ("" if sem is None or not np.isfinite(sem) else f" ± {sem:.2g}")
 
 
 def log_axes(ax, x: bool = True, y: bool = True) -> None:
@@ -42,8 +65,7 @@ def progress(objectives: np.ndarray, labels, path) -> None:
         ax.set_xlabel("generation")
         ax.set_ylabel(f"best {label}")
         ax.set_title(f"mean ± std over {best.shape[1]} runs", fontsize=9)
-    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1, format="png")  # nothing cut at the edges
-    plt.close(fig)
+    save(fig, path)
 
 
 def population_progress(objectives: np.ndarray, labels, path) -> None:
@@ -64,8 +86,7 @@ def population_progress(objectives: np.ndarray, labels, path) -> None:
         ax.set_xlabel("generation")
         ax.set_ylabel(f"population mean\n{label}")
     axes[0, 0].set_title(f"mean ± std over {mean.shape[1]} runs", fontsize=9)
-    fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.1, format="png")
-    plt.close(fig)
+    save(fig, path, dpi=110)
 
 
 def fronts(objectives: np.ndarray, labels, path, chosen=None) -> None:
@@ -84,8 +105,7 @@ def fronts(objectives: np.ndarray, labels, path, chosen=None) -> None:
     log_axes(ax)
     ax.legend()
     ax.set_title("population of run 0")
-    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1, format="png")  # nothing cut at the edges
-    plt.close(fig)
+    save(fig, path)
 
 
 def confirmed_front(front: list, names, labels, path) -> None:
@@ -118,8 +138,7 @@ def confirmed_front(front: list, names, labels, path) -> None:
                  + (f"; {invalid} invalid when confirmed" if invalid else ""), fontsize=8)
     if runs:
         ax.legend(fontsize=7)
-    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1, format="png")
-    plt.close(fig)
+    save(fig, path)
 
 
 def draw_material(ax, genome: str, scene: Scene, title: str = "") -> None:
@@ -165,8 +184,7 @@ def pareto_configs(front: list, names, scene: Scene, path, limit: int = 12, mark
         if item["genome"] in marks:
             ax.plot([0.05], [0.9], marker="*", ms=14, color=marks[item["genome"]], transform=ax.transAxes)
     fig.suptitle("final Pareto front (dark = stiff, red = inputs, blue = output)", fontsize=9)
-    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1, format="png")  # nothing cut at the edges
-    plt.close(fig)
+    save(fig, path)
 
 
 def histograms(result: dict, path) -> None:
@@ -184,15 +202,35 @@ def histograms(result: dict, path) -> None:
         ax.set_ylabel("materials")
         ax.legend(fontsize=8)
     fig.suptitle(f"{valid.sum()} random materials", fontsize=10)
-    fig.savefig(path, dpi=120, bbox_inches="tight", pad_inches=0.1, format="png")  # nothing cut at the edges
-    plt.close(fig)
+    save(fig, path)
+
+
+def signals(genome, scene: Scene) -> dict:
+    """What Figs. 5 and 6 draw of one material, simulated once (`multifunction.traces`: every case, all
+    pairs, no jitter): the output's displacement from rest over the recorded window, `sequential [2, 2^n,
+    window]` (each tone alone, w1 then w2) and `superposed [1, 2^n, window]`, and `eigenfrequencies
+    [modes]` at the relaxed state. A run records it once (`np.savez`, beside its confirmed values);
+    `design` and `adder` draw it and simulate nothing."""
+    from jaxgran import evaluation, multifunction
+
+    _, freqs = evaluation.relax(genome, scene)
+    return {"sequential": multifunction.traces(genome, scene, drive="sequential"),
+            "superposed": multifunction.traces(genome, scene, drive="superposed"),
+            "eigenfrequencies": np.asarray(freqs[0])}
+
+
+def _undriven(case: str, scene: Scene) -> bool:
+    """Whether `case` drives nothing: no input active and no source disk (the material rests, its output
+    is 0; a trace of it holds only rounding noise)."""
+    return "1" not in case and not scene.source_disks
 
 
 def _response_axes(ax_time, ax_freq, trace: np.ndarray, scene: Scene, tones, color: str, label: str,
-                   shift: float = 0.0) -> None:
+                   shift: float = 0.0, at_rest: bool = False) -> None:
     """The output's displacement along the drive axis over the recorded window (its time axis moved by
-    `shift`) and its spectrum, tones marked."""
+    `shift`) and its spectrum, tones marked; `at_rest`: an undriven case, a flat line at zero so labelled."""
     n = np.arange(scene.record_start, scene.steps)
+    trace = np.zeros(len(n)) if at_rest else trace
     ax_time.plot(n * scene.time_step + shift, trace, color=color, lw=0.6)
     ax_time.set_xlabel("time (simulation units)")
     ax_time.set_ylabel(f"{label}\noutput x - rest")
@@ -204,28 +242,31 @@ def _response_axes(ax_time, ax_freq, trace: np.ndarray, scene: Scene, tones, col
         ax_freq.axvline(t, color="0.5", ls=":", lw=0.8)
     ax_freq.set_xlabel("angular frequency ω (rad / time unit)")
     ax_freq.set_ylabel("|DFT| / window")
+    if at_rest:
+        for ax in (ax_time, ax_freq):
+            ax.text(0.5, 0.6, "undriven: at rest", transform=ax.transAxes, ha="center", va="bottom", fontsize=9)
 
 
-def design(genome: str, scene: Scene, path) -> dict:
-    """Fig. 5: a material as an AND gate at w1 and an XOR gate at w2, each tone driven alone.
+def design(genome: str, scene: Scene, signals: dict, confirmed: dict, path=None):
+    """Fig. 5: a material as an AND gate at w1 and an XOR gate at w2, each tone driven alone, drawn from
+    what the run recorded: `signals` (`signals`) and `confirmed`, its confirmed record (`andness`,
+    `xorness`, their `_sem`, `replicas`), whose values the title gives with their errors.
 
     Top: the material, and its eigenfrequency spectrum with the drive frequencies marked. Below, for
-    each of the four input cases: the output's time series and spectrum at w1 (left) and w2 (right).
-    Returns the gains-based objectives and outputs it drew.
+    each input case: the output's time series and spectrum at w1 (left) and w2 (right), one run without
+    jitter; an undriven case at rest. Written to `path` (`save`); returns the figure.
     """
-    from jaxgran import evaluation, multifunction
-
     w1, w2 = scene.frequencies[0], scene.frequencies[-1]
     tones = (w1, w2)
-    tr = multifunction.traces(genome, scene, frequencies=tones, drive="sequential")  # [2, 4, window]
-    _, freqs = evaluation.relax(genome, scene)
-    result = evaluation.evaluate(genome, scene)
+    tr = np.asarray(signals["sequential"])  # [2, 2^n, window]
     fig = plt.figure(figsize=(13, 12), constrained_layout=True)
     grid = fig.add_gridspec(5, 4)
     draw_material(fig.add_subplot(grid[0, :2]), genome, scene,
-                  f"{genome}\nAND-ness (w={w1:g}) {result.andness[0]:.2f}, XOR-ness (w={w2:g}) {result.xorness[0]:.2f}")
+                  f"{genome}\nconfirmed AND-ness (w={w1:g}) {plus_minus(confirmed['andness'], confirmed['andness_sem'], 4)}, "
+                  f"XOR-ness (w={w2:g}) {plus_minus(confirmed['xorness'], confirmed['xorness_sem'], 4)} "
+                  f"({confirmed['replicas']} replicas)\nsignals: one run, no jitter")
     ax = fig.add_subplot(grid[0, 2:])
-    ax.plot(freqs[0], ".", ms=3, color="k")
+    ax.plot(signals["eigenfrequencies"], ".", ms=3, color="k")
     for t, c in zip(tones, ("C0", "C1")):
         ax.axhline(t, color=c, lw=1, label=f"drive w={t:g}")
     ax.set_xlabel("mode index")
@@ -235,35 +276,38 @@ def design(genome: str, scene: Scene, path) -> dict:
     for c, case in enumerate(measurement.CASES):
         for f, (gate, color) in enumerate((("AND", "C0"), ("XOR", "C1"))):
             _response_axes(fig.add_subplot(grid[c + 1, 2 * f]), fig.add_subplot(grid[c + 1, 2 * f + 1]),
-                           tr[f, c], scene, (tones[f],), color, f"{gate} at w={tones[f]:g}, case {case}")
-    fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.1, format="png")  # nothing cut at the edges
-    plt.close(fig)
-    return {"genome": genome, "andness": float(result.andness[0]), "xorness": float(result.xorness[0])}
+                           tr[f, c], scene, (tones[f],), color, f"{gate} at w={tones[f]:g}, case {case}",
+                           at_rest=_undriven(case, scene))
+    save(fig, path, dpi=110)
+    return fig
 
 
-def adder(genome: str, scene: Scene, path=None, drive: str = "superposed") -> dict:
+def adder(genome: str, scene: Scene, signals: dict, report: dict, path=None, drive: str = "superposed"):
     """Fig. 6: the half adder, carry (AND) at w1 and sum (XOR) at w2; of a scene of three inputs, the
-    full adder (carry MAJ3, sum XOR3, `multifunction.adder`). `drive="superposed"` (the paper's
-    description): each active input carries w1 + w2 in one run. `"sequential"` (the authors' plots): w1
-    alone, then w2 alone, each from the relaxed state, drawn one after the other.
+    full adder (carry MAJ3, sum XOR3), drawn from what the run recorded: `signals` (`signals`) and
+    `report`, the adder's confirmed record (`multifunction.adder` of the confirmation's replicas), whose
+    contrasts and outputs the titles give. `drive="superposed"` (the paper's description): each active
+    input carries w1 + w2 in one run. `"sequential"` (the authors' plots): w1 alone, then w2 alone, each
+    from the relaxed state, drawn one after the other.
 
     Top: the material and the input signal. Below, for each input case: the output's time series and its
-    spectrum, with the carry and sum readings marked. Written to `path` (a file name or a binary file),
-    or with no `path` left open, so that a notebook shows it inline. Returns the report.
+    spectrum (one run without jitter; an undriven case at rest), with the confirmed carry and sum
+    readings. Written to `path` (`save`), or with no `path` left open; returns the figure.
     """
-    from jaxgran import multifunction
+    from jaxgran.multifunction import ADDERS
 
     w1, w2 = scene.frequencies
-    report = multifunction.adder(multifunction.respond(genome, scene, drive=drive))[0]
-    tr = multifunction.traces(genome, scene, drive=drive)  # [1 or 2 tones, 2^n, window]
+    tr = np.asarray(signals[drive])  # [1 or 2 tones, 2^n, window]
     every = measurement.cases(len(scene.input_disks))
-    carry, total = (measurement.truth_table(g) for g in multifunction.ADDERS[len(scene.input_disks)])
-    names = multifunction.ADDERS[len(scene.input_disks)]
+    names = ADDERS[len(scene.input_disks)]
+    carry, total = (measurement.truth_table(g) for g in names)
     fig = plt.figure(figsize=(11, 2.2 * (1 + len(every))), constrained_layout=True)
     grid = fig.add_gridspec(1 + len(every), 2)
     draw_material(fig.add_subplot(grid[0, 0]), genome, scene,
-                  f"{genome}, {drive} drive\ncarry contrast {report['carry_contrast']:.2f} ({names[0]} at w={w1:g}), "
-                  f"sum contrast {report['sum_contrast']:.2f} ({names[1]} at w={w2:g})")
+                  f"{genome}, {drive} drive\nconfirmed carry contrast {report['carry_contrast']:.3g} ({names[0]} at "
+                  f"w={w1:g}), sum contrast {report['sum_contrast']:.3g} ({names[1]} at w={w2:g}): of the means of "
+                  f"{report['replicas']} replicas; worst replica {report['carry_contrast_worst']:.3g}, "
+                  f"{report['sum_contrast_worst']:.3g}")
     ax = fig.add_subplot(grid[0, 1])
     t = np.arange(0, 400) * scene.time_step
     if drive == "superposed":
@@ -280,14 +324,12 @@ def adder(genome: str, scene: Scene, path=None, drive: str = "superposed") -> di
         ax_t, ax_f = fig.add_subplot(grid[c + 1, 0]), fig.add_subplot(grid[c + 1, 1])
         for f, color in zip(range(len(tr)), ("C2",) if len(tr) == 1 else ("C0", "C1")):
             _response_axes(ax_t, ax_f, tr[f, c], scene, (w1, w2), color, f"case {case}",
-                           shift=f * scene.window * scene.time_step)
+                           shift=f * scene.window * scene.time_step, at_rest=_undriven(case, scene))
         truth = f"C={carry[case]} S={total[case]}"
         ax_f.set_title(f"case {case} (should read {truth}): carry {1e3 * report['carry'][case]:.3f}e-3, "
-                       f"sum {1e3 * report['sum'][case]:.3f}e-3", fontsize=9)
-    if path is not None:
-        fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.1, format="png")  # nothing cut at the edges
-        plt.close(fig)
-    return report
+                       f"sum {1e3 * report['sum'][case]:.3f}e-3 (confirmed)", fontsize=9)
+    save(fig, path, dpi=110)
+    return fig
 
 
 def polycomputer(stiffness: np.ndarray, inputs, gains: np.ndarray, gains_sem: np.ndarray, scene: Scene, gate: str,
@@ -325,5 +367,4 @@ def polycomputer(stiffness: np.ndarray, inputs, gains: np.ndarray, gains_sem: np
     bars.set_ylabel("gain out / (source + inputs)")
     bars.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=120, format="png")
-    plt.close(fig)
+    save(fig, path)

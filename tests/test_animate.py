@@ -44,7 +44,7 @@ def test_trajectory_is_drive_fns(preset, case):
     assert np.ptp(trajectory[:, driven, 0]) > scene.amplitude  # the driven input swings
 
 
-def test_writes_a_gif(tmp_path, capsys):
+def test_writes_a_gif(tmp_path, capsys, monkeypatch):
     out = tmp_path / "short.gif"
     code = animate.main(["--genome", GENOME, *SHORT, "--frames", "5", "--periods", "1", "--dpi", "40",
                          "--out", str(out)])
@@ -57,6 +57,31 @@ def test_writes_a_gif(tmp_path, capsys):
             frames.append(np.asarray(gif.convert("RGB")))
     assert not np.array_equal(frames[0], frames[2])  # it moves
     assert "5 frames" in capsys.readouterr().out
+    # the run is recorded once, beside the animation: drawn again from it, nothing simulated, the same frames
+    recorded = np.load(tmp_path / "short.npz")
+    assert recorded["positions"].shape == (300, 30, 2) and str(recorded["case"]) == "11"
+    monkeypatch.setattr(animate, "vibrate", lambda *a, **k: pytest.fail("simulated again"))
+    again = tmp_path / "again.gif"
+    assert animate.main(["--trajectory", str(tmp_path / "short.npz"), *SHORT, "--frames", "5", "--periods", "1",
+                         "--dpi", "40", "--out", str(again)]) == 0
+    with Image.open(out) as first, Image.open(again) as second:
+        for i in range(5):
+            first.seek(i)
+            second.seek(i)
+            assert np.array_equal(np.asarray(first.convert("RGB")), np.asarray(second.convert("RGB")))
+    assert not (tmp_path / "again.npz").exists()
+
+
+def test_a_trajectory_of_another_scene_exits_2(tmp_path, capsys):
+    scene = jaxgran.physical()
+    vib = animate.Vibration(np.zeros((30, 2)), np.zeros((300, 30, 2)), np.arange(300.0), np.zeros(30, np.int8), "11",
+                            10.0, True, True)
+    animate.save(vib, tmp_path / "v.npz")
+    back = animate.load(tmp_path / "v.npz", scene.replace(steps=600, record_start=300, frequencies=(10.0,)))
+    assert (back.case, back.w, back.converged) == ("11", 10.0, True) and np.array_equal(back.positions, vib.positions)
+    assert animate.main(["--trajectory", str(tmp_path / "v.npz"), "--out", str(tmp_path / "v.gif")]) == 2
+    err = capsys.readouterr().err
+    assert "--trajectory" in err and "window" in err and len(err.strip().splitlines()) == 1
 
 
 @pytest.mark.parametrize("args, says", [

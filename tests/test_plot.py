@@ -30,3 +30,64 @@ def test_log_axes_label_plainly_and_sparsely(limits, expected):
     assert ax.get_xscale() == "log" and ax.get_yscale() == "linear"
     assert _labels(ax.xaxis) == expected
     plt.close(fig)
+
+
+# ---- Figs. 5 and 6 drawn from the records, never simulated again ------------------------------------
+import pathlib  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import jaxgran  # noqa: E402
+from jaxgran import evaluation, multifunction  # noqa: E402
+from jaxgran.search.runs import paper, run_folder  # noqa: E402
+
+DOCS = pathlib.Path(__file__).resolve().parents[1] / "docs" / "paper"
+
+
+def _never_simulate(monkeypatch):
+    def refuse(*args, **kwargs):
+        raise AssertionError("a figure simulated again")
+    for module, name in ((evaluation, "evaluate"), (evaluation, "relax"), (multifunction, "respond"),
+                         (multifunction, "traces")):
+        monkeypatch.setattr(module, name, refuse)
+
+
+def _texts(fig) -> str:
+    return "\n".join([t.get_text() for t in fig.texts] + [a.get_title() for a in fig.axes]
+                     + [t.get_text() for a in fig.axes for t in a.texts])
+
+
+@pytest.mark.parametrize("preset, design, superposed", [
+    # docs/paper.md, Figs. 5 and 6: confirmed AND-ness and XOR-ness (16 replicas), Fig. 6's superposed row
+    ("gecco2022", "AND-ness (w=7) 21.17 ± 0.057, XOR-ness (w=10) 10.67 ± 0.72 (16 replicas)",
+     "carry contrast 2.58 (AND at w=7), sum contrast 2.14 (XOR at w=10): of the means of 32 replicas"),
+    ("physical", "AND-ness (w=7) 2.081 ± 1e-11, XOR-ness (w=10) 138.5 ± 0.0047 (16 replicas)", "32 replicas"),
+])
+def test_the_committed_figures_show_the_pages_confirmed_values(preset, design, superposed, tmp_path,
+                                                               monkeypatch):
+    _never_simulate(monkeypatch)
+    figures = paper.design_figures(DOCS / preset / "design", tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["design.png", "half_adder_sequential.png",
+                                                         "half_adder_superposed.png"]
+    assert "confirmed " + design in _texts(figures["design.png"])
+    assert superposed in _texts(figures["half_adder_superposed.png"])
+    page = (DOCS.parent / "paper.md").read_text()
+    assert design.split(" (16")[0].split("(w=10) ")[1] in page  # the same number beside it on the page
+
+
+def test_an_undriven_case_is_drawn_at_rest(tmp_path):
+    scene = jaxgran.gecco2022()
+    window = scene.window
+    noise = np.random.default_rng(0).normal(0, 1e-15, (4, window))  # case 00: rounding noise, not a signal
+    signals = {"sequential": np.stack([noise, noise]) + 1e-3 * np.r_[0, 1, 1, 1][:, None],
+               "superposed": (noise + 1e-3 * np.r_[0, 1, 1, 1][:, None])[None],
+               "eigenfrequencies": np.linspace(1, 30, 50)}
+    record = run_folder.read_json(DOCS / "gecco2022" / "design" / "summary.json")
+    fig = plot.adder(record["genome"], scene, signals, record["half_adder_superposed"], tmp_path / "a.png")
+    panels = [a for a in fig.axes if "case 00" in a.get_ylabel()]
+    assert panels and all(np.array_equal(line.get_ydata(), np.zeros(window)) for a in panels for line in a.lines
+                          if len(line.get_ydata()) == window)
+    assert all("undriven: at rest" in [t.get_text() for t in a.texts] for a in panels)
+    fig = plot.design(record["genome"], scene, signals, record["confirmed"], tmp_path / "d.png")
+    panels = [a for a in fig.axes if "case 00" in a.get_ylabel()]
+    assert len(panels) == 2 and all("undriven: at rest" in [t.get_text() for t in a.texts] for a in panels)
