@@ -45,11 +45,11 @@ def test_gains_match_the_authors_simulator(evaluated):
 
 def test_their_recorded_fitness_is_reproduced(evaluated):
     """The fitness their AFPO recorded for each final best, [-worst error at w=10, at w=20] (gains rounded
-    to 2 decimals), comes out exactly."""
+    to 2 decimals), comes out exactly, as the polycomputing objective of the unperturbed run."""
     e, _ = evaluated
     recorded = np.array([s["fitnesses"] for s in REFERENCE["seeds"].values()])
-    stats = measurement.gate_error_stats(e.replica_gains[:5, :1], "NAND")
-    np.testing.assert_array_equal(-stats.worst, recorded)
+    f = polycomputing.objective(jaxgran.gecco2023()).score(e.replica_gains[:5, :1], e.sound[:5])[0]
+    np.testing.assert_array_equal(f, recorded)
 
 
 def test_fire_matches_their_relaxed_state(evaluated):
@@ -216,13 +216,44 @@ def test_error_objective_gradient_matches_finite_differences():
         np.testing.assert_allclose(float(np.sum(np.asarray(grad) * direction)), fd, rtol=1e-5)
 
 
-def test_gate_error_objectives_ask_a_sound_simulation_not_positive_gateness(evaluated):
-    """The polycomputing objectives score every material that simulated soundly, as the authors' code
-    does: minus the worst NAND error per frequency, whatever its AND-ness and XOR-ness (what
-    `Evaluation.valid` asks to be positive)."""
-    e, _ = evaluated
+def test_gate_error_objective_worked_by_hand():
+    """Minus the replica mean of each run's worst NAND error, gains (00, 01, 10, 11) rounded to 2 decimals.
+    Two replicas at w=10: (0.994, 1.006, 0.5, 0.333) -> errors 0.01, 0.01, 0.5, 0.33, worst 0.5; and
+    (1.2, 0.96, 0.9, 0.004) -> 0.2, 0.04, 0.1, 0.0, worst 0.2: objective -(0.5 + 0.2)/2 = -0.35, its
+    standard error |0.5 - 0.2| / 2 = 0.15. At w=20 both replicas (1, 1, 1, 0): 0, a perfect NAND (an
+    error may be 0), standard error 0. AND-ness and XOR-ness play no part (gains that make them 0 or
+    negative): a sound material is scored, an unsound one is -inf."""
+    values = np.array([[[[0.994, 1.006, 0.5, 0.333], [1, 1, 1, 0]], [[1.2, 0.96, 0.9, 0.004], [1, 1, 1, 0]]]])
     goal = polycomputing.objective(jaxgran.gecco2023())
-    f = goal.score(e.replica_gains, e.sound)[0]
-    np.testing.assert_array_equal(f, -measurement.gate_error_stats(e.replica_gains, "NAND").worst)
-    assert np.isfinite(f).all() and e.sound.all()
-    assert np.isneginf(goal.score(e.replica_gains, np.arange(len(e.sound)) % 2 == 0)[0][1::2]).all()
+    f, sem = goal.score(values, np.array([True]))
+    np.testing.assert_allclose(f, [[-0.35, 0.0]], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(sem, [[0.15, 0.0]], rtol=1e-12, atol=1e-15)
+    assert np.isneginf(goal.score(values, np.array([False]))[0]).all()
+
+
+@pytest.mark.parametrize("changes, message", [
+    (dict(gate="XOR3"), "gate 'XOR3' has 3 inputs, the scene 2"),
+    (dict(scene={"k_soft": 2.0}), r"the authors' bests .*\[k_soft, k_stiff\] = \[2, 10\]"),
+    (dict(scene={"k_stiff": 9.0}), r"the authors' bests .*\[k_soft, k_stiff\] = \[1, 9\]"),
+    (dict(scene={"output_disk": 11}), "the authors' bests .*output"),
+    (dict(scene={"source_disks": (24,)}), "the authors' bests .*source"),
+])
+def test_polycomputing_refuses_before_its_folder_is_made(tmp_path, changes, message):
+    """A gate of other arity than the scene's inputs, and a scene on which the authors' bests, confirmed
+    at the end, cannot be measured, are refused when the settings are checked: no run folder is made."""
+    with pytest.raises(ValueError, match=message):
+        polycomputing.default_config(**changes)
+    config = {**polycomputing.default_config(runs=1, population=2, generations=1, confirm=2), **changes}
+    with pytest.raises(ValueError, match=message):
+        polycomputing.run(tmp_path / "run", config)
+    assert not (tmp_path / "run").exists()
+
+
+def test_polycomputing_command_refuses_an_other_arity_in_one_line(tmp_path):
+    out = tmp_path / "run"
+    done = subprocess.run([sys.executable, "experiments/run_polycomputing.py", "--gate", "MAJ3", "--runs", "1",
+                           "--population", "2", "--generations", "1", "--out", str(out)],
+                          capture_output=True, text=True, cwd=polycomputing.AUTHORS_BESTS.parents[2], timeout=300)
+    assert done.returncode == 2 and not done.stdout and not out.exists()
+    assert done.stderr.strip().splitlines() == ["error: gate 'MAJ3' has 3 inputs, the scene 2 (Scene.input_disks "
+                                                "(2, 4))"]

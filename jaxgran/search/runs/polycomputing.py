@@ -27,7 +27,7 @@ import numpy as np
 from tqdm import tqdm
 
 from jaxgran import measurement, plot
-from jaxgran.materials import Materials
+from jaxgran.materials import Materials, validate
 from jaxgran.scene import Scene, preset
 from jaxgran.search import confirm
 from jaxgran.search.algorithms import afpo, nsga2
@@ -128,6 +128,7 @@ def authors_bests(path: pathlib.Path) -> tuple[Materials, np.ndarray, dict]:
 
 
 AUTHORS_BESTS = pathlib.Path(__file__).resolve().parents[2] / "data" / "gecco2023_bests.json"  # package data
+AUTHORS_FREQUENCIES = ("10", "20")  # the frequencies of their recorded fitnesses (the file's conventions), NAND
 
 
 def default_config(**changes) -> dict:
@@ -135,7 +136,8 @@ def default_config(**changes) -> dict:
     included), one NAND per frequency of the gecco2023 preset, each new material measured once (their
     protocol); the final populations confirmed with `confirm` fresh replicas (seed `confirm_seed`,
     default seed + `confirm.SEED_OFFSET`, never the search's own). `scene`: Scene field changes to the
-    preset. Every setting, the scene included, is checked here, before a run folder is made."""
+    preset. Every setting is checked here, before a run folder is made: the scene, the gate (of its two
+    inputs), and that the authors' bests can be measured on the scene (`materials.validate`)."""
     config = dict(runs=5, population=100, generations=500, seed=0, gate="NAND", preset="gecco2023", dtype=None,
                   replicas=1, confirm=8, confirm_seed=None, scene={})
     unknown = set(changes) - set(config)
@@ -148,14 +150,19 @@ def default_config(**changes) -> dict:
     if config["population"] < 2:
         raise ValueError(f"population must be at least 2, got {config['population']}")
     confirm.settle(config)
-    measurement.truth_table(config["gate"])
-    scene_of(config)
+    scene = scene_of(config)
+    objective(scene, config["gate"]).check(scene)  # a gate of the scene's two inputs
+    try:  # confirmed beside ours at the end: measurable on this scene
+        validate(authors_bests(AUTHORS_BESTS)[0], scene)
+    except ValueError as error:
+        raise ValueError(f"the authors' bests ({AUTHORS_BESTS.name}), confirmed beside the run's at the end, "
+                         f"cannot be measured on this scene: {error}") from None
     return config
 
 
 def scene_of(config: dict) -> Scene:
-    """The run's scene, refused where the authors' genome cannot live on it: no source disks, or a
-    stiffness range off the 0.1 grid (`check_stiffness_range`)."""
+    """The run's scene, refused where the authors' genome cannot live on it: no source disks, other than
+    two inputs, or a stiffness range off the 0.1 grid (`check_stiffness_range`)."""
     scene = preset(config["preset"], dtype=config["dtype"], **config["scene"])
     if not scene.source_disks:
         raise ValueError(f"polycomputing measures all four cases: the scene needs source disks, preset "
@@ -249,13 +256,13 @@ def _finish(folder, states: afpo.State, scene: Scene, config: dict) -> dict:
     both = Materials(np.concatenate([ours.stiffness, theirs.stiffness]), np.concatenate([ours.inputs, theirs.inputs]))
     c = confirmed(both, scene, config)
     stats, ok = c.errors, c.valid
-    per_w = lambda values, i: {w: float(v) if np.isfinite(v) else None for w, v in zip(ws, values[i])}
+    per_w = lambda values, i, at=ws: {w: float(v) if np.isfinite(v) else None for w, v in zip(at, values[i])}
     material = lambda i: {"stiffness": both.stiffness[i].tolist(), "inputs": both.inputs[i].tolist()}
 
-    def record(i):  # the `confirmed` object, as `confirm.confirm`'s: the means, their sems, valid, chaotic
-        return {"worst_error": per_w(stats.worst, i), "worst_error_sem": per_w(stats.worst_sem, i),
-                "mean_error": per_w(stats.mean, i), "mean_error_sem": per_w(stats.mean_sem, i), "valid": bool(ok[i]),
-                "chaotic": c.chaotic[i].tolist(), "replicas": config["confirm"], "seed": config["confirm_seed"]}
+    def record(i):  # the `confirmed` object (`confirm.record`): the errors per frequency, their sems, valid, chaotic
+        return confirm.record({"worst_error": per_w(stats.worst, i), "mean_error": per_w(stats.mean, i)},
+                              {"worst_error": per_w(stats.worst_sem, i), "mean_error": per_w(stats.mean_sem, i)},
+                              ok[i], c.chaotic[i], config["confirm"], config["confirm_seed"])
 
     minimax = lambda m: max(m["confirmed"]["worst_error"].values()) if m["confirmed"]["valid"] else np.inf
     front, best, start = [], [], 0
@@ -266,7 +273,7 @@ def _finish(folder, states: afpo.State, scene: Scene, config: dict) -> dict:
         front += members
         best.append(min(members, key=minimax) if members else None)
     authors = [{"seed": s + 1, **material(len(ours.stiffness) + s),
-                "worst_error": per_w(-recorded, s), "confirmed": record(len(ours.stiffness) + s)}
+                "worst_error": per_w(-recorded, s, AUTHORS_FREQUENCIES), "confirmed": record(len(ours.stiffness) + s)}
                for s in range(len(recorded))]
     found = [m for m in best if m is not None]
     our_best, their_best = min(found, key=minimax) if found else None, min(authors, key=minimax)
@@ -275,15 +282,15 @@ def _finish(folder, states: afpo.State, scene: Scene, config: dict) -> dict:
         "gate": config["gate"], "frequencies": ws, "confirm_replicas": config["confirm"],
         "best_per_run": best, "authors": authors, "authors_provenance": provenance,
         "our_best": our_best, "their_best": their_best,
-        "at_least_as_small_on_every_frequency": our_best is not None and all(
-            our_best["confirmed"]["worst_error"][w] <= their_best["confirmed"]["worst_error"][w] for w in ws),
+        "at_least_as_small_on_every_frequency": our_best is not None and (not their_best["confirmed"]["valid"] or all(
+            our_best["confirmed"]["worst_error"][w] <= their_best["confirmed"]["worst_error"][w] for w in ws)),
         "replica_runs": runs * config["population"] * generations * config["replicas"],
         "search_seconds": float(sum(entry["seconds"] for entry in folder.log())),
     }
     run_folder.write_json(folder.out / "front.json", front)
     run_folder.write_json(folder.out / "summary.json", summary)
     for name, m in (("best", our_best), ("authors_best", their_best)):
-        if m is None:
+        if m is None or not m["confirmed"]["valid"]:  # nothing confirmed to draw
             continue
         i = next(j for j in range(len(both.stiffness)) if both.stiffness[j].tolist() == m["stiffness"]
                  and both.inputs[j].tolist() == m["inputs"])
