@@ -7,7 +7,7 @@ more, e.g. the full adder's `("XOR3", "MAJ3")`), measured one of three ways.
 - `measure="contrast"`: every tone superposed in one run per case (`multifunction`, the half adder's
   drive), and the output contrast of the function at its tone that separates every replica
   (`measurement.worst_contrast`: smallest 1-output of any replica over largest 0-output of any replica).
-- `measure="error"` (GECCO 2023's polycomputing): each tone alone, all four cases (a scene with source
+- `measure="error"` (GECCO 2023's polycomputing): each tone alone, every case (a scene with source
   disks), and minus the replica mean of each run's worst gate error over the cases
   (`measurement.gate_error_stats`: gains rounded to 2 decimals, as the authors do); an error may be 0.
 

@@ -19,7 +19,7 @@ Differentiable objectives (`objective_fn`), for the physical contact model:
   gradient miss a contact and the optimiser is told (the final designs are re-evaluated exactly).
 - Objectives: the gain ratios of `measurement.gateness` at each tone, as logarithms by default
   (`log=True`): scalarising log-objectives weighs relative changes, and one objective near 0 or very
-  large does not swamp the other. Or (`measure="error"`, for scenes with source disks: all four cases)
+  large does not swamp the other. Or (`measure="error"`, for scenes with source disks: every case measured)
   minus the mean gate error at each tone, unrounded (`measurement.gate_errors` with `decimals=None`: the
   authors' rounding has no gradient).
 """
@@ -80,12 +80,13 @@ def objective_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True, remat
     """`f(s [B, N]) -> RelaxedObjectives`: the objectives of `functions` (one per tone of
     `Scene.frequencies`) of continuous materials at the scene's ports, differentiable in `s` (`jax.grad`
     of a scalar of it): gain ratios (`measure="ratio"`, logarithms when `log`), or minus the mean gate
-    error over the four cases (`"error"`, which needs source disks; `log` unused).
+    error over every case (`"error"`, which needs source disks; `log` unused). `functions` are gates of the
+    scene's inputs (`Objective.check`); a ratio reads the driven cases (`measurement.driven`).
     """
     if measure not in MEASURES:
         raise ValueError(f"measure must be one of {MEASURES}, got {measure!r}")
     if measure == "error" and not scene.source_disks:
-        raise ValueError("measure='error' reads all four cases: the scene needs source disks (gecco2023)")
+        raise ValueError("measure='error' reads every case, 00 included: the scene needs source disks (gecco2023)")
     if scene.contact_model != "physical":
         raise ValueError("gradients are defined for the physical contact model (gecco2022's Verlet lists "
                          f"are discrete events), got contact_model={scene.contact_model!r}")
