@@ -4,6 +4,7 @@ well-measured front member under the guarded selection, and the lower confidence
 one."""
 
 import importlib
+import json
 
 import jax
 import jax.numpy as jnp
@@ -11,9 +12,10 @@ import numpy as np
 import pytest
 
 import jaxgran
+from jaxgran.materials import Materials
 from jaxgran.search import confirm
 from jaxgran.search.algorithms import nsga2
-from jaxgran.search.runs import experiment
+from jaxgran.search.runs import evoapps2022, experiment, polycomputing, random_search
 from jaxgran.search.objectives import Objective, lcb_quantile
 
 
@@ -138,3 +140,115 @@ def test_one_validity_rule_for_ratios_and_errors():
     scored, _ = Objective().score(gains, sound)
     assert np.isneginf(scored).all(-1).tolist() == [False, True, False, True, False]
     assert np.isfinite(scored).all(-1).tolist() == [True, False, True, False, True]
+
+
+# ---- every kind of run that writes confirmed records, against `evaluate` and numpy ----------------
+def _gateness_by_hand(replica_gains, gate):
+    """AND-ness (`AND`: case 11 over the mean of 01 and 10) or XOR-ness (`XOR`: the mean of 01 and 10 over
+    11) of the replica-mean gains `[R, 3 or 4]` (00 first where measured), and its delta-method standard
+    error from numpy's covariance of the per-replica means of the 1-cases and of the 0-cases."""
+    g = np.asarray(replica_gains)[:, -3:]  # 01, 10, 11
+    ones, zeros = ((g[:, 2], g[:, :2].mean(1)) if gate == "AND" else (g[:, :2].mean(1), g[:, 2]))
+    hi, lo = ones.mean(), zeros.mean()
+    c = np.cov(ones, zeros)  # ddof 1
+    var = c[0, 0] / lo ** 2 - 2 * hi * c[0, 1] / lo ** 3 + hi ** 2 * c[1, 1] / lo ** 4
+    return hi / lo, np.sqrt(var / len(g))
+
+
+def _check_gain_record(record, genome, scene, gates, names, replicas, seed):
+    """`record` is what `evaluate(genome, scene, replicas, seed, first_replica=1)` gives: bit for bit its
+    fields, and the gate-nesses of its replica gains computed here by hand."""
+    alone = jaxgran.evaluate(np.array([int(b) for b in genome], np.int8), scene, replicas=replicas, seed=seed,
+                             first_replica=1)
+    assert record["replicas"] == replicas and record["seed"] == seed
+    assert record["chaotic"] == alone.chaotic[0].tolist()
+    by_hand = [_gateness_by_hand(alone.replica_gains[0, :, f], gate) for gate, f in zip(gates, (0, -1))]
+    valid = bool(alone.sound[0]) and all(np.isfinite(v) and v > 0 for v, _ in by_hand)
+    assert record["valid"] == valid == bool(alone.valid[0])
+    if not valid:
+        assert all(record[n] is None for n in names)
+        return
+    for name, gate, (value, sem) in zip(names, gates, by_hand):
+        field = "andness" if gate == "AND" else "xorness"
+        assert record[name] == getattr(alone, field)[0] and record[f"{name}_sem"] == getattr(alone, f"{field}_sem")[0]
+        assert record[name] == pytest.approx(value, rel=1e-12) and record[f"{name}_sem"] == pytest.approx(sem, rel=1e-9)
+
+
+def test_confirmed_records_on_a_scene_with_source_disks_read_the_driven_cases(random_genomes):
+    """gecco2023 measures 4 cases (00 first): the confirmed AND-ness and XOR-ness are those of the
+    driven cases 01, 10, 11, as `evaluate` gives them (defect 1 of issue 34 broke this)."""
+    scene = jaxgran.gecco2023(steps=1000, record_start=500)
+    records = confirm.confirm(random_genomes[:2], scene, Objective(), replicas=2, seed=7)
+    for genome, record in zip(random_genomes[:2], records):
+        _check_gain_record(record, "".join(map(str, genome)), scene, ("AND", "XOR"), ["andness", "xorness"], 2, 7)
+
+
+@pytest.mark.slow  # a tiny NSGA-II run and its confirmation: half a minute or more on 2 cores
+def test_the_nsga2_experiments_confirmed_front_is_what_evaluate_gives(tmp_path):
+    config = experiment.default_config(population=2, generations=1, runs=1, confirm=2,
+                                       scene={"steps": 1000, "record_start": 500})
+    experiment.run(tmp_path, config)
+    scene = jaxgran.preset("physical", steps=1000, record_start=500)
+    front = json.loads((tmp_path / "front.json").read_text())
+    assert front
+    for p in front:
+        _check_gain_record(p["confirmed"], p["genome"], scene, ("AND", "XOR"), ["andness", "xorness"], 2,
+                           config["confirm_seed"])
+
+
+@pytest.mark.slow  # a tiny random search and its confirmation: half a minute or more on 2 cores
+def test_the_random_searchs_confirmed_records_are_what_evaluate_gives(tmp_path):
+    """Every record of `front.json` and of the marked extremes: the replicas are the search's seed +
+    `SEED_OFFSET`; the authors' XOR-ness at w1 is the XOR-ness of the same fresh replicas' first tone."""
+    config = random_search.default_config(preset="fast", samples=6, chunk=6, confirm=2)
+    summary = random_search.run(tmp_path, config)
+    scene, seed = jaxgran.preset("fast"), config["seed"] + confirm.SEED_OFFSET
+    points = json.loads((tmp_path / "front.json").read_text()) + list(summary["marked"].values())
+    assert points
+    for p in points:
+        c = p["confirmed"]
+        _check_gain_record(c, p["genome"], scene, ("AND", "XOR"), ["andness", "xorness"], 2, seed)
+        if c["valid"]:
+            alone = jaxgran.evaluate(np.array([int(b) for b in p["genome"]], np.int8), scene, replicas=2,
+                                     seed=seed, first_replica=1)
+            value, sem = _gateness_by_hand(alone.replica_gains[0, :, 0], "XOR")
+            assert c["xorness_w1"] == pytest.approx(value, rel=1e-6) and c["xorness_w1_sem"] == pytest.approx(sem, rel=1e-5)
+
+
+@pytest.mark.slow  # a tiny AFPO run of the mass model and its confirmation: half a minute or more on 2 cores
+@pytest.mark.parametrize("gate", ["AND", "XOR"])
+def test_the_evoapps2022_bests_confirmed_records_are_what_evaluate_gives(tmp_path, gate):
+    """Each run's final best, confirmed on the preset itself (not the search's shortcut), one gate at the
+    preset's one tone."""
+    config = evoapps2022.default_config(gate=gate, runs=1, population=3, generations=1, confirm=2)
+    summary = evoapps2022.run(tmp_path, config)
+    scene, name = evoapps2022.scene(config), gate.lower() + "ness"
+    assert len(scene.frequencies) == 1 and len(summary["bests"]) == 1
+    for b in summary["bests"]:
+        assert set(b["confirmed"]) == {name, f"{name}_sem", "valid", "chaotic", "replicas", "seed"}
+        _check_gain_record(b["confirmed"], b["genome"], scene, (gate,), [name], 2, config["confirm_seed"])
+
+
+@pytest.mark.slow  # a tiny polycomputing run and the authors' five bests confirmed: a minute on 2 cores
+def test_the_polycomputing_confirmed_records_are_what_evaluate_gives(tmp_path):
+    """Every front member's and every authors' best's confirmed worst NAND error per tone: the replica mean
+    of each fresh replica's largest error over the four cases, gains rounded to 2 decimals (the authors'),
+    computed here by numpy from `evaluate`'s gains."""
+    config = polycomputing.default_config(runs=1, population=2, generations=1, confirm=2,
+                                          scene={"steps": 1000, "record_start": 500})
+    summary = polycomputing.run(tmp_path, config)
+    scene = jaxgran.preset("gecco2023", steps=1000, record_start=500)
+    members = json.loads((tmp_path / "front.json").read_text()) + summary["authors"]
+    m = Materials(np.array([p["stiffness"] for p in members]), np.array([p["inputs"] for p in members]))
+    alone = [jaxgran.evaluate(Materials(m.stiffness[i:i + 1], m.inputs[i:i + 1]), scene, replicas=2,
+                              seed=config["confirm_seed"], first_replica=1) for i in range(len(members))]
+    nand = np.array([1.0, 1.0, 1.0, 0.0])  # cases 00, 01, 10, 11
+    for p, e in zip(members, alone):
+        c = p["confirmed"]
+        worst = np.abs(np.round(e.replica_gains[0], 2) - nand).max(-1)  # [R, F]
+        valid = bool(e.sound[0]) and np.isfinite(worst).all()
+        assert c["valid"] == valid and c["replicas"] == 2 and c["seed"] == config["confirm_seed"]
+        assert c["chaotic"] == e.chaotic[0].tolist()
+        for f, w in enumerate(scene.frequencies):
+            expected = worst[:, f].mean() if valid else None
+            assert c["worst_error"][f"{w:g}"] == pytest.approx(expected, abs=1e-12)
