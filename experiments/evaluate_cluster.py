@@ -22,7 +22,7 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 from jaxgran import cluster  # noqa: E402
-from jaxgran.scene import parse_assignments  # noqa: E402
+from jaxgran.cli import parse_assignments  # noqa: E402
 
 
 def main() -> int:

@@ -36,7 +36,6 @@ from jaxgran import evaluation  # noqa: E402
 from jaxgran.cli import parse_assignments  # noqa: E402
 from jaxgran.scene import sheet_fields  # noqa: E402
 from jaxgran.search import confirm  # noqa: E402
-from jaxgran.cli import parse_assignments  # noqa: E402
 from jaxgran.search.runs import experiment, run_folder  # noqa: E402
 
 ARMS = ("a", "b", "c")

@@ -16,7 +16,7 @@ import sys
 import jaxgran
 
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
-from jaxgran.scene import parse_assignments  # noqa: E402
+from jaxgran.cli import parse_assignments  # noqa: E402
 from jaxgran.search.runs import gradient_run, run_folder  # noqa: E402
 
 

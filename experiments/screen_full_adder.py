@@ -22,6 +22,7 @@ import jaxgran
 jaxgran.configure()
 import numpy as np  # noqa: E402
 
+from jaxgran.cli import parse_assignments  # noqa: E402
 from jaxgran.search.objectives import Objective  # noqa: E402
 from jaxgran.search.runs import run_folder  # noqa: E402
 
@@ -41,7 +42,7 @@ def main() -> int:
         if args.samples < 1:
             raise ValueError(f"--samples must be at least 1, got {args.samples}")
         base = jaxgran.physical()
-        base = base.replace(**jaxgran.scene.parse_assignments(base, args.set))
+        base = base.replace(**parse_assignments(base, args.set))
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

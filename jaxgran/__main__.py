@@ -3,7 +3,7 @@
     python -m jaxgran evaluate GENOME... [--preset P] [--dtype D] [--sheet ROWSxCOLS] [--set F=V ...]
                                [--replicas R] [--jitter E] [--seed S] [--json]
     python -m jaxgran evaluate --preset gecco2023 --stiffness K1,...,KN [--stiffness ...]
-                               [--inputs I,J ...] [--gate NAND] [--replicas R] [--json]
+                               [--inputs I,J,... ...] [--gate NAND] [--replicas R] [--json]
     python -m jaxgran half-adder GENOME... [--preset P] [--dtype D] [--sheet ROWSxCOLS] [--set F=V ...]
                                  [--drive superposed|sequential] [--replicas R] [--jitter E] [--seed S] [--json]
 
@@ -12,10 +12,12 @@ relaxed state, the others jittered by E disk diameters (docs/chaos.md). Reported
 means with their standard errors; a case whose replicas disagree beyond the jitter is marked chaotic.
 
 A material is a binary GENOME (the scene's ports), or a --stiffness list (one per disk, in
-[k_soft, k_stiff]) with its --inputs (given once for all, or once per --stiffness; default the
-scene's). With source disks (gecco2023) all four cases are measured, and each record gives the gate
-errors of --gate at every frequency: `mean_error` and `worst_error` (gains rounded to 2 decimals, as
-the authors do), each the mean over the replicas with its standard error.
+[k_soft, k_stiff]) with its --inputs, as many disks as the scene has inputs (given once for all, or
+once per --stiffness; default the scene's). On a scene of n > 2 inputs (--set input_disks=I,J,K) the
+AND-ness and XOR-ness are those of ANDn and XORn. With source disks (gecco2023) every case is measured,
+and each record gives the gate errors of --gate (default NAND on two inputs; on n inputs an n-input gate,
+e.g. XOR3, and none by default) at every frequency: `mean_error` and `worst_error` (gains rounded to 2
+decimals, as the authors do), each the mean over the replicas with its standard error.
 
 Bad input exits with status 2 and one line on stderr, nothing on stdout.
 """
@@ -28,8 +30,9 @@ import math
 import sys
 
 from jaxgran import config
-from jaxgran.measurement import CASES, gate_error_stats, measured_cases
-from jaxgran.scene import DTYPES, PRESETS, Scene, parse_assignments, preset, sheet_fields
+from jaxgran.cli import parse_assignments
+from jaxgran.measurement import arity, chaotic_cases, gate_error_stats, measured_cases
+from jaxgran.scene import DTYPES, PRESETS, Scene, preset, sheet_fields
 
 
 class _Parser(argparse.ArgumentParser):
@@ -81,8 +84,13 @@ def _population(args, scene: Scene):
         inputs = [_numbers(t, int, "--inputs") for t in args.inputs] or [list(scene.input_disks)]
         if len(inputs) not in (1, len(k)):
             raise ValueError(f"--inputs must be given once, or once per --stiffness ({len(k)}), got {len(inputs)}")
-        if any(len(i) != 2 for i in inputs) or any(len(row) != scene.n_disks for row in k):
-            raise ValueError(f"--stiffness takes {scene.n_disks} values and --inputs 2 disks")
+        if any(len(row) != scene.n_disks for row in k):
+            raise ValueError(f"--stiffness takes {scene.n_disks} values (one per disk), got "
+                             f"{sorted({len(row) for row in k})}")
+        n = len(scene.input_disks)
+        if any(len(i) != n for i in inputs):
+            raise ValueError(f"--inputs takes {n} disks (the scene's inputs are {scene.input_disks}), got "
+                             f"{sorted({len(i) for i in inputs})}")
         return materials.validate(materials.Materials(k, inputs * (len(k) // len(inputs))), scene)
     if args.inputs:
         raise ValueError("--inputs goes with --stiffness (a binary GENOME uses the scene's ports)")
@@ -91,13 +99,31 @@ def _population(args, scene: Scene):
     return materials.validate(args.genomes, scene)
 
 
-def _records(result, scene: Scene, gate: str) -> list[dict]:
+def _gate(gate: str | None, scene: Scene) -> str | None:
+    """The gate whose errors `evaluate` reports: --gate, of as many inputs as the scene has (NAND when
+    not given, on two inputs; none on more), where source disks measure every case; else None."""
+    n = len(scene.input_disks)
+    if not scene.source_disks:
+        if gate is not None:
+            raise ValueError("--gate needs every case measured, which source disks do (--preset gecco2023); "
+                             "this scene has none")
+        return None
+    if gate is None:
+        return "NAND" if n == 2 else None
+    if arity(gate) != n:
+        raise ValueError(f"--gate {gate} has {arity(gate)} inputs, the scene {n} (input_disks "
+                         f"{scene.input_disks}): give a gate of {n} inputs")
+    return gate
+
+
+def _records(result, scene: Scene, gate: str | None) -> list[dict]:
+    """One record per material; with `gate` (`_gate`), its errors at every frequency."""
     records = []
     cases = measured_cases(scene)
     per_case = lambda values, i, kind: {format(w, "g"): {case: kind(values[i, f, c]) for c, case in enumerate(cases)}
                                         for f, w in enumerate(scene.frequencies)}
     per_w = lambda values, i: {format(w, "g"): float(values[i, f]) for f, w in enumerate(scene.frequencies)}
-    errors = gate_error_stats(result.replica_gains, gate) if cases == CASES else None
+    errors = None if gate is None else gate_error_stats(result.replica_gains, gate)
     for i in range(len(result.materials.stiffness)):
         k, inputs = result.materials.stiffness[i], result.materials.inputs[i]
         named = ({"genome": "".join(str(int(b)) for b in result.genomes[i])} if result.genomes is not None else
@@ -152,12 +178,16 @@ def _table(records: list[dict], scene: Scene) -> str:
     if "mean_error" in records[0]:
         return _error_table(records, scene)
     w1, w2 = (format(w, "g") for w in (scene.frequencies[0], scene.frequencies[-1]))
-    head = (f"{'genome':<{scene.n_disks}}  {'AND@' + w1:>20} {'XOR@' + w2:>20}  {'gap start':>9} {'gap end':>9}  "
+    n = len(scene.input_disks)
+    gate_and, gate_xor = ("AND", "XOR") if n == 2 else (f"AND{n}", f"XOR{n}")  # evaluate's AND-ness, XOR-ness
+    head = (f"{'genome':<{scene.n_disks}}  {gate_and + '@' + w1:>20} {gate_xor + '@' + w2:>20}  "
+            f"{'gap start':>9} {'gap end':>9}  "
             "relaxation, chaotic cases")
     lines = [f"replicas per driven case: {records[0]['replicas']} (value ± standard error)", head, "-" * len(head)]
     for r in records:
         fire = f"{r['relaxation']['steps']} steps" + ("" if r["relaxation"]["converged"] else " NOT CONVERGED")
-        chaotic = [f"{case}@{w}" for w, cases in (r["chaotic"] or {}).items() for case, c in cases.items() if c]
+        chaotic = chaotic_cases(r["chaotic"] and [list(c.values()) for c in r["chaotic"].values()],
+                                scene.frequencies)
         named = r.get("genome") or f"k={','.join(f'{v:g}' for v in r['stiffness'])} in={r['inputs']}"
         lines.append(f"{named}  {_with_error(r['andness'], r['andness_sem'])} "
                      f"{_with_error(r['xorness'], r['xorness_sem'])}  "
@@ -195,9 +225,10 @@ def main(argv=None) -> int:
     ha.add_argument("--drive", default="superposed", choices=("superposed", "sequential"))
     ev.add_argument("--stiffness", action="append", default=[], metavar="K1,...,KN",
                     help="a material's stiffness per disk (repeat for more materials)")
-    ev.add_argument("--inputs", action="append", default=[], metavar="I,J",
-                    help="its two input disks (once for all, or once per --stiffness)")
-    ev.add_argument("--gate", default="NAND", help="the gate whose errors are reported with source disks")
+    ev.add_argument("--inputs", action="append", default=[], metavar="I,J,...",
+                    help="its input disks, as many as the scene's (once for all, or once per --stiffness)")
+    ev.add_argument("--gate", default=None,
+                    help="the gate whose errors are reported with source disks (default NAND on two inputs)")
     ha.set_defaults(stiffness=[], inputs=[])
     for p in (ev, ha):
         p.add_argument("genomes", nargs="*", metavar="GENOME",
@@ -219,12 +250,10 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
         scene = _scene(args)
         from jaxgran.evaluation import check_memory, evaluate, replica_settings
-        from jaxgran.measurement import truth_table
 
         population = _population(args, scene)
         check_memory(scene, len(population.stiffness))
-        if args.command == "evaluate":
-            truth_table(args.gate)
+        gate = _gate(args.gate, scene) if args.command == "evaluate" else None
         replicas, jitter = replica_settings(scene, args.replicas, args.jitter)
         measured_with = dict(replicas=replicas, jitter=jitter, seed=args.seed)
         if args.command == "half-adder" and len(scene.frequencies) != 2:
@@ -238,7 +267,7 @@ def main(argv=None) -> int:
         records = multifunction.adder(multifunction.respond(population, scene, drive=args.drive, **measured_with))
         print(_json(records) if args.json else _half_adder_table(records))
         return 0
-    records = _records(evaluate(population, scene, **measured_with), scene, args.gate)
+    records = _records(evaluate(population, scene, **measured_with), scene, gate)
     print(_json(records) if args.json else _table(records, scene))
     return 0
 

@@ -348,37 +348,6 @@ def preset(name: str, dtype: Optional[str] = None, **changes) -> Scene:
     return PRESETS[name](**changes, **({} if dtype is None else {"dtype": dtype}))
 
 
-_TUPLE_FIELDS = {"frequencies": float, "input_disks": int, "source_disks": int, "tone_amplitudes": float}
-
-
-def _assignment(scene: Scene, assignment: str):
-    """`(name, value)` from `FIELD=VALUE`, VALUE parsed to the type of the field's current value."""
-    if "=" not in assignment:
-        raise ValueError(f"--set expects FIELD=VALUE, got {assignment!r}")
-    name, text = assignment.split("=", 1)
-    fields = {f.name: f for f in dataclasses.fields(Scene)}
-    if name not in fields:
-        raise ValueError(f"--set: unknown Scene field {name!r}; known fields: {sorted(fields)}")
-    current = getattr(scene, name)
-    if text.lower() == "none":
-        return name, None
-    try:
-        if name in _TUPLE_FIELDS:
-            return name, tuple(_TUPLE_FIELDS[name](v) for v in text.split(",") if v)
-        if isinstance(current, bool) or isinstance(current, str):
-            return name, text
-        if isinstance(current, int):
-            return name, int(text)
-        return name, float(text)
-    except ValueError:
-        raise ValueError(f"--set {name}: cannot read {text!r} as {type(current).__name__}") from None
-
-
-def parse_assignments(scene: Scene, assignments) -> dict:
-    """Scene changes from command-line `FIELD=VALUE` strings (tuples comma-separated, 'none' for None)."""
-    return dict(_assignment(scene, a) for a in assignments)
-
-
 # ---- validation ---------------------------------------------------------------------------------
 def _positive(scene: Scene, name: str, allow_none: bool = False):
     value = getattr(scene, name)
