@@ -3,7 +3,10 @@
     python experiments/chaos_study.py [--samples 1000] [--replicas 4] [--out runs/chaos]
 
 Four studies, each written to the run folder as JSON (and the last two as figures), with markdown tables
-printed at the end:
+printed at the end. The folder is held as a run folder (`run_folder.hold`): `config.json` records
+`--samples` and `--replicas` with the results, and a rerun with other settings is refused (use another
+--out) instead of reusing results measured with the old ones; a finished study is read back.
+`median_spread_of_chaotic` is null where no case is chaotic.
 
 1. `nudge.json`: the genomes whose chaos was measured on the authors' simulator, relaxed positions
    nudged by 1e-13 D (replicas at jitter 1e-13): which gains move, and by how much, in both presets.
@@ -19,8 +22,8 @@ printed at the end:
 from __future__ import annotations
 
 import argparse
-import json
 import pathlib
+import sys
 
 import jaxgran
 
@@ -30,7 +33,7 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from jaxgran import evaluation, measurement  # noqa: E402
-from jaxgran.search.runs.run_folder import write_atomic  # noqa: E402
+from jaxgran.search.runs import run_folder  # noqa: E402
 
 # Measured on the authors' simulator (github AtoosaParsa/gecco-2022 at 342037e, folder AND-XOR): relaxed
 # positions nudged by normal noise of std 1e-13 D, the runs at w = 10 repeated.
@@ -63,7 +66,7 @@ def share(out: pathlib.Path, samples: int, replicas: int) -> dict:
             e = evaluation.evaluate(genomes[start:start + 100], jaxgran.preset(name), replicas=replicas)
             spread += list(e.gains_std / e.gains)
             valid += list(e.valid)
-            write_atomic(path, lambda file: np.savez(file, spread=np.array(spread), valid=np.array(valid)))
+            run_folder.write_atomic(path, lambda file: np.savez(file, spread=np.array(spread), valid=np.array(valid)))
         spread, valid = np.array(spread)[np.array(valid)], np.array(valid)
         threshold = measurement.CHAOS_FACTOR * measurement.chaos_floor(jaxgran.preset(name), measurement.JITTER["float64"])
         chaotic = spread > threshold
@@ -73,7 +76,7 @@ def share(out: pathlib.Path, samples: int, replicas: int) -> dict:
             "chaotic_share": {f"{w:g}": {c: float(chaotic[:, f, i].mean()) for i, c in enumerate(measurement.DRIVEN)}
                               for f, w in enumerate(jaxgran.preset(name).frequencies)},
             "any_case_chaotic": float(chaotic.any((1, 2)).mean()),
-            "median_spread_of_chaotic": float(np.median(spread[chaotic])),
+            "median_spread_of_chaotic": float(np.median(spread[chaotic])) if chaotic.any() else None,  # null: none
             "log10_spread_histogram": {"edges": list(range(-16, 1)),
                                        "counts": np.histogram(np.log10(np.maximum(spread, 1e-16)),
                                                               bins=np.arange(-16, 1))[0].tolist()},
@@ -122,14 +125,14 @@ def figures(out: pathlib.Path, results: dict):
         ax.set(title=f"{name}: {r['samples']} random materials, {r['replicas']} replicas",
                xlabel="log10(replica std / mean) of a gain", ylabel="cases")
     axes[0].legend(fontsize=7)
-    write_atomic(out / "spread.png", lambda f: fig.savefig(f, dpi=120, format="png"))
+    run_folder.save_figure(fig, out / "spread.png", dpi=120)
     fig, ax = plt.subplots(figsize=(5, 4), constrained_layout=True)
     rows = results["sem"]["rows"]
     ax.loglog([r["R"] for r in rows], [r["measured_relative_error"] for r in rows], "o-", label="measured")
     ax.loglog([r["R"] for r in rows], [r["std_over_sqrt_R"] for r in rows], "k--", label="std / sqrt(R)")
     ax.set(xlabel="replicas R", ylabel="relative error of the mean gain (median, chaotic cases)")
     ax.legend()
-    write_atomic(out / "sem.png", lambda f: fig.savefig(f, dpi=120, format="png"))
+    run_folder.save_figure(fig, out / "sem.png", dpi=120)
     plt.close("all")
 
 
@@ -138,8 +141,9 @@ def tables(results: dict) -> str:
     for name, r in results["share"].items():
         for c in measurement.DRIVEN:
             lines.append(f"| {name} | {c} | {r['chaotic_share']['7'][c]:.1%} | {r['chaotic_share']['10'][c]:.1%} |")
+        median = "-" if r["median_spread_of_chaotic"] is None else f"{r['median_spread_of_chaotic']:.2%}"
         lines.append(f"| {name} | any case | {r['any_case_chaotic']:.1%} (median spread of a chaotic gain "
-                     f"{r['median_spread_of_chaotic']:.2%}) | |")
+                     f"{median}) | |")
     lines += ["", "| R | groups | measured error of the mean | std/sqrt(R) |", "|---|---|---|---|"]
     lines += [f"| {r['R']} | {r['groups']} | {r['measured_relative_error']:.2e} | {r['std_over_sqrt_R']:.2e} |"
               for r in results["sem"]["rows"]]
@@ -151,24 +155,31 @@ def tables(results: dict) -> str:
     return "\n".join(lines)
 
 
-def main():
+def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--samples", type=int, default=1000)
     parser.add_argument("--replicas", type=int, default=4)
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/chaos"))
     args = parser.parse_args()
-    args.out.mkdir(parents=True, exist_ok=True)
-    results = {}
-    for name, study in (("nudge", nudge), ("share", lambda: share(args.out, args.samples, args.replicas)),
-                        ("sem", sem), ("jitter", jitter_scan)):
-        path = args.out / f"{name}.json"
-        if not path.exists():
-            data = json.dumps(study()).encode()
-            write_atomic(path, lambda f: f.write(data))
-        results[name] = json.loads(path.read_text())
-    figures(args.out, results)
+    studies = (("nudge", nudge), ("share", lambda: share(args.out, args.samples, args.replicas)),
+               ("sem", sem), ("jitter", jitter_scan))
+    try:
+        if not (args.out / run_folder.CONFIG).exists() and any((args.out / f"{n}.json").exists() for n, _ in studies):
+            raise ValueError(f"{args.out} holds results without their settings ({run_folder.CONFIG}); use another --out")
+        with run_folder.hold(args.out, {"samples": args.samples, "replicas": args.replicas}):
+            results = {}
+            for name, study in studies:
+                path = args.out / f"{name}.json"
+                if not path.exists():
+                    run_folder.write_json(path, study())
+                results[name] = run_folder.read_json(path)
+            figures(args.out, results)
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
     print(tables(results))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

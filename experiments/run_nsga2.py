@@ -1,14 +1,16 @@
 """The paper's NSGA-II experiment (docs/protocol.md, section 8), checkpointed, resumable, and confirmed.
 
     python experiments/run_nsga2.py [--population 50] [--generations 250] [--runs 5] [--seed 0]
-                                    [--preset physical|gecco2022|fast] [--dtype float64|float32]
+                                    [--preset physical|gecco2022|fast|gecco2023|evoapps2022_mass|...]
+                                    [--dtype float64|float32]
                                     [--crossover 0.2] [--bit-flip 0.05] [--distinct] [--set FIELD=VALUE ...]
                                     [--functions AND XOR] [--measure gain|contrast]
                                     [--replicas 1] [--max-replicas 1] [--objective mean|lcb] [--lcb-level 0.975]
                                     [--budget REPLICA_RUNS] [--confirm 16] [--confirm-seed S]
                                     [--out runs/nsga2-...]
 
---functions names one gate per drive frequency (`--set frequencies=7,10,13` for three);
+--functions names one gate per drive frequency (`--set frequencies=7,10,13` for three; one,
+`--functions AND`, on the evoapps2022 presets, which drive one: the default two are refused there);
 --measure gain is the paper's gain ratio (one tone at a time), contrast the output contrast under the
 superposed drive (the half adder: `--functions AND XOR --measure contrast`).
 

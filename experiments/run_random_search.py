@@ -1,6 +1,6 @@
 """Random-search baseline (docs/protocol.md, section 8): uniform random materials, scored in one pass.
 
-    python experiments/run_random_search.py [--samples 5000] [--seed 0] [--preset physical|gecco2022]
+    python experiments/run_random_search.py [--samples 5000] [--seed 0] [--preset physical|gecco2022|fast|gecco2023]
                                             [--dtype float64|float32] [--chunk 250] [--replicas R]
                                             [--confirm 16] [--out runs/random-...]
 
@@ -8,7 +8,8 @@ Objectives are replica means (`--replicas`, default 4; 1 in gecco2022, the paper
 (`jaxgran.search.runs.random_search`) holds `config.json`, `samples.npz`, `front.json` (the samples' front and
 the best and worst of each histogram, each confirmed by `--confirm` fresh replicas, seed + 10000),
 `summary.json` (statistics beside the paper's) and `histograms.png` (Fig. 3c). Re-running the same
-command on a finished folder prints its summary; other settings are refused.
+command on a finished folder prints its summary; other settings are refused. A preset that drives one
+frequency (evoapps2022_*) is refused before any work: AND-ness and XOR-ness need two.
 """
 
 import argparse

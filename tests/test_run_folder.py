@@ -13,6 +13,8 @@ import pytest  # noqa: E402
 
 from jaxgran.search.runs import run_folder  # noqa: E402
 
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
 
 def strict(text: str):
     """`json.loads` that refuses NaN and the infinities, which are not JSON."""
@@ -29,7 +31,7 @@ def test_strict_parser_refuses_what_python_writes_by_default():
 
 
 def test_every_json_under_docs_is_strict():
-    paths = sorted((pathlib.Path(__file__).resolve().parents[1] / "docs").rglob("*.json"))
+    paths = sorted((ROOT / "docs").rglob("*.json"))
     assert len(paths) > 10
     for path in paths:
         strict(path.read_text())
@@ -97,3 +99,85 @@ def test_a_random_search_on_one_frequency_is_refused_before_any_work(tmp_path, p
 
     with pytest.raises(ValueError, match="two drive frequencies"):
         random_search.default_config(preset=preset)
+
+
+def _script(name: str):
+    """The module of script `experiments/<name>.py`, imported."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, ROOT / "experiments" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_chaos_study_refuses_results_of_other_settings(tmp_path, monkeypatch, capsys):
+    """chaos_study.py records its settings with its results: a rerun with other settings is refused in one
+    line before any work, instead of printing the old results as if they were the new ones."""
+    study = _script("chaos_study")
+    calls = []
+    for name in ("nudge", "sem", "jitter_scan"):
+        monkeypatch.setattr(study, name, lambda name=name: calls.append(name) or {"study": name})
+    monkeypatch.setattr(study, "share", lambda out, samples, replicas: calls.append("share") or {"samples": samples})
+    monkeypatch.setattr(study, "figures", lambda out, results: None)
+    monkeypatch.setattr(study, "tables", lambda results: f"share of {results['share']['samples']} samples")
+    run = lambda *flags: (monkeypatch.setattr("sys.argv", ["chaos_study.py", "--out", str(tmp_path), *flags]),
+                          study.main())[1]
+    assert run("--samples", "3") in (0, None) and calls == ["nudge", "share", "sem", "jitter_scan"]
+    assert capsys.readouterr().out.strip() == "share of 3 samples"
+    calls.clear()
+    assert run("--samples", "5") == 2 and calls == []
+    error = capsys.readouterr().err.strip()
+    assert error.startswith("error: ") and "other settings" in error and "\n" not in error
+    for path in tmp_path.glob("*.json"):
+        strict(path.read_text())
+
+
+SHORT = ["--set", "steps=1000", "--set", "record_start=500"]  # a short record: sizes, not calibration
+NSGA2 = ["--population", "2", "--generations", "1", "--runs", "1", "--confirm", "2", *SHORT]
+RANDOM = ["--samples", "2", "--chunk", "2", "--replicas", "2", "--confirm", "2"]
+ONE_FREQUENCY = ("evoapps2022_mass", "evoapps2022_stiffness")
+
+
+def _main(script: str, flags: list, out: pathlib.Path, monkeypatch) -> int:
+    monkeypatch.setattr("sys.argv", [f"{script}.py", *flags, "--out", str(out)])
+    return _script(script).main()
+
+
+@pytest.mark.parametrize("script, flags", [("run_nsga2", NSGA2), ("run_random_search", RANDOM)])
+@pytest.mark.parametrize("preset", ONE_FREQUENCY)
+def test_the_searches_refuse_a_one_frequency_preset_in_one_line_before_any_work(tmp_path, monkeypatch, capsys,
+                                                                               script, flags, preset):
+    assert _main(script, [*flags, "--preset", preset], tmp_path / "out", monkeypatch) == 2
+    error = capsys.readouterr().err.strip()
+    assert error.startswith("error: ") and "\n" not in error and "frequenc" in error
+    assert not (tmp_path / "out").exists()  # refused before the folder was made
+
+
+@pytest.mark.parametrize("script, flags, preset", [
+    ("run_nsga2", NSGA2, "fast"),
+    pytest.param("run_nsga2", NSGA2, "physical", marks=pytest.mark.slow),
+    pytest.param("run_nsga2", NSGA2, "gecco2022", marks=pytest.mark.slow),
+    pytest.param("run_nsga2", NSGA2, "gecco2023", marks=pytest.mark.slow),
+    pytest.param("run_nsga2", [*NSGA2, "--functions", "AND"], "evoapps2022_mass", marks=pytest.mark.slow),
+    pytest.param("run_nsga2", [*NSGA2, "--functions", "XOR"], "evoapps2022_stiffness", marks=pytest.mark.slow),
+    pytest.param("run_random_search", RANDOM, "fast", marks=pytest.mark.slow),
+    pytest.param("run_random_search", RANDOM, "physical", marks=pytest.mark.slow),
+    pytest.param("run_random_search", RANDOM, "gecco2022", marks=pytest.mark.slow),
+    pytest.param("run_random_search", RANDOM, "gecco2023", marks=pytest.mark.slow),
+])
+def test_the_searches_run_on_every_preset(tmp_path, monkeypatch, capsys, script, flags, preset):
+    """run_nsga2.py and run_random_search.py at tiny sizes on each preset they apply to: they finish, and
+    every JSON they write is strict."""
+    assert _main(script, [*flags, "--preset", preset], tmp_path, monkeypatch) == 0, capsys.readouterr().err[-2000:]
+    summary = strict((tmp_path / "summary.json").read_text())
+    assert summary == strict(capsys.readouterr().out.split("\nresults in ")[0])
+    for path in tmp_path.rglob("*.json"):
+        strict(path.read_text())
+
+
+def test_settings_that_are_not_strict_json_are_refused_before_the_folder_is_made(tmp_path):
+    with pytest.raises(ValueError, match="strict JSON"):
+        with run_folder.hold(tmp_path / "out", {"penalty": float("nan")}):
+            pass
+    assert not (tmp_path / "out").exists()

@@ -105,8 +105,9 @@ def _run(folder: run_folder.RunFolder) -> dict:
     tell = jax.jit(jax.vmap(lambda k, o, f, s: afpo.tell(k, o, f, s, prob, rules="evoapps2022")))
     saved = folder.load()
     done = 0 if saved is None else int(saved["generations_done"])
-    if done >= config["generations"] and (folder.out / "summary.json").exists():
-        return run_folder.read_json(folder.out / "summary.json")
+    summary = folder.out / "summary.json"  # written last: the run is finished
+    if done >= config["generations"] and summary.exists() and run_folder.read_json(summary)["generations"] == done:
+        return run_folder.read_json(summary)
     if len(folder.log()) < done:  # the curves of the generations done cannot be rebuilt
         raise ValueError(f"{folder.out} holds a checkpoint after generation {done} but no generations log of them "
                          f"({folder.out / run_folder.LOG}), as docs/evoapps2022's committed arms: it cannot be "

@@ -5,9 +5,10 @@ bounded, in a run folder like every search's (`run_folder`), each chunk logged a
 Folder: `config.json` (settings and provenance), `samples.npz` (genomes, objectives and their standard
 errors, chaos flags), `front.json` (the samples' non-dominated materials in AND-ness and XOR-ness, and the
 best and worst of each histogram, each with its `confirmed` record: fresh replicas, `confirm`),
-`histograms.png` (Fig. 3c; none without a valid sample) and last `summary.json` (statistics beside the paper's, each null where no
-sample is valid; the chaotic share of each case, null for one replica, which cannot tell, or no valid
-sample; the front's hypervolume as sampled and as confirmed), whose presence marks the run finished.
+`histograms.png` (Fig. 3c; none without a valid sample) and last `summary.json` (statistics beside the
+paper's, each null where no sample is valid; the chaotic share of each case, null for one replica,
+which cannot tell, or without a valid sample; the front's hypervolume as sampled and as confirmed),
+whose presence marks the run finished.
 A scene must drive two frequencies (AND-ness at the first, XOR-ness at the second); one that does not,
 as the evoapps2022 presets, is refused by `default_config`.
 """

@@ -161,8 +161,11 @@ def hold(out: pathlib.Path, config: dict, may_change: tuple = ()) -> Iterator[Ru
     `config.json` differs from `config` in a setting other than those named in `may_change`. The
     folder's `provenance` list gains this session's record (`provenance()`); the yielded config is
     the settings alone."""
+    try:
+        config = json.loads(json.dumps(config, allow_nan=False))  # as it reads back (tuples become lists)
+    except ValueError as error:
+        raise ValueError(f"a run's settings must be strict JSON, with no NaN or infinity ({error})") from None
     out.mkdir(parents=True, exist_ok=True)
-    config = json.loads(json.dumps(config))  # as it reads back from config.json (tuples become lists)
     history = []
     with open(out / LOCK, "a") as lock:
         try:
