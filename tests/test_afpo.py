@@ -10,6 +10,7 @@ import pytest
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
 import jaxgran
+from jaxgran.materials import Materials
 from jaxgran.search.algorithms import afpo
 from jaxgran.search.objectives import Objective
 from jaxgran.search.runs import polycomputing
@@ -176,6 +177,9 @@ def test_polycomputing_run_with_no_valid_material_reports_none(tmp_path, monkeyp
     (dict(scene={"k_stiff": 1.0}), "scene.k_stiff must exceed scene.k_soft"),
     (dict(scene={"k_soft": 1.05}), "scene.k_soft must lie on the genome's 0.1 grid"),
     (dict(preset="gecco2022"), "the scene needs source disks"),
+    (dict(gate="XOR3"), "gate 'XOR3' has 3 inputs"),  # a 3-input gate on the 2-input scene
+    (dict(scene={"input_disks": (11, 26, 12)}), "needs two input_disks"),  # the genome evolves two ports
+    (dict(scene={"k_soft": 0.0}), "Scene.k_soft must be a finite number > 0"),
 ])
 def test_polycomputing_refuses_bad_settings_before_any_folder(tmp_path, changes, message):
     """Each bad setting is refused by name, by `default_config` and by `run` before it writes anything,
@@ -203,3 +207,60 @@ def test_close_pairs_compare_stiffness_as_the_authors_floats():
     ours = np.array([bool(PROBLEM.close(genome(x), genome(y))) for x, y in zip(a, b)])
     np.testing.assert_array_equal(ours, theirs)
     assert 0 < (~theirs).sum() < len(theirs)  # some pairs 2.0 apart are not close in floats, most are
+
+
+THREE = jaxgran.gecco2023(input_disks=(11, 26, 12))  # a scene of three inputs
+
+
+@pytest.mark.parametrize("k_soft, k_stiff", [(0.1, 0.3), (1.0, 1.1), (9.9, 10.0), (0.7, 2.3)])
+def test_genomes_keep_any_stiffness_range_and_reach_both_ends(k_soft, k_stiff):
+    """On a scene of range `[k_soft, k_stiff]` (the ends of the authors' [1, 10] and ranges beyond it, two
+    grid points the narrowest), random genomes and their mutations hold exactly the 0.1 grid's values
+    `np.arange(low, high + 1) / 10` and reach both ends; the continuous materials at the ends (every
+    disk at `k_soft`, every disk at `k_stiff`) are the scene's own floats, so `evaluate` accepts them, and
+    a material one grid step outside is refused in one line before any work."""
+    scene = jaxgran.gecco2023(k_soft=k_soft, k_stiff=k_stiff)
+    prob = polycomputing.problem(scene)
+    g = jax.vmap(prob.random)(jax.random.split(jax.random.PRNGKey(1), 300))
+    child = jax.vmap(prob.mutate)(jax.random.split(jax.random.PRNGKey(2), 300), g)
+    low, high = round(k_soft * 10), round(k_stiff * 10)
+    for genomes in (g, child):
+        k = polycomputing.materials(genomes).stiffness
+        assert set(np.unique(k).tolist()) <= set((np.arange(low, high + 1) / 10).tolist())
+        assert k.min() == k_soft and k.max() == k_stiff  # both ends reached, as the scene's floats
+    moved = np.asarray(child.tenths) != np.asarray(g.tenths)
+    assert (moved.sum(1) <= 1).all() and moved.any()
+    if high == low + 1:  # two grid points: a moved stiffness is the other one
+        assert (np.asarray(child.tenths)[moved] == low + high - np.asarray(g.tenths)[moved]).all()
+    ends = Materials(np.array([[k_soft] * 30, [k_stiff] * 30]), np.array([[11, 26], [11, 26]]))
+    jaxgran.materials.validate(ends, scene)  # accepted: no ValueError
+    for outside in (k_soft - 0.1, k_stiff + 0.1):
+        if outside <= 0:
+            continue
+        m = Materials(np.full((1, 30), outside), np.array([[11, 26]]))
+        with pytest.raises(ValueError, match=r"stiffness must be finite and in \[k_soft, k_stiff\]"):
+            jaxgran.evaluate(m, scene)
+
+
+def test_afpo_runs_a_three_input_scene_at_its_ports():
+    """AFPO over a scene of three inputs with its ports fixed (`move_ports=False`): every genome it makes
+    keeps the scene's three input disks and a stiffness on the grid, a generation reduces 2P to P
+    distinct genomes, and its materials are ones that scene accepts. The authors' port moves draw two
+    ports, so `problem` refuses them on three inputs, in one line."""
+    prob = polycomputing.problem(THREE, move_ports=False)
+    state = afpo.init(jax.random.PRNGKey(0), 6, prob, 2)
+    first = afpo.ask(jax.random.PRNGKey(1), state, prob)
+    state = afpo.tell(jax.random.PRNGKey(2), first, jnp.asarray(np.random.default_rng(0).normal(size=(6, 2))),
+                      state, prob, jnp.zeros((6, 2)))
+    children = afpo.ask(jax.random.PRNGKey(3), state, prob)
+    told = afpo.tell(jax.random.PRNGKey(4), children, jnp.asarray(np.random.default_rng(1).normal(size=(6, 2))),
+                     state, prob, jnp.zeros((6, 2)))
+    for genomes in (first.genomes, children.genomes, told.genomes):
+        assert (np.asarray(genomes.inputs) == np.array(THREE.input_disks)).all()
+        tenths = np.asarray(genomes.tenths)
+        assert tenths.shape == (6, 30) and tenths.min() >= 10 and tenths.max() <= 100
+    assert len(set(np.asarray(told.ids).tolist())) == 6
+    m = jaxgran.materials.validate(polycomputing.materials(told.genomes), THREE)
+    np.testing.assert_array_equal(m.inputs, np.tile(THREE.input_disks, (6, 1)))
+    with pytest.raises(ValueError, match="two input_disks"):
+        polycomputing.problem(THREE)
