@@ -248,6 +248,8 @@ def main(argv=None) -> int:
         p.add_argument("--json", action="store_true", help="print one JSON list, one object per genome")
     try:
         args = parser.parse_args(argv)
+        if args.seed < 0:
+            raise ValueError(f"--seed must be an integer >= 0, got {args.seed}")  # numpy's SeedSequence refuses it
         scene = _scene(args)
         from jaxgran.evaluation import check_memory, evaluate, replica_settings
 

@@ -14,6 +14,7 @@ import typing
 from jaxgran.scene import Scene
 
 _TUPLE_ITEMS = {"frequencies": float, "input_disks": int, "source_disks": int, "tone_amplitudes": float}
+_WHAT = {int: ("an integer", "integers"), float: ("a number", "numbers"), str: ("a string", "strings")}
 
 
 def _declared(name: str) -> tuple[type, bool]:
@@ -34,7 +35,7 @@ def _assignment(assignment: str) -> tuple[str, object]:
     if name not in known:
         raise ValueError(f"--set: unknown Scene field {name!r}; known fields: {known}")
     kind, optional = _declared(name)
-    what = f"comma-separated {_TUPLE_ITEMS[name].__name__}s" if kind is tuple else f"a {kind.__name__}"
+    what = f"{_WHAT[_TUPLE_ITEMS[name]][1]}, comma-separated" if kind is tuple else _WHAT[kind][0]
     if text.lower() == "none":
         if not optional:
             raise ValueError(f"--set {name}: {name} cannot be none, it takes {what}")

@@ -8,7 +8,9 @@ every jitted function.
 
 Presets are functions returning Scenes: `physical()` (the default, no contact is ever missed),
 `gecco2022()` (the authors' Verlet lists, emulated exactly, so that the paper's numbers reproduce) and
-`gecco2023()` (the same authors' polycomputing simulator: continuous stiffness, a source disk).
+`gecco2023()` (the same authors' polycomputing simulator: continuous stiffness, a source disk). What
+each preset measures, and how it was checked: docs/protocol.md. The command line's `--set FIELD=VALUE`
+is read in `jaxgran.cli`.
 """
 
 from __future__ import annotations
@@ -210,15 +212,8 @@ class Scene:
     @property
     def fire_dt_initial(self) -> float:
         """FIRE's first time step `dt0`: `fire_dt0`, by default the authors' `0.01*D*sqrt(10/11)` scaled
-        by `sqrt(10/k_max)`, so exactly theirs at their stiffnesses (`k_max = 10`).
-
-        FIRE moves unit masses (it ignores `mass`) with velocity-Verlet half steps, stable below
-        `2/omega_max`, `omega_max^2 = 14*k_max/D^2` (the Gershgorin bound of `max_stable_dt` at mass 1),
-        and grows its step up to `fire_dt_max_ratio*dt0`: the authors' `dt_max` is 0.56 of that limit
-        at `k_max = 10`. The scaling keeps that fraction at every stiffness; unscaled, `dt_max` is 1.8x
-        the limit at `k_max = 100` (FIRE never converges) and 5.6x at 1000 (it diverges). With
-        `fire_tol` scaled too, FIRE on a material with every stiffness times `c` takes the same steps.
-        """
+        by `sqrt(10/k_max)`, so exactly theirs at their stiffnesses (`k_max = 10`); why it is scaled:
+        docs/protocol.md, section 3."""
         if self.fire_dt0 is not None:
             return self.fire_dt0
         return 0.01 * self.diameter * math.sqrt(10 / 11) * math.sqrt(10 / self.k_max)
@@ -227,14 +222,8 @@ class Scene:
     def fire_tol(self) -> float:
         """FIRE's tolerance on the L1 norm of all force components: `fire_tolerance`, by default the
         authors' 1e-11 scaled by the dtype's machine epsilon (relative to float64's), by `k_max/10` and,
-        under `fire_tolerance_rule="per_disk"` (the default), by `n_disks/30`.
-
-        Forces scale with the stiffness, and so does their rounding floor (float64: ~2e-11 at
-        `k_max = 100`, ~1e-10 at 1000, both above 1e-11); the scaling is 1 at the authors' `k_max = 10`.
-        An L1 norm sums `2N` components: at a fixed total ("sum", the authors' rule on any sheet) each
-        component must be 16x smaller on 20x24 than on their 30-disk sheet. "per_disk" holds the mean
-        component's residual to the authors' (exactly their tolerance on 30 disks, bit for bit).
-        """
+        under `fire_tolerance_rule="per_disk"` (the default), by `n_disks/30` (exactly theirs on their
+        sheet); why: docs/protocol.md, section 3."""
         if self.fire_tolerance is not None:
             return self.fire_tolerance
         per_disk = self.n_disks / 30 if self.fire_tolerance_rule == "per_disk" else 1.0
@@ -275,24 +264,9 @@ def sheet(rows: int, cols: int, **changes) -> Scene:
 def fast(**changes) -> Scene:
     """The paper's scene for searches that need rankings, not digits: float32, `dt` twice the default
     (D/20) over the same simulated time (5000 steps, record from 2500), the contact guard every 5 steps
-    (the same simulated time between proofs as the default's 10). Measured against `physical()` by
-    `benchmarks/speed_accuracy.py` (docs/performance.md, "Speed against accuracy").
-
-    float32 resolves the paper's motion: the driven runs compute forces from offsets and exact rest
-    separations (`contacts.Frame`). Measured 2026-12-16 (docs/performance.md, "float32 against
-    float64"): `evaluate(genomes, fast())` against `evaluate(genomes, preset("fast", dtype="float64"))`,
-    `genomes = np.random.default_rng(16).integers(0, 2, (50, 30))`, 4 replicas. Every run resolved and
-    every genome valid in both. The unperturbed gains of the 181 regular cases (of 300) agree to 2.8e-5
-    (median; 72 % within 1e-4, worst 1.1e-2), AND-ness and XOR-ness where all their cases are regular
-    to 5.5e-5 and 3.7e-5 (median; worst 1.2e-2). Most of that is FIRE's tolerance, which follows the
-    float type (5.4e-3 here, 1e-11 in float64): at float32's tolerance, float64 agrees with float32 to
-    7e-6 (87 % within 1e-4, worst 3.6e-3). Chaotic cases differ by percent (2.1 %, median).
-
-    Where float32 does not resolve the output, `Evaluation.resolved` and `valid` are False: at amplitude
-    1e-7 (1e-6 D) for all of 20 genomes, at `k_soft=1e-3, k_stiff=1e-2` for 17 of 20, and the 3 it
-    resolved there still differ by up to 11 % (flagged valid): for soft materials use
-    `fast(dtype="float64")`. Small drives down to amplitude 1e-5 (1e-4 D) are resolved (19 of 20
-    genomes, gains within 3.4e-4 of float64)."""
+    (the same simulated time between proofs as the default's 10). How far it is from `physical()`, and
+    where float32 does not resolve the output (soft materials: use `fast(dtype="float64")`):
+    docs/protocol.md, section 15."""
     base = Scene()
     return base.replace(dtype="float32", dt=2 * base.time_step, steps=5000, record_start=2500,
                         guard_interval=5).replace(**changes)
@@ -303,9 +277,8 @@ def gecco2023(**changes) -> Scene:
     sheet and FIRE, per-disk stiffness in [1, 10] with their pair rule, a source disk (3) driven in every
     case, inputs (a material's own ports; these defaults are the 2022 paper's) and source at amplitude
     1e-3 in x, off inputs held at rest, angular frequencies 10 and 20, gains over the sum of every
-    driven disk's spectrum. Their contact lists hold exactly the 78 lattice bonds here and are never
-    rebuilt at this amplitude, so the physical contact model (which proves that no other pair touched)
-    computes what theirs does."""
+    driven disk's spectrum. The physical contact model computes what their contact lists do
+    (docs/protocol.md, section 13)."""
     return Scene(amplitude=1e-3, frequencies=(10.0, 20.0), source_disks=(3,), gain_reference="driven",
                  pair_rule="authors").replace(**changes)
 
@@ -315,16 +288,8 @@ def evoapps2022_mass(**changes) -> Scene:
     `AND-ness/` and `XOR-ness/`; docs/protocol.md, "EvoApplications 2022"): one contact stiffness 1, bit 1
     a heavy disk (mass 10), bit 0 a light one (1); their steepest-descent relaxation; every disk
     tethered to its relaxed position (tether 1), drag 1, `a = F/m`; both gates read at w = 7. Their
-    forces sum over all pairs at every step, as the physical model's do (it proves that no other pair
-    touched).
-
-    Their descent stops below 1e-11 (L1 of all forces) or after 1e5 moves. 1e-11 is below the rounding
-    floor of these forces: on 8 random genomes the residual stalls at 1.6e-11 to 2.6e-11, and 1e6 moves
-    change no position by more than 2e-18 from their 1e5 (so their descent always runs its 1e5 moves).
-    This preset stops at 1e-10 (`fire_tolerance`), after 17,000 to 29,000 moves: positions within
-    3.6e-13 of their 1e5 moves' (16 random genomes). FIRE (`relaxation="fire"`) reaches the same state
-    in about 240 steps, 50x faster: positions within 4.8e-13 of the descent's, regular gains within 4e-11
-    (relative) on 32 random genomes (docs/search.md, "Beyond the paper")."""
+    descent stops at 1e-11, below these forces' rounding floor; this preset at 1e-10 (`fire_tolerance`),
+    as measured in docs/protocol.md, section 14."""
     return Scene(k_soft=1.0, k_stiff=1.0, mass_heavy=10.0, genome="mass", tether=1.0,
                  relaxation="steepest_descent", fire_tolerance=1e-10, frequencies=(7.0,)).replace(**changes)
 

@@ -46,6 +46,19 @@ def test_a_gate_of_another_arity_is_refused_before_any_work(monkeypatch, capsys)
     refused(capsys, ["evaluate", "0" * 30, "--gate", "NAND"], "--gate", "source")
 
 
+@pytest.mark.parametrize("argv,words", [
+    (["evaluate", "0" * 30, "--seed", "-1", "--replicas", "2"], ["--seed", ">= 0"]),  # numpy refused it after FIRE
+    (["evaluate", "0" * 30, "--set", "steps=none"], ["steps", "an integer"]),
+    (["evaluate", "0" * 30, "--set", "frequencies=7,10,x"], ["frequencies", "numbers"]),
+    (["evaluate", "--stiffness", ",".join(["11"] * 30)], ["stiffness", "[1, 10]"]),
+    (["evaluate", "--stiffness", ",".join(["5"] * 30), "--inputs", "2,27"], ["inputs", "[0, 29]"]),
+    (["half-adder", "0" * 30, "--set", "frequencies=7,10,13"], ["two frequencies"]),
+])
+def test_bad_input_is_refused_in_one_line_before_any_work(monkeypatch, capsys, argv, words):
+    no_work(monkeypatch)
+    refused(capsys, argv, *words)
+
+
 def test_stiffness_on_a_three_input_scene(capsys):
     """`--stiffness` with `--inputs` of three disks on a 3-input scene (it was refused: "--inputs 2
     disks", defect 6). The record holds the 7 driven cases, and its AND-ness is AND3's, worked by hand
@@ -120,13 +133,15 @@ def test_set_reads_each_field_as_its_declared_type():
 
 
 def presets_and_commands():
-    """Every preset, with a binary genome, with --stiffness (one value mid-range) and as a half adder."""
+    """Every preset, with a binary genome (on its sheet and on a 3x4 one), with --stiffness (one value
+    mid-range) and as a half adder."""
     for name in sorted(PRESETS):
         s = preset(name)
         k = ",".join([format((s.k_soft + s.k_stiff) / 2, "g")] * s.n_disks)
-        for command in (["evaluate", "01" * (s.n_disks // 2)], ["evaluate", "--stiffness", k],
-                        ["half-adder", "0" * s.n_disks]):
-            yield name, command
+        for label, command in (("genome", ["evaluate", "01" * (s.n_disks // 2)]),
+                               ("sheet", ["evaluate", "01" * 6, "--sheet", "3x4"]),
+                               ("stiffness", ["evaluate", "--stiffness", k]), ("half-adder", ["half-adder", "0" * s.n_disks])):
+            yield pytest.param(name, command, id=f"{name}-{label}")
 
 
 def works_or_refuses(capsys, argv) -> str:
@@ -145,7 +160,7 @@ def works_or_refuses(capsys, argv) -> str:
     return ""
 
 
-@pytest.mark.slow  # 18 commands on 6 presets: a few minutes on 2 cores
+@pytest.mark.slow  # 24 commands on 6 presets: about 5 minutes on 2 cores
 @pytest.mark.parametrize("name,command", list(presets_and_commands()))
 def test_every_preset_works_or_refuses_in_one_line(capsys, name, command):
     err = works_or_refuses(capsys, [*command, "--preset", name, *TINY, "--replicas", "2"])
