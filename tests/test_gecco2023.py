@@ -249,6 +249,7 @@ def test_polycomputing_refuses_before_its_folder_is_made(tmp_path, changes, mess
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.slow  # a command-line subprocess: half a minute on 2 cores
 def test_polycomputing_command_refuses_an_other_arity_in_one_line(tmp_path):
     out = tmp_path / "run"
     done = subprocess.run([sys.executable, "experiments/run_polycomputing.py", "--gate", "MAJ3", "--runs", "1",

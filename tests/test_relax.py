@@ -29,6 +29,7 @@ def test_binary_s_equals_evaluate(short, random_genomes):
     assert np.asarray(relaxed.ok).all()
 
 
+@pytest.mark.slow  # two evaluations and a gradient compile on three inputs: half a minute on 2 cores
 def test_binary_s_equals_evaluate_on_three_inputs():
     """A scene of three inputs (7 driven cases): the relaxed AND3-ness and XOR3-ness at binary s are
     `evaluate`'s, which reads them over all 7 (`Evaluation.andness` of n inputs is AND{n}); two-input gates
