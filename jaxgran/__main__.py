@@ -31,7 +31,7 @@ import sys
 
 from jaxgran import config
 from jaxgran.cli import parse_assignments
-from jaxgran.measurement import arity, chaotic_cases, gate_error_stats, measured_cases
+from jaxgran.measurement import arity, chaotic_cases, gate_error_stats, measured_cases, paper_gates
 from jaxgran.scene import DTYPES, PRESETS, Scene, preset, sheet_fields
 
 
@@ -178,8 +178,7 @@ def _table(records: list[dict], scene: Scene) -> str:
     if "mean_error" in records[0]:
         return _error_table(records, scene)
     w1, w2 = (format(w, "g") for w in (scene.frequencies[0], scene.frequencies[-1]))
-    n = len(scene.input_disks)
-    gate_and, gate_xor = ("AND", "XOR") if n == 2 else (f"AND{n}", f"XOR{n}")  # evaluate's AND-ness, XOR-ness
+    gate_and, gate_xor = paper_gates(len(scene.input_disks))  # what evaluate's AND-ness and XOR-ness measure
     head = (f"{'genome':<{scene.n_disks}}  {gate_and + '@' + w1:>20} {gate_xor + '@' + w2:>20}  "
             f"{'gap start':>9} {'gap end':>9}  "
             "relaxation, chaotic cases")
