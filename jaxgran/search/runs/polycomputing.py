@@ -38,7 +38,8 @@ TENTHS = 10  # stiffness resolution: 0.1
 
 
 class Genome(NamedTuple):
-    """One material: `tenths [N]` (int32, stiffness times 10) and `inputs [2]` (int32 disk indices)."""
+    """One material: `tenths [N]` (int32, stiffness times 10) and `inputs [n]` (int32 disk indices: two
+    where the ports evolve, the scene's own otherwise)."""
 
     tenths: jax.Array
     inputs: jax.Array
@@ -58,8 +59,12 @@ def check_stiffness_range(scene: Scene) -> None:
 
 def problem(scene: Scene, move_ports: bool = True) -> afpo.Problem:
     """The authors' genome operators on `scene`'s sheet (stiffness range `[k_soft, k_stiff]`);
-    `move_ports=False` keeps every genome at the scene's `input_disks` (every mutation moves a stiffness)."""
+    `move_ports=False` keeps every genome at the scene's `input_disks`, however many (every mutation moves
+    a stiffness); their port moves draw two ports, so `move_ports=True` needs a scene of two inputs."""
     check_stiffness_range(scene)
+    if move_ports and len(scene.input_disks) != 2:
+        raise ValueError(f"the authors' genome evolves two input ports: the scene needs two input_disks, got "
+                         f"{scene.input_disks} (or keep the ports fixed, move_ports=False)")
     n = scene.n_disks
     low, high = round(scene.k_soft * TENTHS), round(scene.k_stiff * TENTHS)
     reserved = np.zeros(n, bool)
@@ -107,7 +112,8 @@ def problem(scene: Scene, move_ports: bool = True) -> afpo.Problem:
 def materials(genomes: Genome) -> Materials:
     """`Materials` of genomes `[..., N]` (any leading axes, flattened)."""
     tenths, inputs = np.asarray(genomes.tenths), np.asarray(genomes.inputs)
-    return Materials(tenths.reshape(-1, tenths.shape[-1]) / TENTHS, inputs.reshape(-1, 2).astype(np.int64))
+    return Materials(tenths.reshape(-1, tenths.shape[-1]) / TENTHS,
+                     inputs.reshape(-1, inputs.shape[-1]).astype(np.int64))
 
 
 def objective(scene: Scene, gate: str = "NAND") -> Objective:
@@ -162,15 +168,12 @@ def default_config(**changes) -> dict:
 
 def scene_of(config: dict) -> Scene:
     """The run's scene, refused where the authors' genome cannot live on it: no source disks, other than
-    two inputs, or a stiffness range off the 0.1 grid (`check_stiffness_range`)."""
+    two inputs, or a stiffness range off the 0.1 grid (`problem`)."""
     scene = preset(config["preset"], dtype=config["dtype"], **config["scene"])
     if not scene.source_disks:
         raise ValueError(f"polycomputing measures all four cases: the scene needs source disks, preset "
                          f"{config['preset']!r} has none")
-    if len(scene.input_disks) != 2:
-        raise ValueError(f"the authors' genome evolves two input ports: the scene needs two input_disks, got "
-                         f"{scene.input_disks}")
-    check_stiffness_range(scene)
+    problem(scene)  # two inputs, a stiffness range on the 0.1 grid
     return scene
 
 
