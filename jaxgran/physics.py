@@ -5,8 +5,12 @@ physics from a space: `periodic_x` returns `(displacement_fn, shift_fn)`, `energ
 stiffnesses into the total energy (jax-md's `soft_sphere`, alpha 2, walls as mirror images),
 `force_fn` gives its forces over a static `PairTable`, `fire_fn` returns FIRE as jax-md's
 `(init_fn, step_fn)` pair (`descent_fn` the EvoApplications mass model's steepest descent) and
-`relax_fn` runs the scene's to the end (`jax.lax.while_loop`), `drive` returns
-the driven velocity-Verlet run as `(init_fn, step_fn, close_fn)` and `drive_fn` scans it. Which pairs
+`relax_fn` runs the scene's to the end (`jax.lax.while_loop`). The driven run has the same shape, in
+three layers: `drive` returns one velocity-Verlet step and the guard's close as `(init_fn, step_fn,
+close_fn)` over a `DriveState`; `drive_loop` returns one guard segment as `(init_fn, segment_fn)` over a
+`DriveLoopState` (the step state, the DFT sums, the proven checkpoint): the drive's phases, the steps,
+the DFT accumulation, the close and the checkpoint; `drive_fn` is the driver, `scan_segments` over the
+transient and the recorded window (`resumed`, `remat`: small wrappers). Which pairs
 are computed, the contact records and the proofs that no other pair touched (`close_segment`, linear in
 the disks) are `jaxgran.contacts`'s.
 
@@ -449,7 +453,7 @@ class DriveCheckpoint(NamedTuple):
 
     step: int `[*B]`, the next step to run (a segment's start; 0: the run's start).
     position, velocity, acceleration: `[N, 2, *B]`, `DriveState`'s.
-    sums: `[F, 2, 2, *B]`, the DFT sums so far (`drive_fn`'s, in float64 where enabled).
+    sums: `[F, 2, 2, *B]`, the DFT sums so far (`DriveLoopState.sums`).
     rebuilds: int `[*B]`, gecco2022's list rebuilds so far; built: `[N, 2, *B]`, the positions (as the
       forces see them) of the list's last build (None in the physical model).
     """
@@ -557,6 +561,180 @@ def drive(scene: Scene, r0: Array, k: Stiffness, amplitudes: Array, offsets: Opt
     return DriveFns(init_fn, step_fn, close_fn)
 
 
+class DriveLoopState(NamedTuple):
+    """Driven runs at the end of a guard segment (`drive_loop`'s `segment_fn` maps it to the next).
+
+    state: the `DriveState` after the segment's last step, its guard closed.
+    sums: `[F, 2, 2, *B]`, the output's DFT over the recorded steps so far at each tone's two bins:
+      the real and imaginary parts of `sum_n x_n exp(-i*phase_n)` (in float64 where enabled).
+    proven: with a partial table, the `DriveCheckpoint` at the end of the last segment the proof covered
+      (the run's start before any); None over all pairs.
+    """
+
+    state: DriveState
+    sums: Array
+    proven: Optional[DriveCheckpoint]
+
+
+class Phases(NamedTuple):
+    """The drive's phases at `M` steps `n` (`phases_at`): `tone_sin`, `tone_cos` `[M, F, *B]`, sine and
+    cosine of each tone's `w*n*dt`; `dft_cos`, `dft_sin` `[M, F, 2, *B]`, cosine and sine of the DFT's
+    `2*pi*b*(n - record_start)/window` at each tone's two bins `b`. Without the leading axis: one step's."""
+
+    tone_sin: Array
+    tone_cos: Array
+    dft_cos: Array
+    dft_sin: Array
+
+
+def phases_at(scene: Scene, w: Array, bins: Array, n: Array) -> Phases:
+    """`Phases` at the steps `n [M]` of tones `w [F, *B]` and DFT bins `bins [F, 2, *B]`, in float64
+    where enabled (the DFT's phase reduced modulo the window first, exactly, in integers)."""
+    precise = precise_dtype(jnp.dtype(scene.dtype))
+    tone = w * n.reshape((-1,) + (1,) * w.ndim).astype(precise) * scene.time_step
+    dft = (2 * math.pi / scene.window) * ((bins * (n.reshape((-1,) + (1,) * bins.ndim) - scene.record_start))
+                                          % scene.window)
+    dft = dft.astype(precise)
+    return Phases(jnp.sin(tone), jnp.cos(tone), jnp.cos(dft), jnp.sin(dft))
+
+
+def drive_loop(scene: Scene, r0: Array, k: Stiffness, w: Array, amplitudes: Array, bin0: Array,
+               ports: Optional[Array] = None, mass: Optional[Array] = None, record: bool = False,
+               direct_phases: bool = False, offsets: Optional[bool] = None) -> tuple[Callable, Callable]:
+    """The driven runs of `drive_fn` as guard segments over a `DriveLoopState`: `(init_fn, segment_fn)`.
+
+    Arguments as `drive_fn`'s run's and `drive`'s: rest positions `r0 [N, 2, *B]`, materials `k`, tones
+    `w [F, *B]`, `amplitudes [P, *B]`, the tones' lower DFT bins `bin0 [F, *B]`, driven disks `ports [P, *B]`
+    and masses `mass [N, *B]` (None: the scene's).
+
+    - `init_fn(u0=None, resume=None) -> DriveLoopState`: `drive`'s state displaced by `u0 [N, 2, *B]`
+      (default none), no sums, and with a partial table a checkpoint at step 0; or the state, sums and
+      checkpoint of a `DriveCheckpoint` `resume` (in the scene's dtypes: `checkpoint_of`).
+    - `segment_fn(loop, n0, length, recording) -> (loop, trace)`: the `length` (static) steps from step
+      `n0` (an int array scalar) of `drive`'s `step_fn`, step `n` driven by `sum_f sin(w_f*n*dt)`; where
+      `recording` (static), each step's output coordinate along the drive axis `x_n` (the displacement
+      of `Scene.output_disk`) is added into the sums with the DFT phase `2*pi*b*(n - record_start)/window`
+      of each bin `b` of `bin0, bin0 + 1`. Then the guard's `close_fn`, and with a partial table the
+      checkpoint moves to the segment's end in each run the proof still covers. `trace [length, *B]`:
+      the output disk's position along the drive axis at each step where `record` and `recording`,
+      else None.
+
+    Phases: every phase at step `n0 + j` is the one at `n0` (sin and cos once per segment) advanced by
+    the one of the offset `j` (sin and cos tabulated once, for `j < guard_interval`), by
+    `sin(a + b) = sin a cos b + cos a sin b`: a few roundings from the direct value at every step, with
+    no recurrence to drift. The segment's DFT sums are taken at the offsets' phases and rotated by the
+    anchor's into the totals at its end. `direct_phases=True` takes sin and cos of every step's phases
+    instead (anchors at phase zero; the reference path).
+    """
+    dtype = jnp.dtype(scene.dtype)
+    precise = precise_dtype(dtype)
+    out, axis, start = scene.output_disk, scene.axis, scene.record_start
+    guarded = scene.candidate_shells is not None  # a partial table: checkpoints where its proof holds
+    init_state, step_fn, close_fn = drive(scene, r0, k, amplitudes, offsets, ports, mass)
+    origin_out = jnp.asarray(r0, precise)[out, axis]
+    w = jnp.asarray(w, precise)
+    bins = jnp.stack([bin0, bin0 + 1], axis=1)  # [F, 2, *B]
+    offset = jnp.arange(scene.guard_interval)  # tones from step 0, the DFT from record_start: the offsets' phases
+    table = None if direct_phases else Phases(*(phases_at(scene, w, bins, offset)[:2]
+                                                + phases_at(scene, w, bins, offset + start)[2:]))
+
+    def segment_phases(n0: Array, length: int) -> tuple[Phases, Phases]:
+        """`(anchor, rows)`: the phases at step `n0` and of the offsets of the segment's `length` steps."""
+        if direct_phases:  # anchors at phase zero, the rows every step's own
+            tone, dft = jnp.zeros(w.shape, precise), jnp.zeros(bins.shape, precise)
+            return Phases(tone, tone + 1, dft + 1, dft), phases_at(scene, w, bins, n0 + jnp.arange(length))
+        return Phases(*(a[0] for a in phases_at(scene, w, bins, n0[None]))), Phases(*(a[:length] for a in table))
+
+    def init_fn(u0: Optional[Array] = None, resume: Optional[DriveCheckpoint] = None) -> DriveLoopState:
+        if resume is not None:
+            return DriveLoopState(init_state(checkpoint=resume), jnp.asarray(resume.sums, precise),
+                                  resume if guarded else None)
+        state, sums = init_state(u0), jnp.zeros(bins.shape[:2] + (2,) + w.shape[1:], precise)
+        return DriveLoopState(state, sums, _checkpoint(state, sums, 0) if guarded else None)
+
+    def segment_fn(loop: DriveLoopState, n0: Array, length: int, recording: bool):
+        anchor, rows = segment_phases(n0, length)
+
+        def step(inner: tuple[DriveState, Array], row: Phases):
+            """One step, and its output's term in the segment's sums `part [F, 2, 2, *B]` (offsets' phases)."""
+            state, part = inner
+            signal = jnp.sum(anchor.tone_sin * row.tone_cos + anchor.tone_cos * row.tone_sin, axis=0)
+            state = step_fn(state, signal.astype(dtype))
+            x_out = state.position[out, axis]
+            if recording:
+                part = part + x_out.astype(precise) * jnp.stack([row.dft_cos, row.dft_sin], axis=2)
+            trace = (origin_out + x_out).astype(dtype) if record and recording else None
+            return (state, part), trace
+
+        (state, part), trace = jax.lax.scan(step, (loop.state, jnp.zeros_like(loop.sums)), rows)
+        sums = loop.sums
+        if recording:  # sum x cos(a + b) = cos a sum x cos b - sin a sum x sin b, and sin likewise
+            cos_sum, sin_sum = part[:, :, 0], part[:, :, 1]
+            sums = sums + jnp.stack([anchor.dft_cos * cos_sum - anchor.dft_sin * sin_sum,
+                                     -(anchor.dft_sin * cos_sum + anchor.dft_cos * sin_sum)], axis=2)
+        state = close_fn(state)
+        proven = loop.proven
+        if guarded:  # the proof holds so far (`unproven` stays set once set): a checkpoint here
+            here = _checkpoint(state, sums, n0 + length)
+            proven = jax.tree.map(lambda a, b: jnp.where(state.contacts.unproven, b, a), here, proven)
+        return DriveLoopState(state, sums, proven), trace
+
+    return init_fn, segment_fn
+
+
+def _checkpoint(state: DriveState, sums: Array, step) -> DriveCheckpoint:
+    """The `DriveCheckpoint` of runs in `state` with DFT sums `sums [F, 2, 2, *B]` before step `step`."""
+    c = state.contacts
+    return DriveCheckpoint(jnp.full(sums.shape[3:], step, jnp.int32), state.position, state.velocity,
+                           state.acceleration, sums, c.rebuilds, c.built)
+
+
+def checkpoint_of(resume: DriveCheckpoint, scene: Scene) -> DriveCheckpoint:
+    """`resume`'s arrays in the dtypes of `scene`'s runs (steps and rebuilds int32, sums in float64 where
+    enabled, the state in `Scene.dtype`)."""
+    dtype = jnp.dtype(scene.dtype)
+    types = (jnp.int32, dtype, dtype, dtype, precise_dtype(dtype), jnp.int32, dtype)
+    return DriveCheckpoint(*(None if a is None else jnp.asarray(a, d) for a, d in zip(resume, types)))
+
+
+def resumed(segment_fn: Callable, step: Array) -> Callable:
+    """`segment_fn` for runs resumed at `step [*B]` (their checkpoints'): each run advances in the
+    segments from its step on and stays as it is in those before; a segment no run needs is skipped
+    (`jax.lax.cond`). No trace."""
+
+    def segment_from(loop: DriveLoopState, n0: Array, length: int, recording: bool):
+        active = n0 >= step
+
+        def advance(loop):
+            new, _ = segment_fn(loop, n0, length, recording)
+            return jax.tree.map(lambda a, b: jnp.where(active, a, b), new, loop)
+
+        return jax.lax.cond(jnp.any(active), advance, lambda loop: loop, loop), None
+
+    return segment_from
+
+
+def scan_segments(segment_fn: Callable, loop: DriveLoopState, first: int, last: int, recording: bool, seg: int,
+                  remat: Optional[int] = None) -> tuple[DriveLoopState, Optional[Array]]:
+    """Steps `first` to `last` (static) of `segment_fn` in `jax.lax.scan`, in segments of `seg` steps from
+    `first` and one of the `(last - first) % seg` left. `remat`: scan groups of `remat // seg` segments,
+    each a `jax.checkpoint` (the backward pass keeps one state per group). Returns `(loop, trace)`, the
+    segments' traces joined `[last - first, *B]` (None where they are None)."""
+    full, tail = divmod(last - first, seg)
+    body = lambda loop, n0: segment_fn(loop, n0, seg, recording)
+    starts = first + seg * jnp.arange(full)
+    if remat is None:
+        loop, trace = jax.lax.scan(body, loop, starts)
+    else:
+        group = jax.checkpoint(lambda loop, n0s: jax.lax.scan(body, loop, n0s))
+        loop, trace = jax.lax.scan(group, loop, starts.reshape(-1, remat // seg))
+    traces = [] if trace is None else [trace.reshape((-1,) + loop.sums.shape[3:])]
+    if tail:
+        loop, last_trace = segment_fn(loop, jnp.asarray(first + full * seg), tail, recording)
+        traces += [] if last_trace is None else [last_trace]
+    return loop, jnp.concatenate(traces) if traces else None
+
+
 class DriveResult(NamedTuple):
     """Driven runs: the two DFT bins around each drive frequency (complex `[F, 2, *B]`), the contact
     record (positions as `DriveState`'s), positions and velocities (`[N, 2, *B]`) at the end, whether
@@ -580,10 +758,24 @@ class DriveResult(NamedTuple):
     proven: Optional[DriveCheckpoint]
 
 
+def drive_result(scene: Scene, r0: Array, loop: DriveLoopState, record: Optional[Array] = None) -> DriveResult:
+    """The `DriveResult` of runs from rest positions `r0 [N, 2, *B]` at their end `loop`, with the output
+    disk's `record [window, *B]` (or None)."""
+    dtype = jnp.dtype(scene.dtype)
+    x, v, sums = loop.state.position, loop.state.velocity, loop.sums
+    finite = (jnp.all(jnp.isfinite(x), axis=(0, 1)) & jnp.all(jnp.isfinite(v), axis=(0, 1))
+              & jnp.all(jnp.isfinite(sums), axis=(0, 1, 2)))
+    spectrum = jnp.max(jnp.hypot(sums[:, :, 0], sums[:, :, 1]), axis=(0, 1)) / scene.window
+    resolved = spectrum >= RESOLUTION * jnp.finfo(dtype).eps * scene.diameter
+    position = (jnp.asarray(r0, precise_dtype(dtype)) + x).astype(dtype)
+    bins = (sums[:, :, 0] + 1j * sums[:, :, 1]).astype(jnp.result_type(dtype, jnp.complex64))
+    return DriveResult(bins, loop.state.contacts, position, v, finite, resolved, record, loop.proven)
+
+
 def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, direct_phases: bool = False,
              offsets: Optional[bool] = None) -> Callable:
-    """Driven velocity-Verlet runs exactly as docs/protocol.md section 4, with `F` superposed tones: `drive`,
-    stepped in `jax.lax.scan`.
+    """Driven velocity-Verlet runs exactly as docs/protocol.md section 4, with `F` superposed tones:
+    `drive_loop`'s guard segments, scanned over the transient and then the recorded window.
 
     Returns `run(r0 [N,2,*B], k: Stiffness, w [F,*B], amplitudes [P,*B], bin0 [F,*B], u0=None,
     ports=None, mass=None, resume=None) -> DriveResult` (`mass [N, *B]`: each disk's, see `drive`). The driven disks
@@ -595,13 +787,12 @@ def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, di
     `candidate_pairs(scene)` (and the authors' Verlet list in gecco2022); with a partial table,
     `contacts.unproven` says where `close_segment` could not prove it complete.
 
-    The steps run in segments of `Scene.guard_interval`, each ended by the guard's proof. In a segment
-    from step `n0`, every phase (tone `w*n*dt`, DFT `2*pi*b*(n - record_start)/window`) is the one at `n0`
-    (sin and cos once per segment) advanced by the one of the step's offset in the segment (sin and cos
-    tabulated once per run), by `sin(a + b) = sin a cos b + cos a sin b`: a few roundings from the direct
-    value at every step, with no recurrence to drift. Each segment's DFT sums are rotated into the
-    totals at its end, in float64 where enabled. `direct_phases=True` takes sin and cos of every step's
-    phases instead (the reference path). `offsets`: see `drive`.
+    The steps run in segments of `Scene.guard_interval` (`drive_loop`), each ended by the guard's proof.
+    Every phase (tone `w*n*dt`, DFT `2*pi*b*(n - record_start)/window`) is the one at its segment's start
+    advanced by the tabulated one of the step's offset in it, by `sin(a + b)`: a few roundings from the
+    direct value at every step, with no recurrence to drift; each segment's DFT sums are rotated into
+    the totals at its end, in float64 where enabled. `direct_phases=True` takes sin and cos of every
+    step's phases instead (the reference path). `offsets`: see `drive`.
 
     `resume`: a `DriveCheckpoint` of these runs (`DriveResult.proven` over a narrower table): each run
     continues from its checkpoint's step, over this scene's table (no record, no remat). A segment
@@ -617,115 +808,17 @@ def drive_fn(scene: Scene, record: bool = False, remat: Optional[int] = None, di
     if remat is not None and (remat < 1 or remat % seg or scene.record_start % remat or scene.window % remat):
         raise ValueError(f"remat must be a positive divisor of record_start ({scene.record_start}) and of the "
                          f"window ({scene.window}), and a multiple of guard_interval ({seg}), got {remat!r}")
-    dtype = jnp.dtype(scene.dtype)
-    precise = precise_dtype(dtype)
-    dt, out, window, start = scene.time_step, scene.output_disk, scene.window, scene.record_start
-    axis = scene.axis
-    guarded = scene.candidate_shells is not None  # a partial table: checkpoints where its proof holds
 
     def run(r0, k: Stiffness, w, amplitudes, bin0, u0=None, ports=None, mass=None, resume=None) -> DriveResult:
         if resume is not None and (record or remat is not None):
             raise ValueError("resume: a resumed run keeps no record and no remat; build drive_fn without them")
-        if resume is not None:
-            types = (jnp.int32, dtype, dtype, dtype, precise, jnp.int32, dtype)
-            resume = DriveCheckpoint(*(None if a is None else jnp.asarray(a, d) for a, d in zip(resume, types)))
-        init_fn, step_fn, close_fn = drive(scene, r0, k, amplitudes, offsets, ports, mass)
-        origin_out = jnp.asarray(r0, precise)[out, axis]
-        w = jnp.asarray(w, precise)
-        bins = jnp.stack([bin0, bin0 + 1], axis=1)  # [F, 2, *B]
-        batch = bins.shape[2:]
-
-        def trig(n):
-            """sin and cos of the tones' phases `[M, F, *B]` and cos and sin of the DFT's `[M, F, 2, *B]`
-            at the steps `n [M]`."""
-            tone = w * n.reshape((-1,) + (1,) * w.ndim).astype(precise) * dt
-            dft = (2 * math.pi / window) * ((bins * (n.reshape((-1,) + (1,) * bins.ndim) - start)) % window)
-            dft = dft.astype(precise)
-            return jnp.sin(tone), jnp.cos(tone), jnp.cos(dft), jnp.sin(dft)
-
-        in_segment = jnp.arange(seg)
-        table = None if direct_phases else trig(in_segment)[:2] + trig(in_segment + start)[2:]
-
-        def phases(n0, length: int):
-            """`(anchor, rows)`: the phases at step `n0` and of the segment's `length` steps from it."""
-            if direct_phases:  # anchors at phase zero, the rows every step's own
-                tone, dft = jnp.zeros(w.shape, precise), jnp.zeros(bins.shape, precise)
-                return (tone, tone + 1, dft + 1, dft), trig(n0 + jnp.arange(length))
-            return tuple(a[0] for a in trig(n0[None])), tuple(a[:length] for a in table)
-
-        def segment(carry, n0, length: int, recording: bool):
-            (sin0, cos0, dft_cos0, dft_sin0), rows = phases(n0, length)
-
-            def body(inner, row):
-                state, part = inner
-                tone_sin, tone_cos, dft_cos, dft_sin = row
-                state = step_fn(state, jnp.sum(sin0 * tone_cos + cos0 * tone_sin, axis=0).astype(dtype))
-                x_out = state.position[out, axis]
-                if recording:
-                    part = part + x_out.astype(precise) * jnp.stack([dft_cos, dft_sin], axis=2)
-                trace = (origin_out + x_out).astype(dtype) if record and recording else None
-                return (state, part), trace
-
-            state, acc, proven = carry
-            (state, part), trace = jax.lax.scan(body, (state, jnp.zeros_like(acc)), rows)
-            if recording:  # sum x cos(a + b) = cos a sum x cos b - sin a sum x sin b, and sin likewise
-                cos_sum, sin_sum = part[:, :, 0], part[:, :, 1]
-                acc = acc + jnp.stack([dft_cos0 * cos_sum - dft_sin0 * sin_sum,
-                                       -(dft_sin0 * cos_sum + dft_cos0 * sin_sum)], axis=2)
-            state = close_fn(state)
-            if guarded:  # the proof holds so far (`unproven` stays set once set): a checkpoint here
-                here = checkpoint(state, acc, n0 + length)
-                proven = jax.tree.map(lambda a, b: jnp.where(state.contacts.unproven, b, a), here, proven)
-            return (state, acc, proven), trace
-
-        def resumed(segment_fn):
-            """`segment_fn` for resumed runs: each run from its checkpoint's step on, none before."""
-            def run_from(carry, n0, *args):
-                active = n0 >= resume.step
-
-                def advance(carry):
-                    new, _ = segment_fn(carry, n0, *args)
-                    return jax.tree.map(lambda a, b: jnp.where(active, a, b), new, carry)
-
-                return jax.lax.cond(jnp.any(active), advance, lambda carry: carry, carry), None
-            return segment_fn if resume is None else run_from
-
-        def checkpoint(state, acc, step):
-            c = state.contacts
-            return DriveCheckpoint(jnp.full(batch, step, jnp.int32), state.position, state.velocity,
-                                   state.acceleration, acc, c.rebuilds, c.built)
-
-        def steps(carry, first: int, last: int, recording: bool):
-            full, tail = divmod(last - first, seg)
-            segment_at = resumed(segment)
-            body = lambda cr, n0: segment_at(cr, n0, seg, recording)
-            starts = first + seg * jnp.arange(full)
-            if remat is None:
-                carry, trace = jax.lax.scan(body, carry, starts)
-            else:
-                group = jax.checkpoint(lambda cr, n0s: jax.lax.scan(body, cr, n0s))
-                carry, trace = jax.lax.scan(group, carry, starts.reshape(-1, remat // seg))
-            traces = [] if trace is None else [trace.reshape((-1,) + batch)]
-            if tail:
-                carry, last_trace = segment_at(carry, jnp.asarray(first + full * seg), tail, recording)
-                traces += [] if last_trace is None else [last_trace]
-            return carry, jnp.concatenate(traces) if traces else None
-
-        if resume is None:
-            state, acc = init_fn(u0), jnp.zeros(bins.shape[:2] + (2,) + w.shape[1:], precise)
-            proven = checkpoint(state, acc, 0) if guarded else None
-        else:
-            state, acc = init_fn(checkpoint=resume), jnp.asarray(resume.sums, precise)
-            proven = resume if guarded else None
-        carry, _ = steps((state, acc, proven), 0, start, False)
-        (state, acc, proven), trace = steps(carry, start, scene.steps, True)
-        x, v = state.position, state.velocity
-        finite = (jnp.all(jnp.isfinite(x), axis=(0, 1)) & jnp.all(jnp.isfinite(v), axis=(0, 1))
-                  & jnp.all(jnp.isfinite(acc), axis=(0, 1, 2)))
-        spectrum = jnp.max(jnp.hypot(acc[:, :, 0], acc[:, :, 1]), axis=(0, 1)) / window
-        resolved = spectrum >= RESOLUTION * jnp.finfo(dtype).eps * scene.diameter
-        position = (jnp.asarray(r0, precise) + x).astype(dtype)
-        bins_out = (acc[:, :, 0] + 1j * acc[:, :, 1]).astype(jnp.result_type(dtype, jnp.complex64))
-        return DriveResult(bins_out, state.contacts, position, v, finite, resolved, trace if record else None, proven)
+        resume = None if resume is None else checkpoint_of(resume, scene)
+        init_fn, segment_fn = drive_loop(scene, r0, k, w, amplitudes, bin0, ports, mass, record, direct_phases,
+                                         offsets)
+        loop = init_fn(u0, resume)
+        segment_fn = segment_fn if resume is None else resumed(segment_fn, resume.step)
+        loop, _ = scan_segments(segment_fn, loop, 0, scene.record_start, False, seg, remat)  # the transient
+        loop, trace = scan_segments(segment_fn, loop, scene.record_start, scene.steps, True, seg, remat)
+        return drive_result(scene, r0, loop, trace)
 
     return run

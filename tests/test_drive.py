@@ -1,5 +1,6 @@
-"""The driven run as functions of a state (`physics.drive`), its phase tables, initial offsets, the
-offset frame that lets float32 resolve small motion, and the contact proofs linear in the disks.
+"""The driven run as functions of a state (`physics.drive`, `physics.drive_loop`), its phase tables,
+initial offsets, the offset frame that lets float32 resolve small motion, and the contact proofs linear
+in the disks.
 
 Provenance of the constants: "regular" runs are those of the uniform genomes (all soft, all stiff),
 which are not chaotic, so two float64 paths that differ in rounding only agree to 1e-13 there (measured
@@ -15,6 +16,7 @@ import pytest
 import jaxgran
 from jaxgran import contacts, evaluation, materials, measurement, physics
 from jaxgran.scene import sheet
+from numpy_reference import numpy_driven_run
 
 UNIFORM = np.array([[0] * 30, [1] * 30])
 
@@ -60,6 +62,32 @@ def test_stepping_by_hand_equals_drive_fn(short):
     np.testing.assert_allclose(r0 + state.position, reference.position, rtol=0, atol=1e-15)
     np.testing.assert_allclose(state.velocity, reference.velocity, rtol=1e-12, atol=1e-18)
     np.testing.assert_array_equal(state.contacts.unproven, reference.contacts.unproven)
+
+
+def test_segments_by_hand_follow_the_numpy_reference():
+    """`drive_loop`'s `(init_fn, segment_fn)` stepped segment by segment in a Python loop (each segment
+    jitted): the output disk's trace is the NumPy reference run's and the DFT sums are `np.fft.fft` of its
+    displacement at each tone's two bins; the proof holds on this regular run, so the checkpoint follows
+    the run to its end. Tolerances: the trace as `tests/test_physics.py`'s (~1e3 ulps of O(0.5)), the sums
+    400 such terms."""
+    scene = jaxgran.physical(steps=400, record_start=0, frequencies=(10.0,))
+    genome = np.random.default_rng(11).integers(0, 2, 30)
+    r0 = evaluation.relax(genome[None], scene)[0].position[0]
+    amplitudes, bin0 = np.full(2, scene.amplitude), np.array([measurement.frequency_bins(scene, 10.0)[0]])
+    init_fn, segment_fn = physics.drive_loop(scene, r0, physics.stiffness(genome.astype(float), scene),
+                                             np.array([10.0]), amplitudes, bin0, record=True)
+    segment_fn = jax.jit(segment_fn, static_argnums=(2, 3))
+    loop, traces = init_fn(), []
+    for n0 in range(0, scene.steps, scene.guard_interval):
+        loop, trace = segment_fn(loop, n0, scene.guard_interval, True)
+        traces.append(trace)
+    reference = numpy_driven_run(r0, genome, scene, 10.0, amplitudes, scene.steps)
+    np.testing.assert_allclose(np.concatenate(traces), reference, atol=1e-13)
+    spectrum = np.fft.fft(reference - r0[scene.output_disk, 0])[[bin0[0], bin0[0] + 1]]
+    sums = np.asarray(loop.sums[0, :, 0] + 1j * loop.sums[0, :, 1])
+    np.testing.assert_allclose(sums, spectrum, rtol=0, atol=400 * 1e-13)
+    assert not loop.state.contacts.unproven and int(loop.proven.step) == scene.steps
+    np.testing.assert_array_equal(loop.proven.position, loop.state.position)
 
 
 def test_initial_offset(short):
