@@ -61,10 +61,12 @@ def _their_gain(task):
 
 
 def pick(front: list, chosen: str) -> list:
-    """`(genome, role)` of the four materials judged (module docstring)."""
+    """`(genome, role)` of the four materials judged (module docstring); after `jaxgran.configure`."""
+    from jaxgran.search.runs import paper
+
+    roles = {"andness": "largest AND-ness", "xorness": "largest XOR-ness"}
+    picked = {genome: roles[n] for n, genome in paper.run0_extremes(front).items()}
     run0 = sorted((p for p in front if p["run"] == 0), key=lambda p: p["andness"])
-    picked = {max(run0, key=lambda p: p["andness"])["genome"]: "largest AND-ness",
-              max(run0, key=lambda p: p["xorness"])["genome"]: "largest XOR-ness"}
     picked.setdefault(chosen, "chosen (Figs. 5, 6)")
     rest = [p for p in run0 if p["genome"] not in picked]
     while rest and len(picked) < 4:  # four distinct materials where the front has them
