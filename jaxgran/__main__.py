@@ -247,15 +247,13 @@ def main(argv=None) -> int:
         p.add_argument("--json", action="store_true", help="print one JSON list, one object per genome")
     try:
         args = parser.parse_args(argv)
-        if args.seed < 0:
-            raise ValueError(f"--seed must be an integer >= 0, got {args.seed}")  # numpy's SeedSequence refuses it
         scene = _scene(args)
         from jaxgran.evaluation import check_memory, evaluate, replica_settings
 
         population = _population(args, scene)
         check_memory(scene, len(population.stiffness))
         gate = _gate(args.gate, scene) if args.command == "evaluate" else None
-        replicas, jitter = replica_settings(scene, args.replicas, args.jitter)
+        replicas, jitter = replica_settings(scene, args.replicas, args.jitter, args.seed)
         measured_with = dict(replicas=replicas, jitter=jitter, seed=args.seed)
         if args.command == "half-adder" and len(scene.frequencies) != 2:
             raise ValueError(f"a half adder reads two frequencies (carry, sum), got {scene.frequencies}")

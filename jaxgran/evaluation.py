@@ -301,9 +301,11 @@ def drive(m: Materials, positions: np.ndarray, plan: measurement.DrivePlan, scen
     return Runs(shaped(bins), shaped(finite), shaped(retried), shaped(rebuilds), shaped(resolved))
 
 
-def replica_settings(scene: Scene, replicas: int | None = None, jitter: float | None = None) -> tuple[int, float]:
+def replica_settings(scene: Scene, replicas: int | None = None, jitter: float | None = None,
+                     seed: int = 0) -> tuple[int, float]:
     """Validated `(replicas, jitter)`; defaults where None: 1 replica (the paper's protocol) in gecco2022
-    and 4 otherwise, jitter `measurement.JITTER` of the scene's dtype."""
+    and 4 otherwise, jitter `measurement.JITTER` of the scene's dtype. `seed`, the jitter's, is checked
+    too (an integer >= 0, as numpy's `SeedSequence` takes it), so a bad one is refused before any work."""
     if replicas is None:
         replicas = 1 if scene.contact_model == "gecco2022" else 4
     jitter = measurement.JITTER[scene.dtype] if jitter is None else jitter
@@ -311,6 +313,8 @@ def replica_settings(scene: Scene, replicas: int | None = None, jitter: float | 
         raise ValueError(f"replicas must be an integer >= 1, got {replicas!r}")
     if isinstance(jitter, bool) or not isinstance(jitter, (int, float)) or not 0 < jitter <= 1e-3:
         raise ValueError(f"jitter must be a number in (0, 1e-3] (disk diameters), got {jitter!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
     return int(replicas), float(jitter)
 
 
@@ -322,7 +326,7 @@ def replica_runs(m: Materials, relaxed_positions: np.ndarray, plan: measurement.
 
     Returns `(outputs [G, R, T, F], Runs with [G, R*T, ...] fields)`: outputs are the interpolated
     spectra at each run's tones, replica-major."""
-    replicas, jitter = replica_settings(scene, replicas, jitter)
+    replicas, jitter = replica_settings(scene, replicas, jitter, seed)
     g, t = len(relaxed_positions), len(plan.w)
     start = relaxed_positions[:, None] + measurement.jitter(m, scene, replicas, jitter, seed, first_replica)
     start = np.repeat(start, t, axis=1)  # [G, R*T, N, 2], replica-major
@@ -350,7 +354,7 @@ def evaluate(population, scene: Scene | None = None, n_devices: int | None = Non
         adds replicas to a genome it has measured before (then replica 0 may be absent).
     """
     scene = Scene() if scene is None else scene
-    replicas, jitter = replica_settings(scene, replicas, jitter)
+    replicas, jitter = replica_settings(scene, replicas, jitter, seed)
     m = materials.validate(population, scene)
     check_memory(scene, len(m.stiffness), n_devices)
     relaxed, freqs = relax(m, scene, n_devices)

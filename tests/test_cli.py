@@ -47,7 +47,7 @@ def test_a_gate_of_another_arity_is_refused_before_any_work(monkeypatch, capsys)
 
 
 @pytest.mark.parametrize("argv,words", [
-    (["evaluate", "0" * 30, "--seed", "-1", "--replicas", "2"], ["--seed", ">= 0"]),  # numpy refused it after FIRE
+    (["evaluate", "0" * 30, "--seed", "-1", "--replicas", "2"], ["seed", ">= 0"]),  # numpy refused it after FIRE
     (["evaluate", "0" * 30, "--set", "steps=none"], ["steps", "an integer"]),
     (["evaluate", "0" * 30, "--set", "frequencies=7,10,x"], ["frequencies", "numbers"]),
     (["evaluate", "--stiffness", ",".join(["11"] * 30)], ["stiffness", "[1, 10]"]),

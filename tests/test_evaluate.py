@@ -128,6 +128,16 @@ def test_genome_validation(genomes, match):
         jaxgran.evaluate(genomes)
 
 
+@pytest.mark.parametrize("seed", [-1, 1.5, True])
+def test_a_bad_seed_is_refused_before_the_relaxation(monkeypatch, seed):
+    """A negative seed was refused by numpy's SeedSequence only after FIRE had relaxed every material."""
+    monkeypatch.setattr(evaluation, "relax", lambda *a, **k: pytest.fail("relaxed before refusing the seed"))
+    with pytest.raises(ValueError, match=r"^seed must be an integer >= 0, got "):
+        jaxgran.evaluate("0" * 30, seed=seed)
+    with pytest.raises(ValueError, match=r"^seed must be an integer >= 0"):
+        evaluation.replica_settings(jaxgran.physical(), seed=seed)
+
+
 def run_cli(*args, devices=None):
     env = dict(os.environ)
     if devices is not None:
