@@ -108,10 +108,20 @@ def fronts(objectives: np.ndarray, labels, path, chosen=None) -> None:
     save(fig, path)
 
 
+def searched(front: list, names) -> list:
+    """The members of a `front.json` valid in the search: none of the objectives `names` null (`front.json`
+    writes null for a member invalid in the search; it has no point to draw)."""
+    return [p for p in front if all(p[n] is not None for n in names[:2])]
+
+
 def confirmed_front(front: list, names, labels, path) -> None:
     """Each run's final front in its first two objectives: the search's own value of each material
     (open marker) joined to its confirmed value (`confirm`: fresh replicas), a mean with its standard
-    error, or for contrasts the worst replica's."""
+    error, or for contrasts the worst replica's. A member invalid in the search (null) is left out, and
+    counted in the title."""
+    unsearched = len(front)
+    front = searched(front, names)
+    unsearched -= len(front)
     fig, ax = plt.subplots(figsize=(5.4, 4.4), constrained_layout=True)
     runs = sorted({p["run"] for p in front})
     invalid = 0
@@ -135,7 +145,8 @@ def confirmed_front(front: list, names, labels, path) -> None:
     spread = any(p["confirmed"][f"{names[0]}_sem"] is not None for p in front)  # none for a worst-replica contrast
     ax.set_title(f"final fronts: search value (open) and confirmed {'mean ± sem' if spread else 'worst replica'} "
                  f"({replicas} fresh replicas)"
-                 + (f"; {invalid} invalid when confirmed" if invalid else ""), fontsize=8)
+                 + (f"; {invalid} invalid when confirmed" if invalid else "")
+                 + (f"; {unsearched} invalid in the search, not drawn" if unsearched else ""), fontsize=8)
     if runs:
         ax.legend(fontsize=7)
     save(fig, path)
@@ -164,9 +175,10 @@ def pareto_configs(front: list, names, scene: Scene, path, limit: int = 12, mark
     """Fig. 4: the final front's materials (records with `run`, `genome` and the objectives `names`,
     and their `confirmed` record where there is one, whose values are shown), at most `limit` of them,
     evenly spread along the first objective; `marks` `{genome: colour}` (always drawn) get a star of that
-    colour, as the paper marks its chosen solution and the two extremes."""
+    colour, as the paper marks its chosen solution and the two extremes. A member invalid in the search
+    (a null value, `searched`) is left out."""
     marks = marks or {}
-    front = sorted(front, key=lambda d: d[names[0]])
+    front = sorted(searched(front, names), key=lambda d: d[names[0]])
     keep = set(np.linspace(0, len(front) - 1, min(limit, len(front))).round().astype(int).tolist())
     keep |= {i for i, d in enumerate(front) if d["genome"] in marks}
     front = [front[i] for i in sorted(keep)]
@@ -188,20 +200,25 @@ def pareto_configs(front: list, names, scene: Scene, path, limit: int = 12, mark
 
 
 def histograms(result: dict, path) -> None:
-    """Fig. 3c: histograms of random materials' AND-ness and XOR-ness, best and worst marked."""
+    """Fig. 3c: histograms of random materials' AND-ness and XOR-ness (`result`: `random_search.sample`'s
+    arrays `[S]`), best and worst marked, of the valid ones; without a valid one each panel is empty
+    and says so."""
     keys = [("andness", "AND-ness (w1)"), ("xorness", "XOR-ness (w2)"), ("xorness_w1", "XOR-ness (w1, authors')")]
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.5), constrained_layout=True)
     valid = result["valid"]
     for ax, (key, label) in zip(axes, keys):
         v = result[key][valid]
+        ax.set_xlabel(label)
+        ax.set_ylabel("materials")
+        if not len(v):
+            ax.text(0.5, 0.5, "no valid sample", transform=ax.transAxes, ha="center", va="center")
+            continue
         ax.hist(v, bins=np.geomspace(v.min(), v.max(), 40), color="0.6")
         log_axes(ax, y=False)
         for value, name, color in ((v.min(), "worst", "C3"), (v.max(), "best", "C2")):
             ax.axvline(value, color=color, label=f"{name} {value:.3g}")
-        ax.set_xlabel(label)
-        ax.set_ylabel("materials")
         ax.legend(fontsize=8)
-    fig.suptitle(f"{valid.sum()} random materials", fontsize=10)
+    fig.suptitle(f"{valid.sum()} valid of {len(valid)} random materials", fontsize=10)
     save(fig, path)
 
 
@@ -248,7 +265,8 @@ def _response_axes(ax_time, ax_freq, trace: np.ndarray, scene: Scene, tones, col
 
 
 def design(genome: str, scene: Scene, signals: dict, confirmed: dict, path=None):
-    """Fig. 5: a material as an AND gate at w1 and an XOR gate at w2, each tone driven alone, drawn from
+    """Fig. 5: a material as an AND gate at w1 and an XOR gate at w2 (of n inputs `measurement.paper_gates`:
+    AND3 and XOR3 of three), each tone driven alone, drawn from
     what the run recorded: `signals` (`signals`) and `confirmed`, its confirmed record (`andness`,
     `xorness`, their `_sem`, `replicas`), whose values the title gives with their errors.
 
@@ -259,11 +277,13 @@ def design(genome: str, scene: Scene, signals: dict, confirmed: dict, path=None)
     w1, w2 = scene.frequencies[0], scene.frequencies[-1]
     tones = (w1, w2)
     tr = np.asarray(signals["sequential"])  # [2, 2^n, window]
-    fig = plt.figure(figsize=(13, 12), constrained_layout=True)
-    grid = fig.add_gridspec(5, 4)
+    gates, every = measurement.paper_gates(len(scene.input_disks)), measurement.cases(len(scene.input_disks))
+    fig = plt.figure(figsize=(13, 2.4 * (1 + len(every))), constrained_layout=True)
+    grid = fig.add_gridspec(1 + len(every), 4)
     draw_material(fig.add_subplot(grid[0, :2]), genome, scene,
-                  f"{genome}\nconfirmed AND-ness (w={w1:g}) {plus_minus(confirmed['andness'], confirmed['andness_sem'], 4)}, "
-                  f"XOR-ness (w={w2:g}) {plus_minus(confirmed['xorness'], confirmed['xorness_sem'], 4)} "
+                  f"{genome}\nconfirmed {gates[0]}-ness (w={w1:g}) "
+                  f"{plus_minus(confirmed['andness'], confirmed['andness_sem'], 4)}, "
+                  f"{gates[1]}-ness (w={w2:g}) {plus_minus(confirmed['xorness'], confirmed['xorness_sem'], 4)} "
                   f"({confirmed['replicas']} replicas)\nsignals: one run, no jitter")
     ax = fig.add_subplot(grid[0, 2:])
     ax.plot(signals["eigenfrequencies"], ".", ms=3, color="k")
@@ -273,8 +293,8 @@ def design(genome: str, scene: Scene, signals: dict, confirmed: dict, path=None)
     ax.set_ylabel("eigenfrequency ω")
     ax.legend(fontsize=8)
     ax.set_title("vibrational spectrum at the relaxed state", fontsize=9)
-    for c, case in enumerate(measurement.CASES):
-        for f, (gate, color) in enumerate((("AND", "C0"), ("XOR", "C1"))):
+    for c, case in enumerate(every):
+        for f, (gate, color) in enumerate(zip(gates, ("C0", "C1"))):
             _response_axes(fig.add_subplot(grid[c + 1, 2 * f]), fig.add_subplot(grid[c + 1, 2 * f + 1]),
                            tr[f, c], scene, (tones[f],), color, f"{gate} at w={tones[f]:g}, case {case}",
                            at_rest=_undriven(case, scene))

@@ -91,3 +91,61 @@ def test_an_undriven_case_is_drawn_at_rest(tmp_path):
     fig = plot.design(record["genome"], scene, signals, record["confirmed"], tmp_path / "d.png")
     panels = [a for a in fig.axes if "case 00" in a.get_ylabel()]
     assert len(panels) == 2 and all("undriven: at rest" in [t.get_text() for t in a.texts] for a in panels)
+
+
+def _front_with_a_null_search_value():
+    """A front.json of two members, the second invalid in the search (null values) though valid when
+    confirmed: a figure leaves it out."""
+    member = lambda genome, searched, confirmed: {
+        "run": 0, "genome": genome, "andness": searched[0], "xorness": searched[1], "andness_sem": None,
+        "xorness_sem": None, "replicas": 1,
+        "confirmed": {"andness": confirmed[0], "xorness": confirmed[1], "andness_sem": 0.1, "xorness_sem": 0.1,
+                      "valid": True, "replicas": 4}}
+    return [member("1" * 30, (2.0, 3.0), (2.5, 3.5)), member("0" * 30, (None, None), (9.0, 9.0))]
+
+
+def test_a_front_point_invalid_in_the_search_is_left_out(tmp_path):
+    front = _front_with_a_null_search_value()
+    names = ("andness", "xorness")
+    plot.confirmed_front(front, names, ["AND-ness", "XOR-ness"], tmp_path / "f.png")
+    plot.confirmed_front(front, names, ["AND-ness", "XOR-ness"], None)  # left open, to read it
+    ax = plt.gcf().axes[0]
+    from matplotlib.collections import PathCollection
+    opened = [x for c in ax.collections if isinstance(c, PathCollection) for x in np.asarray(c.get_offsets())[:, 0]]
+    drawn = [x for line in ax.lines for x in line.get_xdata()]  # the joining line, the confirmed mean, its error
+    assert opened == [2.0] and sorted(drawn) == [2.0, 2.4, 2.5, 2.5, 2.5, 2.5, 2.6]  # nothing of 9.0
+    assert "1 invalid in the search, not drawn" in ax.get_title()
+    plt.close("all")
+    plot.pareto_configs(front, names, jaxgran.physical(), None)  # sorted by the search's values: crashed on null
+    titles = [a.get_title() for a in plt.gcf().axes if a.get_title()]
+    assert titles == ["run 0: AND 2.50, XOR 3.50"]
+    plt.close("all")
+
+
+def test_histograms_of_no_valid_sample_say_so(tmp_path):
+    """Zero valid samples: each panel empty and saying so (v.min() of an empty array crashed)."""
+    result = {k: np.full(3, -np.inf) for k in ("andness", "xorness", "xorness_w1")} | {"valid": np.zeros(3, bool)}
+    plot.histograms(result, tmp_path / "h.png")
+    assert (tmp_path / "h.png").stat().st_size > 0
+    plot.histograms(result, None)
+    fig = plt.gcf()
+    assert [t.get_text() for a in fig.axes for t in a.texts] == ["no valid sample"] * 3
+    assert "0 valid of 3 random materials" in _texts(fig)
+    plt.close("all")
+
+
+def test_fig5_names_the_gates_of_a_three_input_scene():
+    """Of three inputs Fig. 5 measures AND3 and XOR3 (measurement.paper_gates) over 8 cases."""
+    scene = jaxgran.physical().replace(input_disks=(0, 1, 2))
+    window = scene.window
+    signals = {"sequential": np.ones((2, 8, window)) * 1e-3, "superposed": np.ones((1, 8, window)) * 1e-3,
+               "eigenfrequencies": np.linspace(1, 30, 50)}
+    confirmed = {"andness": 2.0, "andness_sem": 0.1, "xorness": 3.0, "xorness_sem": 0.2, "replicas": 4}
+    fig = plot.design("1" * 30, scene, signals, confirmed, None)
+    text = _texts(fig) + "\n".join(a.get_ylabel() for a in fig.axes)
+    assert "confirmed AND3-ness (w=7) 2 ± 0.1, XOR3-ness (w=10) 3 ± 0.2 (4 replicas)" in text
+    assert "AND" + "-ness" not in text.replace("AND3-ness", "")
+    labels = [a.get_ylabel().split("\n")[0] for a in fig.axes if "case" in a.get_ylabel()]
+    assert labels == [f"{g} at w={w}, case {c}" for c in ("000", "001", "010", "011", "100", "101", "110", "111")
+                      for g, w in (("AND3", 7), ("XOR3", 10))]
+    plt.close("all")
