@@ -93,6 +93,34 @@ def test_a_random_search_with_no_valid_sample_writes_a_strict_summary(tmp_path, 
     assert summary["front_hypervolume"] == summary["confirmed_front_hypervolume"] == 0.0
 
 
+def test_a_resumed_random_search_counts_the_wall_time_of_every_session(tmp_path, monkeypatch):
+    """A fake clock: each chunk takes 10 s; the first session is killed in its second chunk, the second
+    does it again: 10 + 10 s of chunks done, not the last session's 10 (a killed chunk's time is lost with
+    it, as a killed generation's in `experiment`). The summary names
+    the front's objectives, and Fig. 3c is drawn though no sample is valid (it says so)."""
+    from jaxgran.search.objectives import Objective
+    from jaxgran.search.runs import random_search
+
+    clock, calls = {"now": 0.0}, {"n": 0}
+
+    def sample(self, genomes, scene, replicas=None, *a, **k):
+        clock["now"] += 10.0
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt  # killed in the middle of chunk 1
+        return np.ones((len(genomes), replicas, 2, 3)), np.zeros(len(genomes), bool)
+
+    monkeypatch.setattr(random_search.time, "perf_counter", lambda: clock["now"])
+    monkeypatch.setattr(Objective, "sample", sample)
+    config = random_search.default_config(samples=3, chunk=2, replicas=2, confirm=2)
+    with pytest.raises(KeyboardInterrupt):
+        random_search.run(tmp_path, config)
+    summary = random_search.run(tmp_path, config)
+    assert summary["wall_seconds"] == 20.0  # chunk 0 (10 s, first session), chunk 1 (10 s, second)
+    assert summary["objectives"] == ["andness", "xorness"]
+    assert (tmp_path / "histograms.png").stat().st_size > 0
+
+
 @pytest.mark.parametrize("preset", ["evoapps2022_mass", "evoapps2022_stiffness"])
 def test_a_random_search_on_one_frequency_is_refused_before_any_work(tmp_path, preset):
     from jaxgran.search.runs import random_search

@@ -2,13 +2,15 @@
 bounded, in a run folder like every search's (`run_folder`), each chunk logged as it ends
 (`generations/`), so that a killed run resumes after its last chunk.
 
-Folder: `config.json` (settings and provenance), `samples.npz` (genomes, objectives and their standard
+Folder: `config.json` (settings and provenance), `generations/` (each chunk's scores and the wall time
+of the chunks done so far, over every session), `samples.npz` (genomes, objectives and their standard
 errors, chaos flags), `front.json` (the samples' non-dominated materials in AND-ness and XOR-ness, and the
 best and worst of each histogram, each with its `confirmed` record: fresh replicas, `confirm`),
-`histograms.png` (Fig. 3c; none without a valid sample) and last `summary.json` (statistics beside the
-paper's, each null where no sample is valid; the chaotic share of each case, null for one replica,
-which cannot tell, or without a valid sample; the front's hypervolume as sampled and as confirmed),
-whose presence marks the run finished.
+`histograms.png` (Fig. 3c; empty panels saying so without a valid sample) and last `summary.json`
+(statistics beside the paper's, each null where no sample is valid; the chaotic share of each case,
+null for one replica, which cannot tell, or without a valid sample; the front's hypervolume as sampled
+and as confirmed; `objectives`, the front's objective names; `wall_seconds`, every session's chunks and
+the last one's confirmation), whose presence marks the run finished.
 A scene must drive two frequencies (AND-ness at the first, XOR-ness at the second); one that does not,
 as the evoapps2022 presets, is refused by `default_config`.
 """
@@ -50,7 +52,7 @@ def default_config(**changes) -> dict:
         raise ValueError(f"preset {config['preset']!r} drives {len(scene.frequencies)} frequency "
                          f"{scene.frequencies}; the random search needs two drive frequencies (AND-ness at the "
                          "first, XOR-ness at the second): use physical, gecco2022, fast or gecco2023")
-    Objective().check(scene)
+    objective(scene).check(scene)
     config["dtype"] = scene.dtype
     config["replicas"] = replica_settings(scene, config["replicas"])[0]
     for name in ("samples", "chunk"):
@@ -61,33 +63,44 @@ def default_config(**changes) -> dict:
     return config
 
 
+def objective(scene) -> Objective:
+    """The paper's gain `Objective` of `scene`'s inputs: AND-ness at `frequencies[0]`, XOR-ness at
+    `frequencies[-1]` (`measurement.paper_gates`)."""
+    return Objective(measurement.paper_gates(len(scene.input_disks)))
+
+
 def sample(samples: int, seed: int, scene, chunk: int = 250, replicas: int | None = None,
            folder: run_folder.RunFolder | None = None) -> dict:
     """Score `samples` uniform random genomes from replica means: AND-ness at `frequencies[0]`, XOR-ness
     at `frequencies[-1]`, and the authors' variant, XOR-ness at `frequencies[0]`. With a `folder`, each
-    chunk is logged as it ends (`RunFolder.append`) and a rerun resumes after the last logged chunk.
+    chunk is logged as it ends (`RunFolder.append`, with `wall_seconds`: the time of the chunks done so
+    far, in every session) and a rerun resumes after the last logged chunk.
 
-    Sampled and scored by the paper's `Objective` (AND-ness and XOR-ness `-inf` where a material is not
+    Sampled and scored by the paper's `objective` (AND-ness and XOR-ness `-inf` where a material is not
     valid, `measurement.valid`). Returns numpy arrays: `genomes [S, N]`; `andness`, `xorness`,
     `xorness_w1`, `andness_sem`, `xorness_sem`, `valid` `[S]`; `chaotic [S, F, K]` (per measured case,
     `measurement.case_names(K)`; all False for one replica, which cannot tell).
     """
     genomes = np.random.default_rng(seed).integers(0, 2, (samples, scene.n_disks)).astype(np.int8)
     names = ("andness", "xorness", "xorness_w1", "andness_sem", "xorness_sem", "valid", "chaotic")
-    parts = [] if folder is None else [tuple(entry[n] for n in names) for entry in folder.log()]
+    log = [] if folder is None else folder.log()
+    parts = [tuple(entry[n] for n in names) for entry in log]
+    wall = float(log[-1]["wall_seconds"]) if log else 0.0
     starts = range(0, samples, chunk)
-    objective = Objective()  # AND-ness at frequencies[0], XOR-ness at frequencies[-1]: the paper's
+    goal = objective(scene)
     for i in tqdm(range(len(parts), len(starts)), desc="random materials", unit="chunk", initial=len(parts),
                   total=len(starts)):
-        values, sound = objective.sample(genomes[starts[i]:starts[i] + chunk], scene, replicas)
-        f, sem = objective.score(values, sound)
+        start = time.perf_counter()
+        values, sound = goal.sample(genomes[starts[i]:starts[i] + chunk], scene, replicas)
+        f, sem = goal.score(values, sound)
         summary = measurement.replica_summary(values, 1, measurement.chaos_floor(scene))
         chaotic = np.zeros(summary.mean.shape, bool) if summary.chaotic is None else summary.chaotic
         xor_w1 = measurement.xorness(measurement.driven(summary.mean[:, 0]))
         parts.append((f[:, 0], f[:, 1], np.asarray(xor_w1), sem[:, 0], sem[:, 1],
                       np.isfinite(f).all(-1), chaotic))
+        wall += time.perf_counter() - start
         if folder is not None:
-            folder.append(i, **dict(zip(names, parts[-1])))
+            folder.append(i, wall_seconds=wall, **dict(zip(names, parts[-1])))
     return dict(genomes=genomes, **{n: np.concatenate(p) for n, p in zip(names, zip(*parts))})
 
 
@@ -122,8 +135,10 @@ def run(out: pathlib.Path, config: dict) -> dict:
         if (out / "summary.json").exists():
             return run_folder.read_json(out / "summary.json")
         scene = jaxgran.preset(config["preset"], dtype=config["dtype"])
-        start = time.perf_counter()
+        goal = objective(scene)
+        names = goal.names(scene)  # andness, xorness
         result = sample(config["samples"], config["seed"], scene, config["chunk"], config["replicas"], folder)
+        start, sampled = time.perf_counter(), float(folder.log()[-1]["wall_seconds"])  # every session's chunks
         folder.write("samples.npz", lambda file: np.savez(file, **result))
         valid = result["valid"]
         summary = {key: statistics(result[key], valid) for key in KEYS}
@@ -133,27 +148,25 @@ def run(out: pathlib.Path, config: dict) -> dict:
                   if valid.any()}
         chosen = sorted(set(on_front.tolist()) | set(marked.values()))
         seed = config["seed"] + confirm.SEED_OFFSET
-        records = dict(zip(chosen, confirm.confirm(result["genomes"][chosen], scene, Objective(), config["confirm"],
-                                                   seed)))
+        records = dict(zip(chosen, confirm.confirm(result["genomes"][chosen], scene, goal, config["confirm"], seed)))
         xor_w1 = confirm.confirm(result["genomes"][chosen], scene.replace(frequencies=scene.frequencies[:1] * 2),
-                                 Objective(), config["confirm"], seed)  # the authors' XOR-ness, at w1
+                                 goal, config["confirm"], seed)  # the authors' XOR-ness, at w1
         for i, c in zip(chosen, xor_w1):
-            records[i]["xorness_w1"], records[i]["xorness_w1_sem"] = c["xorness"], c["xorness_sem"]
+            records[i]["xorness_w1"], records[i]["xorness_w1_sem"] = c[names[1]], c[f"{names[1]}_sem"]
         point = lambda i: {"sample": int(i), "genome": "".join(map(str, result["genomes"][i])),
                            **{k: float(result[k][i]) for k in KEYS}, "confirmed": records[i]}
         front = [point(i) for i in on_front]
         run_folder.write_json(out / "front.json", front)
-        confirmed = confirm.hypervolumes([p["confirmed"] for p in front], np.zeros(len(front)), 1,
-                                         ["andness", "xorness"])[0]
+        confirmed = confirm.hypervolumes([p["confirmed"] for p in front], np.zeros(len(front)), 1, names)[0]
         summary.update(
             samples=config["samples"], invalid=int((~valid).sum()), preset=config["preset"], dtype=scene.dtype,
-            seed=config["seed"], replicas=config["replicas"], wall_seconds=time.perf_counter() - start,
+            seed=config["seed"], replicas=config["replicas"], objectives=names,
+            wall_seconds=sampled + time.perf_counter() - start,
             chaotic_share=chaotic_share(result, scene) if config["replicas"] > 1 else None,
             marked={name: point(i) for name, i in marked.items()},
             front_hypervolume=hypervolume(f[on_front]), confirmed_front_hypervolume=confirmed,
             confirmation={"replicas": config["confirm"], "seed": seed, "materials": len(chosen)},
             paper=PAPER)
-        if valid.any():  # no histogram without a valid sample
-            folder.write("histograms.png", lambda file: plot.histograms(result, file))
+        folder.write("histograms.png", lambda file: plot.histograms(result, file))
         run_folder.write_json(out / "summary.json", summary)  # last: a folder with its summary is finished
         return summary
