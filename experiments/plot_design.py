@@ -32,28 +32,43 @@ from jaxgran.search import confirm  # noqa: E402
 from jaxgran.search.runs import paper, run_folder  # noqa: E402
 
 
-RANDOM_FRONT = ("andness", "xorness")  # a random search's front is in these (its xorness_w1 is no objective)
+RANDOM_FRONT = ("andness", "xorness")  # a random search's objectives where its summary does not name them
 
 
-def objectives(member: dict) -> list[str]:
+def front_objectives(front: pathlib.Path) -> list[str] | None:
+    """The objectives a random search's `summary.json` beside `front` names (`objectives`; None where
+    there is no summary or it names none: one written before summaries named them, in `RANDOM_FRONT`)."""
+    summary = front.parent / "summary.json"
+    return json.loads(summary.read_text()).get("objectives") if summary.exists() else None
+
+
+def objectives(member: dict, random=None) -> list[str]:
     """The objectives of a `front.json` member: a search's, the keys with a `_sem` beside them; a random
-    search's (single draws, a `sample` index, no `_sem`), `RANDOM_FRONT`."""
-    return [k for k in member if f"{k}_sem" in member] or (list(RANDOM_FRONT) if "sample" in member else [])
+    search's (single draws, a `sample` index, no `_sem`), `random` (`front_objectives`) or `RANDOM_FRONT`."""
+    return [k for k in member if f"{k}_sem" in member] or (list(random or RANDOM_FRONT) if "sample" in member else [])
 
 
-def chosen(front: list, rule: str) -> dict:
-    """The member of a search's `front.json` with the largest product of its objectives (`objectives`),
-    or the largest smallest one: the confirmed values where the front was confirmed; a member with an
-    invalid (null) value comes last."""
+def chosen(front: list, rule: str, random=None) -> dict:
+    """The member of a search's `front.json` with the largest product of its objectives (`objectives`;
+    `random`: a random search's, `front_objectives`), or the largest smallest one: the confirmed values
+    where the front was confirmed. A member invalid in the search (a null search value) is left out; a
+    member with an invalid (null) confirmed value comes last."""
+    def names(d):
+        found = objectives(d, random)
+        if not found:
+            raise ValueError(f"a front.json member names no objective (keys {sorted(d)})")
+        return found
+
     def score(d):
         shown = d.get("confirmed", d)
-        values = [shown[k] for k in objectives(d)]
-        if not values:
-            raise ValueError(f"a front.json member names no objective (keys {sorted(d)})")
+        values = [shown[k] for k in names(d)]
         if any(v is None for v in values):
             return -np.inf
         return float(np.prod(values) if rule == "product" else min(values))
-    return max(front, key=score)
+    searched = [d for d in front if all(d[k] is not None for k in names(d))]
+    if not searched:
+        raise ValueError(f"no member of the front is valid in the search (all {len(front)} hold a null value)")
+    return max(searched, key=score)
 
 
 def main() -> int:
@@ -76,7 +91,8 @@ def main() -> int:
     try:
         scene = jaxgran.preset(args.preset, dtype=args.dtype)
         scene = scene.replace(**parse_assignments(scene, args.set))
-        genome = args.genome or chosen(json.loads(args.front.read_text()), args.choose)["genome"]
+        genome = args.genome or chosen(json.loads(args.front.read_text()), args.choose,
+                                       front_objectives(args.front))["genome"]
         materials.validate(genome, scene)
         if len(scene.input_disks) not in multifunction.ADDERS:
             raise ValueError(f"Scene.input_disks must be 2 (half adder) or 3 (full adder) disks, got {scene.input_disks}")

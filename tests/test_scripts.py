@@ -1,11 +1,12 @@
 """Every script in benchmarks/ and experiments/ runs, so that none rots unseen (the slow tier).
 
-Each one runs at a tiny size in a subprocess, in a temporary folder, and must exit 0. A script that
+Each one (in its folder's subfolders too) runs at a tiny size in a subprocess, in a temporary folder, and must exit 0. A script that
 needs what a test machine lacks (numba, several processes, the authors' code) runs `--help` instead,
 which still imports it and builds its command line; `NOT_SCRIPTS` names the files that are modules.
 """
 
 import importlib.util
+import json
 import pathlib
 import subprocess
 import sys
@@ -43,7 +44,8 @@ TINY = {
     "experiments/judge_with_authors.py": ["--help"],  # the authors' code
     "experiments/half_adder_arms.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",
                                        "--out", "{tmp}/arms", *SHORT],
-    "experiments/plot_design.py": ["--genome", GENOME, "--out", "{tmp}/figures", *SHORT],
+    "experiments/plot_design.py": ["--genome", GENOME, "--replicas", "2", "--adder-replicas", "2", "--out",
+                                   "{tmp}/figures", *SHORT],
     "experiments/reproduce_paper.py": ["--help"],  # tests/test_paper.py runs it, at its tiny size, in process
     "experiments/run_evoapps2022.py": ["--runs", "2", "--population", "4", "--generations", "2", "--confirm", "2",
                                       "--out", "{tmp}/evoapps"],
@@ -53,6 +55,8 @@ TINY = {
                                          "--out", "{tmp}/poly", *SHORT],
     "experiments/run_random_search.py": ["--samples", "4", "--confirm", "2", "--out", "{tmp}/random"],
     "experiments/run_relax.py": ["--designs", "1", "--steps", "2", "--no-log", "--out", "{tmp}/relax", *SHORT],
+    "experiments/studies/tangent_vs_replicas.py": ["--materials", "1", "--replicas", "2", "--chunk", "1", "--out",
+                                                   "{tmp}/tangent", "--results", "{tmp}/tangent.json"],
     "experiments/screen_full_adder.py": ["--samples", "2", "--out", "{tmp}/screen.json", *SHORT],
     "experiments/winners_curse.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",
                                      "--out", "{tmp}/curse", *SHORT],
@@ -62,7 +66,7 @@ NOT_SCRIPTS = {"benchmarks/numba_reference.py": "the numba port, a module (tests
 
 
 def test_every_script_has_a_tiny_command():
-    scripts = {str(p.relative_to(ROOT)) for d in ("benchmarks", "experiments") for p in (ROOT / d).glob("*.py")}
+    scripts = {str(p.relative_to(ROOT)) for d in ("benchmarks", "experiments") for p in (ROOT / d).rglob("*.py")}
     assert scripts == set(TINY) | set(NOT_SCRIPTS), scripts ^ (set(TINY) | set(NOT_SCRIPTS))
 
 
@@ -88,3 +92,32 @@ def test_plot_design_chooses_from_a_confirmed_front():
              member("c", (5.0, 5.0), (None, 9.0))]
     assert module.chosen(front, "min")["genome"] == "b"  # the search's values would pick a
     assert module.chosen(front, "product")["genome"] == "a"
+
+
+def test_plot_design_leaves_out_a_member_invalid_in_the_search(tmp_path):
+    """A member whose search value is null (invalid in the search) is not chosen, whatever its confirmed
+    values; a front of nothing else is refused in one line. A random search's front is read in the
+    objectives its summary names."""
+    spec = importlib.util.spec_from_file_location("plot_design", ROOT / "experiments/plot_design.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    member = lambda genome, searched, confirmed: {
+        "run": 0, "genome": genome, "andness": searched, "xorness": searched, "andness_sem": None,
+        "xorness_sem": None, "replicas": 1,
+        "confirmed": {"andness": confirmed, "xorness": confirmed, "valid": True, "replicas": 4}}
+    front = [member("a", None, 9.0), member("b", 1.0, 2.0)]
+    assert module.chosen(front, "product")["genome"] == "b"  # a's confirmed 81 took it
+    with pytest.raises(ValueError, match="no member of the front is valid in the search"):
+        module.chosen(front[:1], "min")
+    random = [{"sample": 3, "genome": "c", "andness": 1.0, "xorness": 1.0, "xorness_w1": 9.0,
+               "confirmed": {"andness": 2.0, "xorness": 3.0, "xorness_w1": 50.0, "valid": True}},
+              {"sample": 4, "genome": "d", "andness": 1.0, "xorness": 1.0, "xorness_w1": 1.0,
+               "confirmed": {"andness": 2.0, "xorness": 2.0, "xorness_w1": 1.0, "valid": True}}]
+    (tmp_path / "front.json").write_text(json.dumps(random))
+    (tmp_path / "summary.json").write_text(json.dumps({"objectives": ["andness", "xorness_w1"]}))
+    assert module.chosen(random, "product", module.front_objectives(tmp_path / "front.json"))["genome"] == "c"
+    (tmp_path / "summary.json").write_text(json.dumps({}))  # a summary of before it named them: the paper's two
+    assert module.front_objectives(tmp_path / "front.json") is None
+    assert module.chosen(random, "product")["genome"] == "c"  # 6 against 4
+    random[1]["confirmed"]["xorness"] = 4.0
+    assert module.chosen(random, "product")["genome"] == "d"  # 8 against 6
