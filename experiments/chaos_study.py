@@ -73,7 +73,8 @@ def share(out: pathlib.Path, samples: int, replicas: int) -> dict:
         result[name] = {
             "samples": int(len(valid)), "valid": int(valid.sum()), "replicas": replicas,
             "threshold": threshold,
-            "chaotic_share": {f"{w:g}": {c: float(chaotic[:, f, i].mean()) for i, c in enumerate(measurement.DRIVEN)}
+            "chaotic_share": {f"{w:g}": {c: float(chaotic[:, f, i].mean())
+                                          for i, c in enumerate(measurement.case_names(chaotic.shape[-1]))}
                               for f, w in enumerate(jaxgran.preset(name).frequencies)},
             "any_case_chaotic": float(chaotic.any((1, 2)).mean()),
             "median_spread_of_chaotic": float(np.median(spread[chaotic])) if chaotic.any() else None,  # null: none
@@ -119,7 +120,7 @@ def figures(out: pathlib.Path, results: dict):
     for ax, (name, r) in zip(axes, results["share"].items()):
         spread = np.log10(np.maximum(np.array(r["spread"]), 1e-16))
         for f, w in enumerate((7, 10)):
-            for i, c in enumerate(measurement.DRIVEN):
+            for i, c in enumerate(measurement.case_names(spread.shape[-1])):
                 ax.hist(spread[:, f, i], bins=np.arange(-16, 0.25, 0.5), histtype="step", label=f"case {c}, w={w}")
         ax.axvline(np.log10(r["threshold"]), color="k", ls="--", label="chaos threshold")
         ax.set(title=f"{name}: {r['samples']} random materials, {r['replicas']} replicas",
@@ -139,7 +140,7 @@ def figures(out: pathlib.Path, results: dict):
 def tables(results: dict) -> str:
     lines = ["| preset | case | w = 7 | w = 10 |", "|---|---|---|---|"]
     for name, r in results["share"].items():
-        for c in measurement.DRIVEN:
+        for c in r["chaotic_share"]["7"]:  # the cases it measured
             lines.append(f"| {name} | {c} | {r['chaotic_share']['7'][c]:.1%} | {r['chaotic_share']['10'][c]:.1%} |")
         median = "-" if r["median_spread_of_chaotic"] is None else f"{r['median_spread_of_chaotic']:.2%}"
         lines.append(f"| {name} | any case | {r['any_case_chaotic']:.1%} (median spread of a chaotic gain "

@@ -35,7 +35,6 @@ from jaxgran.search import confirm  # noqa: E402
 from jaxgran.search.algorithms import cmaes, gradient, nsga2  # noqa: E402
 from jaxgran.search.runs import experiment, gradient_run, run_folder  # noqa: E402
 from jaxgran.search.algorithms.hypervolume import hypervolume  # noqa: E402
-from jaxgran.search.objectives import Objective  # noqa: E402
 
 
 def front_of(genomes: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -57,7 +56,7 @@ def run_nsga2(seed, budget, scene):
 
 def run_random(seed, budget, scene):
     genomes = np.random.default_rng(seed).integers(0, 2, (budget, scene.n_disks)).astype(np.int8)
-    return genomes, Objective()(genomes, scene, 1), budget
+    return genomes, gradient_run.objective(scene)(genomes, scene, 1), budget
 
 
 def run_relaxed(seed, budget, scene, designs, gradient_cost):
@@ -115,7 +114,8 @@ def main():
                 genomes, f, used = method(seed)
                 wall = time.perf_counter() - start
                 genomes, front = front_of(np.asarray(genomes, np.int8), np.asarray(f, float))
-                confirmed = confirm.confirm(genomes, scene, Objective(), args.confirm, seed + confirm.SEED_OFFSET)
+                confirmed = confirm.confirm(genomes, scene, gradient_run.objective(scene), args.confirm,
+                                            seed + confirm.SEED_OFFSET)
                 fresh = confirm.values(confirmed, ["andness", "xorness"])
                 ok = np.isfinite(fresh).all(-1)
                 best = fresh[ok].max(0).tolist() if ok.any() else [None, None]  # None: no valid design

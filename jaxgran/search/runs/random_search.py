@@ -29,8 +29,8 @@ from jaxgran.evaluation import replica_settings
 from jaxgran.search import confirm
 from jaxgran.search.algorithms import nsga2
 from jaxgran.search.runs import run_folder
+from jaxgran.search.runs.gradient_run import objective
 from jaxgran.search.algorithms.hypervolume import hypervolume
-from jaxgran.search.objectives import Objective
 
 KEYS = ("andness", "xorness", "xorness_w1")  # the histograms: AND-ness at w1, XOR-ness at w2, XOR-ness at w1
 PAPER = {"andness": {"min": 0.026, "max": 7.88, "mean": 0.760},  # the paper's text, its Fig. 3c
@@ -63,12 +63,6 @@ def default_config(**changes) -> dict:
     return config
 
 
-def objective(scene) -> Objective:
-    """The paper's gain `Objective` of `scene`'s inputs: AND-ness at `frequencies[0]`, XOR-ness at
-    `frequencies[-1]` (`measurement.paper_gates`)."""
-    return Objective(measurement.paper_gates(len(scene.input_disks)))
-
-
 def sample(samples: int, seed: int, scene, chunk: int = 250, replicas: int | None = None,
            folder: run_folder.RunFolder | None = None) -> dict:
     """Score `samples` uniform random genomes from replica means: AND-ness at `frequencies[0]`, XOR-ness
@@ -76,8 +70,9 @@ def sample(samples: int, seed: int, scene, chunk: int = 250, replicas: int | Non
     chunk is logged as it ends (`RunFolder.append`, with `wall_seconds`: the time of the chunks done so
     far, in every session) and a rerun resumes after the last logged chunk.
 
-    Sampled and scored by the paper's `objective` (AND-ness and XOR-ness `-inf` where a material is not
-    valid, `measurement.valid`). Returns numpy arrays: `genomes [S, N]`; `andness`, `xorness`,
+    Sampled and scored by the paper's objective of the scene's inputs (`gradient_run.objective`: AND-ness
+    and XOR-ness `-inf` where a material is not valid, `measurement.valid`). Returns numpy arrays:
+    `genomes [S, N]`; `andness`, `xorness`,
     `xorness_w1`, `andness_sem`, `xorness_sem`, `valid` `[S]`; `chaotic [S, F, K]` (per measured case,
     `measurement.case_names(K)`; all False for one replica, which cannot tell).
     """
