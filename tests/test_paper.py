@@ -156,3 +156,18 @@ def test_plot_design_chooses_from_a_random_search_front():
     committed = run_folder.read_json(DOCS / "gecco2022" / "random" / "front.json")
     best = max(committed, key=lambda p: p["confirmed"]["andness"] * p["confirmed"]["xorness"])
     assert module.chosen(committed, "product")["genome"] == best["genome"] != committed[0]["genome"]
+
+
+def test_the_random_search_table_writes_a_dash_for_a_null_statistic():
+    """No valid sample (every statistic null) and one valid sample (no standard error): the Fig. 3c table
+    writes "-" for each missing number instead of failing to format None."""
+    from jaxgran.search.runs import paper_page
+
+    none = dict.fromkeys(("min", "max", "mean", "mean_sem", "median", "argmin", "argmax"))
+    one = {"min": 2.0, "max": 2.0, "mean": 2.0, "mean_sem": None, "median": 2.0, "argmin": 0, "argmax": 0}
+    summary = {"andness": none, "xorness": none, "xorness_w1": one, "paper": random_search.PAPER, "samples": 3,
+               "invalid": 2, "marked": {}, "confirmation": {"replicas": 2}}
+    rows = {line.split(" | ")[0]: line for line in paper_page._fig3c(summary, (7.0, 10.0)) if line.startswith("| ")}
+    assert rows["| AND-ness, w = 7"].startswith("| AND-ness, w = 7 | - | - | - | 0.026 / 7.88 / 0.76 | - |")
+    assert rows["| XOR-ness, w = 7 (the authors')"].startswith(
+        "| XOR-ness, w = 7 (the authors') | 2 | 2 | 2 | 0.21 / 60.24 / 1.622 | - |")

@@ -85,17 +85,21 @@ def _fig3c(s: dict, w) -> list[str]:
     paper_values = s["paper"]
     lines = ["| histogram | min | max | mean ± sem (over materials) | paper: min / max / mean | verdict on the mean |",
              "|---|---|---|---|---|---|"]
+    cell = lambda value, spec: "-" if value is None else f"{value:{spec}}"  # null: no valid sample to take it over
     for key, label in (("andness", f"AND-ness, w = {w[0]:g}"), ("xorness_w1", f"XOR-ness, w = {w[0]:g} (the authors')"),
                        ("xorness", f"XOR-ness, w = {w[-1]:g} (the paper's text)")):
         st = s[key]
         p = paper_values.get(key) or paper_values["xorness_w1"]
-        # two independent means of as many draws from one distribution differ by sqrt(2) sem in std
-        z = (st["mean"] - p["mean"]) / (np.sqrt(2) * st["mean_sem"])
-        verdict = (f"reproduced ({z:+.1f} sd)" if abs(z) <= 2 else f"differs ({z:+.1f} sd)")
+        verdict = "-"  # no mean, or one material's (no standard error): nothing to compare
+        if st["mean_sem"] is not None:
+            # two independent means of as many draws from one distribution differ by sqrt(2) sem in std
+            z = (st["mean"] - p["mean"]) / (np.sqrt(2) * st["mean_sem"])
+            verdict = (f"reproduced ({z:+.1f} sd)" if abs(z) <= 2 else f"differs ({z:+.1f} sd)")
         if key == "xorness":
             verdict = (f"not comparable: the paper's {p['mean']} was driven at w = {w[0]:g} (row above); "
                        + verdict)
-        lines.append(f"| {label} | {st['min']:.3g} | {st['max']:.3g} | {st['mean']:.4g} ± {st['mean_sem']:.2g} | "
+        mean = cell(st["mean"], ".4g") + ("" if st["mean_sem"] is None else f" ± {st['mean_sem']:.2g}")
+        lines.append(f"| {label} | {cell(st['min'], '.3g')} | {cell(st['max'], '.3g')} | {mean} | "
                      f"{p['min']} / {p['max']} / {p['mean']} | {verdict} |")
     lines += ["", f"The extremes are single draws from the tails of {s['samples']} samples. Confirmed with "
               f"{s['confirmation']['replicas']} fresh replicas:", "",
