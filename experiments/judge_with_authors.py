@@ -66,7 +66,7 @@ def pick(front: list, chosen: str) -> list:
 
     roles = {"andness": "largest AND-ness", "xorness": "largest XOR-ness"}
     picked = {genome: roles[n] for n, genome in paper.run0_extremes(front).items()}
-    run0 = sorted((p for p in front if p["run"] == 0), key=lambda p: p["andness"])
+    run0 = sorted((p for p in front if p["run"] == 0 and p["andness"] is not None), key=lambda p: p["andness"])
     picked.setdefault(chosen, "chosen (Figs. 5, 6)")
     rest = [p for p in run0 if p["genome"] not in picked]
     while rest and len(picked) < 4:  # four distinct materials where the front has them

@@ -92,6 +92,10 @@ def test_the_run0_extremes_are_the_searchs_largest_values():
              {"run": 0, "genome": "c", "andness": 2.0, "xorness": 2.0},
              {"run": 0, "genome": "d", "andness": 1.0, "xorness": 5.0}]
     assert paper.run0_extremes(front) == {"andness": "a", "xorness": "d"}
+    # a member invalid in the search (null values in front.json) is no extreme; nor is there one without a valid one
+    assert paper.run0_extremes(front + [{"run": 0, "genome": "e", "andness": None, "xorness": None}]) == \
+        {"andness": "a", "xorness": "d"}
+    assert paper.run0_extremes([{"run": 0, "genome": "e", "andness": None, "xorness": None}]) == {}
     # the committed gecco2022 front: run 0's largest search AND-ness and XOR-ness (Fig. 4's green and red stars)
     committed = run_folder.read_json(DOCS / "gecco2022" / "nsga2" / "front.json")
     extremes = paper.run0_extremes(committed)

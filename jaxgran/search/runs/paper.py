@@ -66,8 +66,8 @@ def configs(preset: str, tiny: bool = False) -> dict:
 def run0_extremes(front: list) -> dict:
     """`{"andness": genome, "xorness": genome}`: the materials of run 0's final front (`front.json`) with the
     largest AND-ness and XOR-ness as the search measured them (the paper's green and red stars; `RULE`
-    leaves them out); empty where run 0 has no member."""
-    run0 = [p for p in front if p["run"] == 0]
+    leaves them out); empty where run 0 has no member valid in the search (null values)."""
+    run0 = [p for p in front if p["run"] == 0 and p["andness"] is not None and p["xorness"] is not None]
     return {n: max(run0, key=lambda p: p[n])["genome"] for n in ("andness", "xorness")} if run0 else {}
 
 
