@@ -144,9 +144,7 @@ def flags(population, scene: Scene | None = None, seed: int = 0, jitter: float |
     n_devices: how many devices to split over (default all).
     """
     scene = Scene() if scene is None else scene
-    _, jitter = evaluation.replica_settings(scene, 1, jitter)
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    _, jitter = evaluation.replica_settings(scene, 1, jitter, seed)  # refused before any work
     m = materials.validate(population, scene)
     evaluation.check_memory(scene, len(m.stiffness), n_devices)
     relaxed, freqs = evaluation.relax(m, scene, n_devices)
