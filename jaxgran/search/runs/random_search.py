@@ -72,9 +72,9 @@ def sample(samples: int, seed: int, scene, chunk: int = 250, replicas: int | Non
 
     Sampled and scored by the paper's objective of the scene's inputs (`gradient_run.objective`: AND-ness
     and XOR-ness `-inf` where a material is not valid, `measurement.valid`). Returns numpy arrays:
-    `genomes [S, N]`; `andness`, `xorness`,
-    `xorness_w1`, `andness_sem`, `xorness_sem`, `valid` `[S]`; `chaotic [S, F, K]` (per measured case,
-    `measurement.case_names(K)`; all False for one replica, which cannot tell).
+    `genomes [S, N]`; `andness`, `xorness`, `xorness_w1`, `andness_sem`, `xorness_sem`, `valid` `[S]`;
+    `chaotic [S, F, K]` (per measured case, `measurement.case_names(K)`; all False for one replica, which
+    cannot tell).
     """
     genomes = np.random.default_rng(seed).integers(0, 2, (samples, scene.n_disks)).astype(np.int8)
     names = ("andness", "xorness", "xorness_w1", "andness_sem", "xorness_sem", "valid", "chaotic")
