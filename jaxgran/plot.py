@@ -111,7 +111,7 @@ def fronts(objectives: np.ndarray, labels, path, chosen=None) -> None:
 def searched(front: list, names) -> list:
     """The members of a `front.json` valid in the search: none of the objectives `names` null (`front.json`
     writes null for a member invalid in the search; it has no point to draw)."""
-    return [p for p in front if all(p[n] is not None for n in names[:2])]
+    return [p for p in front if all(p[n] is not None for n in names)]
 
 
 def confirmed_front(front: list, names, labels, path) -> None:
@@ -120,7 +120,7 @@ def confirmed_front(front: list, names, labels, path) -> None:
     error, or for contrasts the worst replica's. A member invalid in the search (null) is left out, and
     counted in the title."""
     unsearched = len(front)
-    front = searched(front, names)
+    front = searched(front, names[:2])
     unsearched -= len(front)
     fig, ax = plt.subplots(figsize=(5.4, 4.4), constrained_layout=True)
     runs = sorted({p["run"] for p in front})
