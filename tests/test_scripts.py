@@ -1,8 +1,9 @@
 """Every script in benchmarks/ and experiments/ runs, so that none rots unseen (the slow tier).
 
-Each one (in its folder's subfolders too) runs at a tiny size in a subprocess, in a temporary folder, and must exit 0. A script that
-needs what a test machine lacks (numba, several processes, the authors' code) runs `--help` instead,
-which still imports it and builds its command line; `NOT_SCRIPTS` names the files that are modules.
+Each one (in the folders' subfolders too) runs at a tiny size in a subprocess, in a temporary folder,
+and must exit 0. A script that needs what a test machine lacks (numba, several processes, the authors'
+code) runs `--help` instead, which still imports it and builds its command line; `NOT_SCRIPTS` names
+the files that are modules.
 """
 
 import importlib.util
