@@ -15,7 +15,8 @@ alone, tangent against one plain forward run of the same plan, side by side.
 
 The folder is a run folder (`run_folder.hold`): chunks of `--chunk` genomes are checkpointed
 (`<model>_<start>.npz`), a killed run resumes; the results JSON (strict) holds the date, commit,
-machine and command (`run_folder.provenance`).
+machine and command of every session that worked on the folder (`run_folder.provenance`: a resumed run's
+chunks come from the earlier sessions, its costs of the driven runs from the last).
 """
 
 from __future__ import annotations
@@ -126,8 +127,9 @@ def summarise(data: dict, scene) -> dict:
 
 def run(out: pathlib.Path, config: dict) -> dict:
     genomes = np.random.default_rng(2027).integers(0, 2, (config["materials"], 30))
-    results = {"provenance": run_folder.provenance(), "nproc": os.cpu_count(), "settings": config, "models": {}}
     with run_folder.hold(out, config) as folder:
+        sessions = run_folder.read_json(folder.out / run_folder.CONFIG)[run_folder.PROVENANCE]
+        results = {"provenance": sessions, "nproc": os.cpu_count(), "settings": config, "models": {}}
         for name in MODELS:
             scene = jaxgran.preset(name)
             evaluation.evaluate(genomes[:1], scene, replicas=config["replicas"])  # compile both before timing
