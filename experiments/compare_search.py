@@ -35,6 +35,7 @@ from jaxgran.search import confirm  # noqa: E402
 from jaxgran.search.algorithms import cmaes, gradient, nsga2  # noqa: E402
 from jaxgran.search.runs import experiment, gradient_run, run_folder  # noqa: E402
 from jaxgran.search.algorithms.hypervolume import hypervolume  # noqa: E402
+from jaxgran.search.objectives import Objective  # noqa: E402
 
 
 def front_of(genomes: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -56,7 +57,7 @@ def run_nsga2(seed, budget, scene):
 
 def run_random(seed, budget, scene):
     genomes = np.random.default_rng(seed).integers(0, 2, (budget, scene.n_disks)).astype(np.int8)
-    return genomes, gradient_run.objective(scene)(genomes, scene, 1), budget
+    return genomes, Objective.paper(scene)(genomes, scene, 1), budget
 
 
 def run_relaxed(seed, budget, scene, designs, gradient_cost):
@@ -114,7 +115,7 @@ def main():
                 genomes, f, used = method(seed)
                 wall = time.perf_counter() - start
                 genomes, front = front_of(np.asarray(genomes, np.int8), np.asarray(f, float))
-                confirmed = confirm.confirm(genomes, scene, gradient_run.objective(scene), args.confirm,
+                confirmed = confirm.confirm(genomes, scene, Objective.paper(scene), args.confirm,
                                             seed + confirm.SEED_OFFSET)
                 fresh = confirm.values(confirmed, ["andness", "xorness"])
                 ok = np.isfinite(fresh).all(-1)

@@ -68,7 +68,7 @@ def respond(genomes, scene: Scene | None = None, frequencies=None, drive: str = 
     """
     scene = _scene_with(Scene() if scene is None else scene, frequencies)
     plan = measurement.drive_plan(scene, drive)
-    replicas, jitter = evaluation.replica_settings(scene, replicas, jitter)
+    replicas, jitter = evaluation.replica_settings(scene, replicas, jitter, seed)
     m = materials.validate(genomes, scene)
     relaxed, freqs = evaluation.relax(m, scene, n_devices)
     out, runs = evaluation.replica_runs(m, relaxed.position, plan, scene, replicas, jitter, seed, n_devices,

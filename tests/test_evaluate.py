@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran import evaluation, materials, measurement
+from jaxgran import evaluation, materials, measurement, multifunction
 
 
 @pytest.mark.slow
@@ -136,6 +136,8 @@ def test_a_bad_seed_is_refused_before_the_relaxation(monkeypatch, seed):
         jaxgran.evaluate("0" * 30, seed=seed)
     with pytest.raises(ValueError, match=r"^seed must be an integer >= 0"):
         evaluation.replica_settings(jaxgran.physical(), seed=seed)
+    with pytest.raises(ValueError, match=r"^seed must be an integer >= 0"):  # the superposed drive too
+        multifunction.respond("0" * 30, jaxgran.physical(), seed=seed)
 
 
 def run_cli(*args, devices=None):

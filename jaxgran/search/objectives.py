@@ -65,6 +65,13 @@ class Objective:
                 continue
             measurement.contrast(np.ones(2 ** measurement.arity(gate)), gate)
 
+    @classmethod
+    def paper(cls, scene: Scene) -> "Objective":
+        """The paper's two gain ratios of the scene's inputs (`measurement.paper_gates`: AND and XOR of two,
+        AND{n} and XOR{n} of n), at `Scene.frequencies[0]` and `[-1]`: what gradient-relaxed design, the
+        random search and the search comparison optimise and confirm."""
+        return cls(measurement.paper_gates(len(scene.input_disks)))
+
     def check(self, scene: Scene) -> None:
         if len(self.functions) != len(scene.frequencies):
             raise ValueError(f"functions {list(self.functions)} need one Scene.frequencies entry each, "

@@ -33,7 +33,6 @@ import numpy as np
 from tqdm import tqdm
 
 import jaxgran
-from jaxgran.evaluation import evaluate
 from jaxgran.search import confirm
 from jaxgran.search.algorithms import afpo
 from jaxgran.search.objectives import Objective

@@ -22,7 +22,7 @@ import numpy as np
 from tqdm import tqdm
 
 import jaxgran
-from jaxgran import measurement, physics
+from jaxgran import physics
 from jaxgran.search import confirm
 from jaxgran.search.algorithms import gradient
 from jaxgran.search.runs import run_folder
@@ -58,17 +58,10 @@ def default_config(**changes) -> dict:
     if not isinstance(config["log"], bool):
         raise ValueError(f"log must be True or False, got {config['log']!r}")
     sim = scene(config)
-    objective(sim).check(sim)
+    Objective.paper(sim).check(sim)
     if config["remat"] is not None:
         physics.drive_fn(sim, remat=config["remat"])  # refuses a remat that does not divide the record
     return config
-
-
-def objective(sim) -> Objective:
-    """The paper's two gain ratios of the scene's inputs (`measurement.paper_gates`: AND and XOR of two,
-    AND{n} and XOR{n} of n), at `Scene.frequencies[0]` and `[-1]`: what the designs are optimised,
-    polished and confirmed on."""
-    return Objective(measurement.paper_gates(len(sim.input_disks)))
 
 
 def scene(config: dict):
@@ -94,7 +87,7 @@ def _run(folder: run_folder.RunFolder) -> dict:
     sim = scene(config)
     params = gradient.DesignParams(config["learning_rate"], config["clip"], config["penalty"], config["steps"])
     w = jnp.asarray(weights(config["designs"]))
-    goal = objective(sim)
+    goal = Objective.paper(sim)
     grad_fn = gradient.scalarised_grad_fn(sim, goal.functions, log=config["log"], remat=config["remat"])
     state = gradient.design_init(jax.random.PRNGKey(config["seed"]), config["designs"], sim, params)
     leaves, treedef = jax.tree.flatten(state.opt_state)

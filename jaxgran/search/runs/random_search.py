@@ -28,8 +28,8 @@ from jaxgran import measurement
 from jaxgran.evaluation import replica_settings
 from jaxgran.search import confirm
 from jaxgran.search.algorithms import nsga2
+from jaxgran.search.objectives import Objective
 from jaxgran.search.runs import run_folder
-from jaxgran.search.runs.gradient_run import objective
 from jaxgran.search.algorithms.hypervolume import hypervolume
 
 KEYS = ("andness", "xorness", "xorness_w1")  # the histograms: AND-ness at w1, XOR-ness at w2, XOR-ness at w1
@@ -52,7 +52,7 @@ def default_config(**changes) -> dict:
         raise ValueError(f"preset {config['preset']!r} drives {len(scene.frequencies)} frequency "
                          f"{scene.frequencies}; the random search needs two drive frequencies (AND-ness at the "
                          "first, XOR-ness at the second): use physical, gecco2022, fast or gecco2023")
-    objective(scene).check(scene)
+    Objective.paper(scene).check(scene)
     config["dtype"] = scene.dtype
     config["replicas"] = replica_settings(scene, config["replicas"])[0]
     for name in ("samples", "chunk"):
@@ -70,7 +70,7 @@ def sample(samples: int, seed: int, scene, chunk: int = 250, replicas: int | Non
     chunk is logged as it ends (`RunFolder.append`, with `wall_seconds`: the time of the chunks done so
     far, in every session) and a rerun resumes after the last logged chunk.
 
-    Sampled and scored by the paper's objective of the scene's inputs (`gradient_run.objective`: AND-ness
+    Sampled and scored by the paper's objective of the scene's inputs (`Objective.paper`: AND-ness
     and XOR-ness `-inf` where a material is not valid, `measurement.valid`). Returns numpy arrays:
     `genomes [S, N]`; `andness`, `xorness`, `xorness_w1`, `andness_sem`, `xorness_sem`, `valid` `[S]`;
     `chaotic [S, F, K]` (per measured case, `measurement.case_names(K)`; all False for one replica, which
@@ -82,7 +82,7 @@ def sample(samples: int, seed: int, scene, chunk: int = 250, replicas: int | Non
     parts = [tuple(entry[n] for n in names) for entry in log]
     wall = float(log[-1]["wall_seconds"]) if log else 0.0
     starts = range(0, samples, chunk)
-    goal = objective(scene)
+    goal = Objective.paper(scene)
     for i in tqdm(range(len(parts), len(starts)), desc="random materials", unit="chunk", initial=len(parts),
                   total=len(starts)):
         start = time.perf_counter()
@@ -130,7 +130,7 @@ def run(out: pathlib.Path, config: dict) -> dict:
         if (out / "summary.json").exists():
             return run_folder.read_json(out / "summary.json")
         scene = jaxgran.preset(config["preset"], dtype=config["dtype"])
-        goal = objective(scene)
+        goal = Objective.paper(scene)
         names = goal.names(scene)  # andness, xorness
         result = sample(config["samples"], config["seed"], scene, config["chunk"], config["replicas"], folder)
         start, sampled = time.perf_counter(), float(folder.log()[-1]["wall_seconds"])  # every session's chunks
