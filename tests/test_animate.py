@@ -1,4 +1,4 @@
-"""experiments/animate.py: its trajectory is drive_fn's, it writes a GIF of the frames asked for, and bad
+"""experiments/paper/animate.py: its trajectory is drive_fn's, it writes a GIF of the frames asked for, and bad
 input exits 2 with one line on stderr (`main`'s return value, which the script exits with)."""
 
 import importlib.util
@@ -12,7 +12,7 @@ import jaxgran
 from jaxgran import evaluation, materials, physics
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SCRIPT = ROOT / "experiments" / "animate.py"
+SCRIPT = ROOT / "experiments" / "paper" / "animate.py"
 GENOME = "110100001011110111010000001000"
 SHORT = ["--set", "steps=600", "--set", "record_start=300"]  # window 300: w = 10 is inside [7.9, 1190]
 

@@ -1,4 +1,4 @@
-"""`jaxgran.cluster`: two processes of `experiments/evaluate_cluster.py` give what one process gives, and
+"""`jaxgran.cluster`: two processes of `experiments/studies/evaluate_cluster.py` give what one process gives, and
 a population that does not divide by the process count is padded and cut back right."""
 
 import os
@@ -15,7 +15,7 @@ import pytest
 import jaxgran
 from jaxgran import cluster, evaluation
 
-LAUNCHER = pathlib.Path(__file__).parent.parent / "experiments" / "evaluate_cluster.py"
+LAUNCHER = pathlib.Path(__file__).parent.parent / "experiments" / "studies" / "evaluate_cluster.py"
 SAMPLES, SEED = 5, 0  # 5: not a multiple of 2 processes, so process 1 evaluates one padding row
 SHORT = ["--set", "steps=2000", "--set", "record_start=1000"]  # the `scene` fixture's record, for the launcher
 

@@ -5,7 +5,7 @@ into items: a bullet (a line starting "- ", with its indented continuation lines
 to a blank line or a bullet); images are skipped. An item holds a measured number if, once its code spans,
 link targets and dates are removed, a digit is left that follows no letter or underscore (`w1` and
 `gecco2022` are names, `0.54x` and `w = 10` are numbers). Such an item must
-- name a command: a code span that starts with `python ` (e.g. `python experiments/chaos_study.py
+- name a command: a code span that starts with `python ` (e.g. `python experiments/studies/chaos_study.py
   --samples 1000`), and every `.py` file that command names must exist;
 - name a date, YYYY-MM-DD, and a commit ("commit 1a2b3c4", 7 to 40 hex digits, a commit of this
   repository), itself or through a history header. A history header is a paragraph that starts
@@ -180,7 +180,7 @@ def test_every_commit_named_in_what_it_found_is_one_of_this_repository():
 
 def test_no_page_names_a_session():
     pages = [README, *sorted((ROOT / "docs").glob("*.md")), *sorted((ROOT / "tests").glob("*.py")),
-             *sorted((ROOT / "jaxgran").rglob("*.py")), *sorted((ROOT / "experiments").glob("*.py")),
+             *sorted((ROOT / "jaxgran").rglob("*.py")), *sorted((ROOT / "experiments").rglob("*.py")),
              *sorted((ROOT / "benchmarks").glob("*.py"))]
     this = pathlib.Path(__file__).resolve()
     found = [f"{p.relative_to(ROOT)}:{i + 1}: {line.strip()[:80]}" for p in pages if p.resolve() != this

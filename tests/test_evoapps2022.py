@@ -131,7 +131,7 @@ def test_a_run_whose_bests_are_all_invalid_writes_strict_json(tmp_path, monkeypa
 def test_the_comparison_is_strict_json_and_ranks_an_invalid_best_lowest(tmp_path):
     """An arm whose best is invalid when confirmed: null in comparison.json, ranked below every valid best
     in the Mann-Whitney test (U counted by hand: pairs stiffness > mass, ties a half)."""
-    script = importlib.util.spec_from_file_location("run_evoapps2022", ROOT / "experiments" / "run_evoapps2022.py")
+    script = importlib.util.spec_from_file_location("run_evoapps2022", ROOT / "experiments" / "companions" / "run_evoapps2022.py")
     module = importlib.util.module_from_spec(script)
     script.loader.exec_module(module)
     arm = lambda values: {"objective": "xorness", "bests": [

@@ -25,7 +25,7 @@ FAST = ["--population", "6", "--runs", "2", "--set", "steps=2000", "--set", "rec
 
 
 def nsga2(out, generations, *extra, wait=True):
-    cmd = [sys.executable, str(ROOT / "experiments" / "run_nsga2.py"), *FAST, "--generations", str(generations),
+    cmd = [sys.executable, str(ROOT / "experiments" / "paper" / "run_nsga2.py"), *FAST, "--generations", str(generations),
            "--out", str(out), *extra]
     if not wait:
         return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

@@ -252,7 +252,7 @@ def test_polycomputing_refuses_before_its_folder_is_made(tmp_path, changes, mess
 @pytest.mark.slow  # a command-line subprocess: half a minute on 2 cores
 def test_polycomputing_command_refuses_an_other_arity_in_one_line(tmp_path):
     out = tmp_path / "run"
-    done = subprocess.run([sys.executable, "experiments/run_polycomputing.py", "--gate", "MAJ3", "--runs", "1",
+    done = subprocess.run([sys.executable, "experiments/companions/run_polycomputing.py", "--gate", "MAJ3", "--runs", "1",
                            "--population", "2", "--generations", "1", "--out", str(out)],
                           capture_output=True, text=True, cwd=polycomputing.AUTHORS_BESTS.parents[2], timeout=300)
     assert done.returncode == 2 and not done.stdout and not out.exists()

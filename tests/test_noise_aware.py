@@ -25,7 +25,7 @@ def area(points) -> float:
 
 @pytest.mark.slow
 def test_winners_curse_study_end_to_end(tmp_path):
-    cmd = [sys.executable, str(ROOT / "experiments" / "winners_curse.py"), "--runs", "2", "--population", "6",
+    cmd = [sys.executable, str(ROOT / "experiments" / "studies" / "winners_curse.py"), "--runs", "2", "--population", "6",
            "--generations", "3", "--confirm", "3", "--protocols", "paper", "guarded", "--set", "steps=2000",
            "--set", "record_start=1000", "--out", str(tmp_path)]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=1200)

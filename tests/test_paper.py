@@ -16,7 +16,7 @@ DOCS = ROOT / "docs" / "paper"
 
 def test_the_page_is_what_the_committed_files_write():
     assert paper.page(DOCS) == (ROOT / "docs" / "paper.md").read_text(), \
-        "docs/paper.md is not what docs/paper/ writes: rerun python experiments/reproduce_paper.py"
+        "docs/paper.md is not what docs/paper/ writes: rerun python experiments/paper/reproduce_paper.py"
 
 
 def test_the_committed_files_are_small_and_plain():
@@ -147,7 +147,7 @@ def test_plot_design_chooses_from_a_random_search_front():
     """A random search's front.json (docs/paper/gecco2022/random): no `_sem` beside the searched values;
     the confirmed AND-ness x XOR-ness decides (the authors' XOR-ness at w1 is no objective)."""
     import importlib.util
-    spec = importlib.util.spec_from_file_location("plot_design", ROOT / "experiments/plot_design.py")
+    spec = importlib.util.spec_from_file_location("plot_design", ROOT / "experiments/paper/plot_design.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     member = lambda genome, confirmed: {

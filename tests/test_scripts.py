@@ -33,37 +33,37 @@ TINY = {
     "benchmarks/shortcuts.py": ["--genomes", "2"],
     "benchmarks/speed_accuracy.py": ["--samples", "4", "--replicas", "2", "--only", "dt x2", "--cost-genomes", "2",
                                      "--cost-rounds", "1", "--out", "{tmp}/sa"],
-    "experiments/animate.py": ["--genome", GENOME, "--frames", "3", "--out", "{tmp}/a.gif", *SHORT],
-    "experiments/chaos_study.py": ["--samples", "3", "--replicas", "2", "--out", "{tmp}/chaos"],
-    "experiments/compare_contact_models.py": ["--samples", "3", "--out", "{tmp}/contacts"],
-    "experiments/compare_continuous.py": ["--help"],  # a gradient of the whole gecco2023 run: minutes
-    "experiments/compare_search.py": ["--help"],  # the same; tests/test_search_health.py runs its parts
-    "experiments/contrast_robustness.py": [GENOME],
-    "experiments/evaluate_cluster.py": ["--help"],  # several processes
-    "experiments/extract_gecco2023_bests.py": ["--help"],  # the authors' repository
-    "experiments/judge_mass_model.py": ["--help"],  # the authors' code
-    "experiments/judge_with_authors.py": ["--help"],  # the authors' code
-    "experiments/half_adder_arms.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",
+    "experiments/paper/animate.py": ["--genome", GENOME, "--frames", "3", "--out", "{tmp}/a.gif", *SHORT],
+    "experiments/studies/chaos_study.py": ["--samples", "3", "--replicas", "2", "--out", "{tmp}/chaos"],
+    "experiments/studies/compare_contact_models.py": ["--samples", "3", "--out", "{tmp}/contacts"],
+    "experiments/studies/compare_continuous.py": ["--help"],  # a gradient of the whole gecco2023 run: minutes
+    "experiments/studies/compare_search.py": ["--help"],  # the same; tests/test_search_health.py runs its parts
+    "experiments/studies/contrast_robustness.py": [GENOME],
+    "experiments/studies/evaluate_cluster.py": ["--help"],  # several processes
+    "experiments/companions/extract_gecco2023_bests.py": ["--help"],  # the authors' repository
+    "experiments/companions/judge_mass_model.py": ["--help"],  # the authors' code
+    "experiments/paper/judge_with_authors.py": ["--help"],  # the authors' code
+    "experiments/studies/half_adder_arms.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",
                                        "--out", "{tmp}/arms", *SHORT],
-    "experiments/plot_design.py": ["--genome", GENOME, "--replicas", "2", "--adder-replicas", "2", "--out",
+    "experiments/paper/plot_design.py": ["--genome", GENOME, "--replicas", "2", "--adder-replicas", "2", "--out",
                                    "{tmp}/figures", *SHORT],
-    "experiments/reproduce_paper.py": ["--help"],  # tests/test_paper.py runs it, at its tiny size, in process
-    "experiments/run_evoapps2022.py": ["--runs", "2", "--population", "4", "--generations", "2", "--confirm", "2",
+    "experiments/paper/reproduce_paper.py": ["--help"],  # tests/test_paper.py runs it, at its tiny size, in process
+    "experiments/companions/run_evoapps2022.py": ["--runs", "2", "--population", "4", "--generations", "2", "--confirm", "2",
                                       "--out", "{tmp}/evoapps"],
-    "experiments/run_nsga2.py": ["--population", "4", "--generations", "1", "--runs", "1", "--confirm", "2",
+    "experiments/paper/run_nsga2.py": ["--population", "4", "--generations", "1", "--runs", "1", "--confirm", "2",
                                  "--out", "{tmp}/nsga2", *SHORT],
-    "experiments/run_polycomputing.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",
+    "experiments/companions/run_polycomputing.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",
                                          "--out", "{tmp}/poly", *SHORT],
-    "experiments/run_random_search.py": ["--samples", "4", "--confirm", "2", "--out", "{tmp}/random"],
-    "experiments/run_relax.py": ["--designs", "1", "--steps", "2", "--no-log", "--out", "{tmp}/relax", *SHORT],
+    "experiments/paper/run_random_search.py": ["--samples", "4", "--confirm", "2", "--out", "{tmp}/random"],
+    "experiments/studies/run_relax.py": ["--designs", "1", "--steps", "2", "--no-log", "--out", "{tmp}/relax", *SHORT],
     "experiments/studies/tangent_vs_replicas.py": ["--materials", "1", "--replicas", "2", "--chunk", "1", "--out",
                                                    "{tmp}/tangent", "--results", "{tmp}/tangent.json"],
-    "experiments/screen_full_adder.py": ["--samples", "2", "--out", "{tmp}/screen.json", *SHORT],
-    "experiments/winners_curse.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",
+    "experiments/studies/screen_full_adder.py": ["--samples", "2", "--out", "{tmp}/screen.json", *SHORT],
+    "experiments/studies/winners_curse.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",
                                      "--out", "{tmp}/curse", *SHORT],
 }
 NOT_SCRIPTS = {"benchmarks/numba_reference.py": "the numba port, a module (tests/test_numba_reference.py)",
-               "experiments/authors_code.py": "what the two judges by the authors' code share, a module"}
+               "experiments/paper/authors_code.py": "what the two judges by the authors' code share, a module"}
 
 
 def test_every_script_has_a_tiny_command():
@@ -82,7 +82,7 @@ def test_script_runs_at_a_tiny_size(script, tmp_path):
 
 def test_plot_design_chooses_from_a_confirmed_front():
     """`--front` reads today's front.json: the confirmed values decide, a null one comes last."""
-    spec = importlib.util.spec_from_file_location("plot_design", ROOT / "experiments/plot_design.py")
+    spec = importlib.util.spec_from_file_location("plot_design", ROOT / "experiments/paper/plot_design.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     member = lambda genome, searched, confirmed: {
@@ -99,7 +99,7 @@ def test_plot_design_leaves_out_a_member_invalid_in_the_search(tmp_path):
     """A member whose search value is null (invalid in the search) is not chosen, whatever its confirmed
     values; a front of nothing else is refused in one line. A random search's front is read in the
     objectives its summary names."""
-    spec = importlib.util.spec_from_file_location("plot_design", ROOT / "experiments/plot_design.py")
+    spec = importlib.util.spec_from_file_location("plot_design", ROOT / "experiments/paper/plot_design.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     member = lambda genome, searched, confirmed: {

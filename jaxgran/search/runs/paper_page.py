@@ -209,7 +209,7 @@ def _half_adder_search(d: pathlib.Path) -> list[str]:
 def _authors(d: pathlib.Path) -> list[str]:
     path = d / "authors" / "authors.json"
     if not path.exists():
-        return ["Not run in this reproduction (`python experiments/judge_with_authors.py --authors PATH` runs it)."]
+        return ["Not run in this reproduction (`python experiments/paper/judge_with_authors.py --authors PATH` runs it)."]
     a = run_folder.read_json(path)
     lines = [a["protocol"], "", f"| genome | role | case | theirs (draws) | ours: mean ± std ({a['replicas']} "
              "replicas) | regular? | verdict |", "|---|---|---|---|---|---|---|"]
@@ -237,7 +237,7 @@ def page(docs: pathlib.Path) -> str:
     ended = max(t["ended"] for t in timing.values())
     lines = ["# The paper, reproduced", "",
              "*Evolving Programmable Computational Metamaterials* (GECCO 2022), every figure and stated number beside "
-             "ours. This page is written by `python experiments/reproduce_paper.py` from the files under "
+             "ours. This page is written by `python experiments/paper/reproduce_paper.py` from the files under "
              f"[{rel}/]({rel}/) (`tests/test_paper.py` regenerates it from them and compares); do not edit it by hand.",
              "",
              "Two models: `gecco2022` is the authors' simulator (their missed contacts emulated), `physical` never "

@@ -1,6 +1,6 @@
 """The EvoApplications 2022 experiment reproduced and judged: is stiffness more evolvable than mass?
 
-    python experiments/run_evoapps2022.py [--out runs/evoapps2022] [--runs 10] [--generations 200]
+    python experiments/companions/run_evoapps2022.py [--out runs/evoapps2022] [--runs 10] [--generations 200]
                                           [--population 50] [--confirm 16] [--models mass stiffness]
                                           [--gates AND XOR]
 

@@ -2,7 +2,7 @@
 and the half adder (both tones superposed); of a scene of three inputs (`--set input_disks=1,3,5`), the
 full adder alone (carry MAJ3 at w1, sum XOR3 at w2, all 8 cases).
 
-    python experiments/plot_design.py (--genome BITS | --front runs/X/front.json [--choose product|min])
+    python experiments/paper/plot_design.py (--genome BITS | --front runs/X/front.json [--choose product|min])
                                       [--preset physical] [--replicas 16] [--adder-replicas 32]
                                       [--dtype float64] [--set FIELD=VALUE ...] [--out runs/figures]
 

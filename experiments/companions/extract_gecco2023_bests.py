@@ -1,6 +1,6 @@
 """Read the GECCO 2023 authors' final bests out of their pickles, safely, once.
 
-    python experiments/extract_gecco2023_bests.py GIT_DIR [--commit 42c9840]
+    python experiments/companions/extract_gecco2023_bests.py GIT_DIR [--commit 42c9840]
 
 GIT_DIR: a clone (or bare mirror) of github.com/AtoosaParsa/gecco-2023. Their `bests{s}.dat` (folder
 "exp3 -  polycomputation") are pickles appended once per generation: runs 1 and 2 of their RUNS loop

@@ -1,6 +1,6 @@
 """What a number means under chaos: the measurements behind docs/chaos.md.
 
-    python experiments/chaos_study.py [--samples 1000] [--replicas 4] [--out runs/chaos]
+    python experiments/studies/chaos_study.py [--samples 1000] [--replicas 4] [--out runs/chaos]
 
 Four studies, each written to the run folder as JSON (and the last two as figures), with markdown tables
 printed at the end. The folder is held as a run folder (`run_folder.hold`): `config.json` records

@@ -1,7 +1,7 @@
 """The authors' own simulator as the judge of jaxgran's EvoApplications 2022 mass model (docs/search.md,
 "Beyond the paper").
 
-    python experiments/judge_mass_model.py --authors PATH [--out runs/evoapps2022] [--materials 10]
+    python experiments/companions/judge_mass_model.py --authors PATH [--out runs/evoapps2022] [--materials 10]
                                            [--draws 2] [--replicas 16] [--workers 2] [--seed 0]
 
 PATH is a checkout of github AtoosaParsa/AcousticLogicGates (its `AND-ness` folder is imported,
@@ -25,8 +25,9 @@ import time
 import numpy as np
 from tqdm import tqdm
 
-import authors_code as their
-from authors_code import CASES, NUDGE, STEPS
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "paper"))  # authors_code.py
+import authors_code as their  # noqa: E402
+from authors_code import CASES, NUDGE, STEPS  # noqa: E402
 
 W = 7.0
 HEAVY, LIGHT = 10.0, 1.0

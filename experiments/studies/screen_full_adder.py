@@ -1,7 +1,7 @@
 """Where to look for a full adder: random materials measured in several layouts (docs/search.md,
 "Beyond the paper").
 
-    python experiments/screen_full_adder.py [--samples 256] [--seed 0] [--set FIELD=VALUE ...]
+    python experiments/studies/screen_full_adder.py [--samples 256] [--seed 0] [--set FIELD=VALUE ...]
                                             [--out runs/full-adder-screen.json]
 
 A full adder reads three inputs under the superposed drive: the carry (MAJ3) at the first tone, the sum

@@ -1,7 +1,7 @@
 """Which search should a user pick? NSGA-II, gradient relaxation, CMA-ES (evosax) and random search on
 the paper's problem (AND-ness at w1, XOR-ness at w2, physical model, float64), at an equal budget.
 
-    python experiments/compare_search.py [--budget 1000] [--seeds 5] [--designs 8] [--confirm 16]
+    python experiments/studies/compare_search.py [--budget 1000] [--seeds 5] [--designs 8] [--confirm 16]
                                          [--out runs/compare]
 
 The budget counts replica-runs per seed: one binary material measured once (one trajectory per

@@ -1,6 +1,6 @@
 """Gradients where they should win: continuous stiffness, one NAND per frequency, at an equal budget.
 
-    python experiments/compare_continuous.py [--budget 1000] [--seeds 5] [--confirm 4] [--inputs 11,26]
+    python experiments/studies/compare_continuous.py [--budget 1000] [--seeds 5] [--confirm 4] [--inputs 11,26]
                                              [--out runs/compare-continuous]
 
 The problem: the gecco2023 scene with the smooth pair rule (`pair_rule="harmonic"`: the authors' rule

@@ -1,7 +1,7 @@
 """The paper's conclusions tested at an equal budget: the half-adder search three ways (docs/search.md,
 "Beyond the paper").
 
-    python experiments/half_adder_arms.py [--out runs/half-adder-arms] [--arms a b c] [--runs 5]
+    python experiments/studies/half_adder_arms.py [--out runs/half-adder-arms] [--arms a b c] [--runs 5]
                                           [--population 50] [--generations 250] [--confirm 32]
 
 The half-adder search (NSGA-II on the worst-replica carry and sum contrasts under the superposed drive,

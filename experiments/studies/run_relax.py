@@ -1,6 +1,6 @@
 """Gradient-relaxed design (continuous stiffness, optax), checkpointed and resumable.
 
-    python experiments/run_relax.py [--designs 8] [--steps 60] [--learning-rate 0.1] [--clip 1.0]
+    python experiments/studies/run_relax.py [--designs 8] [--steps 60] [--learning-rate 0.1] [--clip 1.0]
                                     [--penalty 1.0] [--polish 2] [--seed 0] [--dtype float64]
                                     [--no-log] [--remat 100] [--set FIELD=VALUE ...] [--out runs/relax-...]
 

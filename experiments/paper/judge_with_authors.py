@@ -1,6 +1,6 @@
 """The authors' own simulator as the judge of our gecco2022 front (docs/paper.md).
 
-    python experiments/judge_with_authors.py --authors PATH [--out runs/paper] [--draws 4] [--replicas 16]
+    python experiments/paper/judge_with_authors.py --authors PATH [--out runs/paper] [--draws 4] [--replicas 16]
                                              [--workers 2]
 
 PATH is a checkout of github AtoosaParsa/gecco-2022 (its `AND-XOR` folder is imported, unchanged; it

@@ -1,6 +1,6 @@
 """Random-search baseline (docs/protocol.md, section 8): uniform random materials, scored in one pass.
 
-    python experiments/run_random_search.py [--samples 5000] [--seed 0] [--preset physical|gecco2022|fast|gecco2023]
+    python experiments/paper/run_random_search.py [--samples 5000] [--seed 0] [--preset physical|gecco2022|fast|gecco2023]
                                             [--dtype float64|float32] [--chunk 250] [--replicas R]
                                             [--confirm 16] [--out runs/random-...]
 

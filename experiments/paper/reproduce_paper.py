@@ -1,6 +1,6 @@
 """The GECCO 2022 paper reproduced by one command: every part run, confirmed, and set beside the paper.
 
-    python experiments/reproduce_paper.py [--out runs/paper] [--preset gecco2022|physical ...]
+    python experiments/paper/reproduce_paper.py [--out runs/paper] [--preset gecco2022|physical ...]
                                           [--docs docs/paper] [--tiny]
 
 For each preset (both by default: the paper's model gecco2022, then physical), in order
@@ -9,7 +9,7 @@ Figs. 5 and 6; the half-adder search. Each part is a run folder `--out/<preset>/
 command resumes where it stopped, skips what is finished and refuses changed settings. Then it copies
 what the page needs into `--docs` (small files) and writes the page beside it (docs/paper.md).
 `--tiny` runs every part at a smoke test's sizes (`paper.TINY`), for checking the command.
-The authors' simulator judges our gecco2022 front separately: `python experiments/judge_with_authors.py`.
+The authors' simulator judges our gecco2022 front separately: `python experiments/paper/judge_with_authors.py`.
 """
 
 import argparse

@@ -1,7 +1,7 @@
 """Which noise protocol pays? The paper's protocol against the guarded noise-aware search (and its
 lower-confidence-bound variant) at an equal replica-run budget, judged by confirmed hypervolume.
 
-    python experiments/winners_curse.py [--runs 10] [--population 30] [--generations 20] [--confirm 16]
+    python experiments/studies/winners_curse.py [--runs 10] [--population 30] [--generations 20] [--confirm 16]
                                         [--protocols paper guarded lcb] [--preset physical]
                                         [--set FIELD=VALUE ...] [--out runs/winners-curse]
 

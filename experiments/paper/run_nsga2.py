@@ -1,6 +1,6 @@
 """The paper's NSGA-II experiment (docs/protocol.md, section 8), checkpointed, resumable, and confirmed.
 
-    python experiments/run_nsga2.py [--population 50] [--generations 250] [--runs 5] [--seed 0]
+    python experiments/paper/run_nsga2.py [--population 50] [--generations 250] [--runs 5] [--seed 0]
                                     [--preset physical|gecco2022|fast|gecco2023|evoapps2022_mass|...]
                                     [--dtype float64|float32]
                                     [--crossover 0.2] [--bit-flip 0.05] [--distinct] [--set FIELD=VALUE ...]

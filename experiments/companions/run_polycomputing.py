@@ -1,6 +1,6 @@
 """The GECCO 2023 authors' polycomputing experiment (their exp3), on their settings, confirmed.
 
-    python experiments/run_polycomputing.py [--runs 5] [--population 100] [--generations 500] [--seed 0]
+    python experiments/companions/run_polycomputing.py [--runs 5] [--population 100] [--generations 500] [--seed 0]
                                             [--gate NAND] [--preset gecco2023] [--dtype float64|float32]
                                             [--set FIELD=VALUE ...] [--replicas 1] [--confirm 8]
                                             [--confirm-seed S] [--out runs/polycomputing-...]

@@ -1,6 +1,6 @@
 """How much the authors' contact lists change the objectives: gecco2022 against physical.
 
-    python experiments/compare_contact_models.py [--samples 300] [--seed 0] [--out runs/contact_models]
+    python experiments/studies/compare_contact_models.py [--samples 300] [--seed 0] [--out runs/contact_models]
 
 Writes `comparison.json` (per-genome objectives in both models, and a summary) to `--out`. Both models
 are compared on single trajectories (one replica, the unperturbed run), so a chaotic case differs by

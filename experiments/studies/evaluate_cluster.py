@@ -1,6 +1,6 @@
 """Random genomes evaluated by several processes (hosts) at once, through `jaxgran.cluster`.
 
-    python experiments/evaluate_cluster.py --coordinator HOST:PORT --processes N --process-id I
+    python experiments/studies/evaluate_cluster.py --coordinator HOST:PORT --processes N --process-id I
                                            [--samples 64] [--seed 0] [--preset physical]
                                            [--set FIELD=VALUE ...] [--out file.npz]
 

@@ -3,7 +3,7 @@ the superposed drive (default: the half adder, AND at 7 and XOR at 10), re-measu
 should not matter (FIRE tolerance, time step, float type) and one that might (amplitude +5%), and
 under the sequential drive.
 
-    python experiments/contrast_robustness.py GENOME... [--functions AND XOR] [--frequencies 7 10] [--json]
+    python experiments/studies/contrast_robustness.py GENOME... [--functions AND XOR] [--frequencies 7 10] [--json]
 
 A design whose contrast collapses under `dt/2` or float32 relies on the sensitivity of the driven runs
 (README, "Performance and accuracy"), not on a property a built material would keep.

@@ -1,6 +1,6 @@
 """An animation of a material vibrating under the drive (GIF or MP4).
 
-    python experiments/animate.py (--genome BITS [--case 11] [--frequency 10] | --trajectory F.npz)
+    python experiments/paper/animate.py (--genome BITS [--case 11] [--frequency 10] | --trajectory F.npz)
                                   [--preset physical] [--set FIELD=VALUE ...] [--frames 120] [--periods 3]
                                   [--fps 24] [--magnify auto] [--dpi 90] --out F.gif|F.mp4
 
