@@ -15,8 +15,10 @@ direction `xi`: the noise of one replica (`measurement.jitter`, std `D` per comp
 - `growth = |dx(T)| / |xi|`, how far the tangent of all positions grew by the run's end, so that
   `log(growth) / (steps * dt)` is a finite-time estimate of the largest Lyapunov exponent.
 
-docs/tangent.md measures both against 16 replicas; `chaotic` is the sensitivity's rule, which agrees
-better. The cost: one tangent run is about two forward runs (the jvp of the scan carries a second state).
+docs/tangent.md measures both against 16 replicas on 300 random materials per contact model: on the
+cases whose replica flag is sure, the sensitivity's rule (`chaotic`) agrees on 99.88 %, `lyapunov > 0`
+on 93.5 % (it flags regular cases whose tangent grows a little). One tangent run costs 1.4-2.2 plain
+forward runs (the jvp of the scan carries a second state).
 
 Runs the lattice-shell table cannot prove complete (`contacts.unproven`) are run again, tangent included,
 with all pairs (`evaluation.wider_tables`' last: nothing to prove), so every tangent is of the exact
