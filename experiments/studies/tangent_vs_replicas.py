@@ -82,36 +82,37 @@ def share(flag: np.ndarray, reference: np.ndarray) -> float | None:
     return float((flag == reference).mean()) if flag.size else None
 
 
+def number(x) -> float | None:
+    """A float for JSON, None for inf or NaN (a tangent that overflowed)."""
+    return float(x) if np.isfinite(x) else None
+
+
 def summarise(data: dict, scene) -> dict:
     """Agreement of the two tangent rules with the replicas, on the sure cases and on the rest."""
     threshold = measurement.CHAOS_FACTOR * measurement.chaos_floor(scene)
     sound = data["sound"]
     ratio = data["spread"][sound] / threshold  # [S, F, C]
-    reference = data["replica_chaotic"][sound]
-    rules = {"sensitivity": data["tangent_chaotic"][sound], "lyapunov": ~(data["lyapunov"][sound] <= 0)}
+    predicted = data["sensitivity"][sound] * measurement.JITTER[scene.dtype] / threshold
+    lyapunov, reference = data["lyapunov"][sound], data["replica_chaotic"][sound]
+    rules = {"sensitivity": data["tangent_chaotic"][sound], "lyapunov": ~(lyapunov <= 0)}
     sure = (ratio > SURE) | (ratio < 1 / SURE)
-    names = measurement.measured_cases(scene)
+    names, materials_of = measurement.measured_cases(scene), np.nonzero(sound)[0]
     out = {"threshold": threshold, "materials": int(len(sound)), "sound": int(sound.sum()),
            "cases": int(reference.size), "sure_cases": int(sure.sum()),
            "sure_chaotic": int((sure & reference).sum()), "sure_regular": int((sure & ~reference).sum()),
            "unsure_cases": int((~sure).sum()), "tangent_retried_runs": int(data["retried"].sum())}
     for rule, flag in rules.items():
         wrong = sure & (flag != reference)
-        out[rule] = {
-            "agreement_sure": share(flag[sure], reference[sure]),
-            "missed_chaotic_sure": int((wrong & reference).sum()), "false_chaotic_sure": int((wrong & ~reference).sum()),
-            "agreement_unsure": share(flag[~sure], reference[~sure]),
-            "flagged_chaotic_unsure": int(flag[~sure].sum()),
-            "disagreements_sure": [{"material": int(np.nonzero(sound)[0][g]), "case": f"{names[c]}@{scene.frequencies[f]:g}",
-                                    "replica_spread_over_threshold": float(ratio[g, f, c]),
-                                    "predicted_spread_over_threshold": float(
-                                        data["sensitivity"][sound][g, f, c] * measurement.JITTER[scene.dtype] / threshold)
-                                    if np.isfinite(data["sensitivity"][sound][g, f, c]) else None,
-                                    "lyapunov": float(data["lyapunov"][sound][g, f, c])
-                                    if np.isfinite(data["lyapunov"][sound][g, f, c]) else None}
-                                   for g, f, c in zip(*np.nonzero(wrong))][:20]}
-    edges = np.arange(-8, 9)  # log10 of (predicted or measured spread) / threshold
-    predicted = data["sensitivity"][sound] * measurement.JITTER[scene.dtype] / threshold
+        listed = [{"material": int(materials_of[g]), "case": f"{names[c]}@{scene.frequencies[f]:g}",
+                   "replica_spread_over_threshold": float(ratio[g, f, c]),
+                   "predicted_spread_over_threshold": number(predicted[g, f, c]),
+                   "lyapunov": number(lyapunov[g, f, c])} for g, f, c in zip(*np.nonzero(wrong))]
+        out[rule] = {"agreement_sure": share(flag[sure], reference[sure]),
+                     "missed_chaotic_sure": int((wrong & reference).sum()),
+                     "false_chaotic_sure": int((wrong & ~reference).sum()),
+                     "agreement_unsure": share(flag[~sure], reference[~sure]),
+                     "flagged_chaotic_unsure": int(flag[~sure].sum()), "disagreements_sure": listed[:20]}
+    edges = np.arange(-8, 9)  # log10 of (predicted or measured spread) / threshold; overflows in the last bin
     histogram = lambda a: np.histogram(np.log10(np.clip(np.nan_to_num(a, nan=1e8, posinf=1e8), 1e-8, 1e8)),
                                        bins=edges)[0].tolist()
     out["log10_over_threshold_histogram"] = {
@@ -120,8 +121,8 @@ def summarise(data: dict, scene) -> dict:
         "tangent_on_regular_sure": histogram(predicted[sure & ~reference]),
         "tangent_on_chaotic_sure": histogram(predicted[sure & reference])}
     seconds = data["seconds"].sum(0)
-    out["seconds_per_material"] = {"replicas": float(seconds[0] / len(sound)), "tangent": float(seconds[1] / len(sound)),
-                                   "ratio": float(seconds[1] / seconds[0])}
+    out["seconds_per_material"] = {"replicas": float(seconds[0] / len(sound)),
+                                   "tangent": float(seconds[1] / len(sound)), "ratio": float(seconds[1] / seconds[0])}
     return out
 
 
