@@ -1,7 +1,7 @@
 """Command line.
 
     python -m jaxgran evaluate GENOME... [--preset P] [--dtype D] [--sheet ROWSxCOLS] [--set F=V ...]
-                               [--replicas R] [--jitter E] [--seed S] [--json]
+                               [--replicas R] [--jitter E] [--seed S] [--chaos replicas|tangent] [--json]
     python -m jaxgran evaluate --preset gecco2023 --stiffness K1,...,KN [--stiffness ...]
                                [--inputs I,J,... ...] [--gate NAND] [--replicas R] [--json]
     python -m jaxgran half-adder GENOME... [--preset P] [--dtype D] [--sheet ROWSxCOLS] [--set F=V ...]
@@ -9,7 +9,8 @@
 
 Every driven case runs R times (default 4; 1 in gecco2022, the paper's protocol): replica 0 from the
 relaxed state, the others jittered by E disk diameters (docs/chaos.md). Reported values are replica
-means with their standard errors; a case whose replicas disagree beyond the jitter is marked chaotic.
+means with their standard errors; a case whose replicas disagree beyond the jitter is marked chaotic
+(`--chaos tangent`: a case whose one tangent run predicts that they would, docs/tangent.md).
 
 A material is a binary GENOME (the scene's ports), or a --stiffness list (one per disk, in
 [k_soft, k_stiff]) with its --inputs, as many disks as the scene has inputs (given once for all, or
@@ -226,6 +227,8 @@ def main(argv=None) -> int:
                     help="a material's stiffness per disk (repeat for more materials)")
     ev.add_argument("--inputs", action="append", default=[], metavar="I,J,...",
                     help="its input disks, as many as the scene's (once for all, or once per --stiffness)")
+    ev.add_argument("--chaos", default="replicas", choices=("replicas", "tangent"),
+                    help="flag chaotic cases by the replicas' spread, or by one tangent run per case (docs/tangent.md)")
     ev.add_argument("--gate", default=None,
                     help="the gate whose errors are reported with source disks (default NAND on two inputs)")
     ha.set_defaults(stiffness=[], inputs=[])
@@ -266,7 +269,7 @@ def main(argv=None) -> int:
         records = multifunction.adder(multifunction.respond(population, scene, drive=args.drive, **measured_with))
         print(_json(records) if args.json else _half_adder_table(records))
         return 0
-    records = _records(evaluate(population, scene, **measured_with), scene, gate)
+    records = _records(evaluate(population, scene, chaos=args.chaos, **measured_with), scene, gate)
     print(_json(records) if args.json else _table(records, scene))
     return 0
 

@@ -47,8 +47,10 @@ class Evaluation(NamedTuple):
       `measurement.gateness_sem`; NaN for one replica).
     gains: `[G, F, C]`, replica mean of the output gain per frequency and case; gains_std: the
       sample std over the replicas (NaN for one replica); replica_gains: `[G, R, F, C]`, every replica.
-    chaotic: bool `[G, F, C]`, the replicas of the case disagree beyond what the jitter explains for a
-      regular case (`measurement.replica_summary`); None for one replica.
+    chaotic: bool `[G, F, C]`, the case is chaotic: by `chaos="replicas"` (the default) its replicas
+      disagree beyond what the jitter explains for a regular case (`measurement.replica_summary`; None for
+      one replica); by `chaos="tangent"`, one tangent run predicts that they would (`jaxgran.tangent`,
+      docs/tangent.md; with any number of replicas).
     replicas: `R`; replica 0 is the unperturbed run, replicas 1.. start `jitter*D` away (`measurement.jitter`).
     band_gap: `BandGap` of `[G]` arrays (no gap: width -inf, start and end NaN); eigenfrequencies: `[G, 2N]`,
       negative where the Hessian has negative curvature; stable: bool `[G]`, the relaxed state is a
@@ -336,8 +338,11 @@ def replica_runs(m: Materials, relaxed_positions: np.ndarray, plan: measurement.
     return outputs.reshape(g, replicas, t, -1), runs
 
 
+CHAOS = ("replicas", "tangent")  # how `evaluate` flags a chaotic case
+
+
 def evaluate(population, scene: Scene | None = None, n_devices: int | None = None, replicas: int | None = None,
-             jitter: float | None = None, seed: int = 0, first_replica=0) -> Evaluation:
+             jitter: float | None = None, seed: int = 0, first_replica=0, chaos: str = "replicas") -> Evaluation:
     """Relax, drive and measure every material; see `Evaluation` for what comes back.
 
     Args:
@@ -352,8 +357,13 @@ def evaluate(population, scene: Scene | None = None, n_devices: int | None = Non
       seed: seeds the jitter, with each material's key (`Materials.keys`) and the replica index.
       first_replica: the index of the first replica run (an int, or one per genome `[G]`): a search
         adds replicas to a genome it has measured before (then replica 0 may be absent).
+      chaos: how `Evaluation.chaotic` is flagged (`CHAOS`): `"replicas"`, by the replicas' spread;
+        `"tangent"`, by one tangent run per case from the relaxed state (`tangent.flags_at`: about two
+        forward runs; it agrees with 16 replicas on 99.9 % of the cases they are sure of, docs/tangent.md).
     """
     scene = Scene() if scene is None else scene
+    if chaos not in CHAOS:
+        raise ValueError(f"chaos must be one of {CHAOS}, got {chaos!r}")
     replicas, jitter = replica_settings(scene, replicas, jitter, seed)
     m = materials.validate(population, scene)
     check_memory(scene, len(m.stiffness), n_devices)
@@ -363,6 +373,11 @@ def evaluate(population, scene: Scene | None = None, n_devices: int | None = Non
     g, f, c = len(m.stiffness), len(scene.frequencies), len(measurement.measured_cases(scene))
     replica_gains = measurement.gains(outputs.reshape(g, replicas, f, c), scene)
     stats = measurement.replica_summary(replica_gains, 1, measurement.chaos_floor(scene, jitter))
+    chaotic = stats.chaotic
+    if chaos == "tangent":
+        from jaxgran import tangent  # built on this module
+
+        chaotic = tangent.flags_at(m, relaxed, freqs, scene, seed, jitter, n_devices).chaotic
     band = spectra.band_gap(freqs, scene.spectrum_cutoff)
     gate_and, gate_xor = measurement.paper_gates(len(scene.input_disks))
     mean, driven = measurement.driven(stats.mean), measurement.driven(replica_gains)  # 01, 10, 11 for two inputs
@@ -375,6 +390,6 @@ def evaluate(population, scene: Scene | None = None, n_devices: int | None = Non
     return Evaluation(m.bits, m, and_, xor_,
                       measurement.gateness_sem(driven[:, :, 0], gate_and),
                       measurement.gateness_sem(driven[:, :, -1], gate_xor), stats.mean, stats.std,
-                      replica_gains, stats.chaotic, replicas, band, np.asarray(freqs), stable, relaxed, finite, resolved,
+                      replica_gains, chaotic, replicas, band, np.asarray(freqs), stable, relaxed, finite, resolved,
                       runs.retried.any(-1), runs.rebuilds.reshape(g, replicas, f, c), sound,
                       measurement.valid(sound, np.stack([and_, xor_], -1)))

@@ -2,6 +2,8 @@
 chaotic, its derivative is the central finite difference of the replica path's output, and bad settings
 are refused before any work."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -67,3 +69,23 @@ def test_bad_settings_are_refused_before_any_work(monkeypatch, kwargs, message):
     with pytest.raises(ValueError, match=message) as error:
         tangent.flags(genomes, jaxgran.physical(), **kwargs)
     assert "\n" not in str(error.value)
+
+
+def test_evaluate_and_the_command_line_flag_chaos_by_the_tangent(monkeypatch, capsys):
+    """`evaluate(chaos="tangent")` and `python -m jaxgran evaluate --chaos tangent` flag, with one replica
+    (where the replica flag is None), exactly the gains at w = 10 that the authors' simulator measured
+    chaotic; every other number is the replica path's, bit for bit; a bad switch is refused before FIRE."""
+    from jaxgran.__main__ import main
+
+    genome = next(iter(AUTHORS_W10))
+    plain = jaxgran.evaluate([genome], jaxgran.physical(), replicas=1)
+    flagged = jaxgran.evaluate([genome], jaxgran.physical(), replicas=1, chaos="tangent")
+    assert plain.chaotic is None
+    np.testing.assert_array_equal(flagged.chaotic[0, 1], AUTHORS_W10[genome])
+    np.testing.assert_array_equal(flagged.replica_gains, plain.replica_gains)
+    assert main(["evaluate", genome, "--replicas", "1", "--chaos", "tangent", "--json"]) == 0
+    record = json.loads(capsys.readouterr().out)[0]
+    assert [record["chaotic"]["10"][c] for c in measurement.DRIVEN] == list(AUTHORS_W10[genome])
+    monkeypatch.setattr(evaluation, "relax", lambda *a, **k: pytest.fail("relaxed before refusing"))
+    with pytest.raises(ValueError, match=r"^chaos must be one of \('replicas', 'tangent'\), got 'jacobian'$"):
+        jaxgran.evaluate([genome], chaos="jacobian")
