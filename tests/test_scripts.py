@@ -41,8 +41,6 @@ TINY = {
     "experiments/studies/contrast_robustness.py": [GENOME],
     "experiments/studies/evaluate_cluster.py": ["--help"],  # several processes
     "experiments/companions/extract_gecco2023_bests.py": ["--help"],  # the authors' repository
-    "experiments/companions/judge_mass_model.py": ["--help"],  # the authors' code
-    "experiments/paper/judge_with_authors.py": ["--help"],  # the authors' code
     "experiments/studies/half_adder_arms.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",
                                        "--out", "{tmp}/arms", *SHORT],
     "experiments/paper/plot_design.py": ["--genome", GENOME, "--replicas", "2", "--adder-replicas", "2", "--out",
@@ -63,7 +61,7 @@ TINY = {
                                      "--out", "{tmp}/curse", *SHORT],
 }
 NOT_SCRIPTS = {"benchmarks/numba_reference.py": "the numba port, a module (tests/test_numba_reference.py)",
-               "experiments/paper/authors_code.py": "what the two judges by the authors' code share, a module"}
+               "experiments/paper/authors_code.py": "the two judges by the authors' code (--authors), a module"}
 
 
 def test_every_script_has_a_tiny_command():

@@ -3,6 +3,8 @@
     python experiments/companions/run_evoapps2022.py [--out runs/evoapps2022] [--runs 10] [--generations 200]
                                           [--population 50] [--confirm 16] [--models mass stiffness]
                                           [--gates AND XOR]
+                                          [--authors PATH [--judge-materials 10] [--judge-draws 2]
+                                                          [--judge-replicas 16] [--judge-workers 2] [--judge-seed 0]]
 
 Each arm (model x gate) is a run folder `--out/<model>_<gate>` of `jaxgran.search.runs.evoapps2022`
 (their AFPO and settings; re-running resumes, skips what is finished and refuses changed settings), all
@@ -13,6 +15,13 @@ side) are written; in `comparison.json` null is a best invalid on its fresh repl
 valid one), or a median that falls on one. The arms committed under docs/evoapps2022 hold no
 generations log: run this command on them with their settings to read them back; to extend one, run
 it again from the start in a new --out.
+
+With `--authors PATH` (a checkout of github AtoosaParsa/AcousticLogicGates), the authors' own simulator then
+judges our mass model (`authors_code.judge_mass_model`: `--judge-materials` mass genomes, all light, all
+heavy, then random ones drawn with `--judge-seed`; `--judge-draws` trajectories of theirs per case against
+`--judge-replicas` replicas of ours, on `--judge-workers` processes), into `--out/authors/authors.json`; a
+judgement made with the same settings is read back. Until 2026-12-24 this was the script
+`judge_mass_model.py`.
 """
 
 import argparse
@@ -26,6 +35,9 @@ import numpy as np  # noqa: E402
 from scipy import stats  # noqa: E402
 
 from jaxgran.search.runs import evoapps2022, run_folder  # noqa: E402
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "paper"))  # authors_code.py
+import authors_code  # noqa: E402
 
 
 def _number(value) -> float | None:
@@ -86,9 +98,22 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--models", nargs="+", default=list(evoapps2022.MODELS), choices=evoapps2022.MODELS)
     parser.add_argument("--gates", nargs="+", default=list(evoapps2022.GATES), choices=evoapps2022.GATES)
+    parser.add_argument("--authors", type=pathlib.Path,
+                        help="a checkout of AtoosaParsa/AcousticLogicGates: their simulator judges our mass model")
+    parser.add_argument("--judge-materials", type=int, default=10, help="with --authors: mass genomes judged")
+    parser.add_argument("--judge-draws", type=int, default=2, help="with --authors: their trajectories per case")
+    parser.add_argument("--judge-replicas", type=int, default=16, help="with --authors: our replicas per material")
+    parser.add_argument("--judge-workers", type=int, default=2, help="with --authors: processes running their code")
+    parser.add_argument("--judge-seed", type=int, default=0, help="with --authors: the random genomes' seed")
     args = parser.parse_args()
     arms = [(m, g) for g in args.gates for m in args.models]
+    judge = dict(materials=args.judge_materials, draws=args.judge_draws, replicas=args.judge_replicas,
+                 workers=args.judge_workers)
     try:
+        if args.authors is not None:  # refused before any work
+            authors_code.check(args.authors, authors_code.MASS_CODE, **judge)
+            authors_code.held(args.out / "authors" / "authors.json", args.authors, args.judge_draws,
+                              args.judge_replicas, authors_code.mass_genomes(args.judge_materials, args.judge_seed))
         configs = {arm: evoapps2022.default_config(model=arm[0], gate=arm[1], runs=args.runs, seed=args.seed,
                                                    generations=args.generations, population=args.population,
                                                    confirm=args.confirm) for arm in arms}
@@ -103,6 +128,12 @@ def main() -> int:
         test = entry.get("mann_whitney")
         print(f"{gate}: {line}" + (f"; one-sided Mann-Whitney p (stiffness > mass) = {test['p_stiffness_greater']:.3g}"
                                    if test else ""))
+    if args.authors is not None:  # after the arms
+        try:
+            authors_code.judge_mass_model(args.authors, args.out, seed=args.judge_seed, **judge)
+        except ValueError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
     print(f"results in {args.out}")
     return 0
 

@@ -209,7 +209,7 @@ def _half_adder_search(d: pathlib.Path) -> list[str]:
 def _authors(d: pathlib.Path) -> list[str]:
     path = d / "authors" / "authors.json"
     if not path.exists():
-        return ["Not run in this reproduction (`python experiments/paper/judge_with_authors.py --authors PATH` runs it)."]
+        return ["Not run in this reproduction (`python experiments/paper/reproduce_paper.py --authors PATH` runs it)."]
     a = run_folder.read_json(path)
     lines = [a["protocol"], "", f"| genome | role | case | theirs (draws) | ours: mean ± std ({a['replicas']} "
              "replicas) | regular? | verdict |", "|---|---|---|---|---|---|---|"]
