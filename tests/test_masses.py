@@ -4,7 +4,7 @@ driven run, `jax.hessian` of the energy, FIRE's minimum, and values of the autho
 
 Provenance of `AUTHORS`: measured by running github AtoosaParsa/AcousticLogicGates at commit e646725,
 folder AND-ness, unchanged (their steepest descent, then `MD_VibrSP_ConstV_Yfixed_FixSpr2` at w = 7 and
-their gain), float64, through `python experiments/companions/judge_mass_model.py --authors PATH` (docs/search.md,
+their gain), float64, through `python experiments/companions/run_evoapps2022.py --authors PATH` (docs/search.md,
 "Beyond the paper"). Every case below is regular in 16 replicas; tolerance: the judge's 1e-6.
 """
 
