@@ -252,3 +252,43 @@ def test_the_polycomputing_confirmed_records_are_what_evaluate_gives(tmp_path):
         for f, w in enumerate(scene.frequencies):
             expected = worst[:, f].mean() if valid else None
             assert c["worst_error"][f"{w:g}"] == pytest.approx(expected, abs=1e-12)
+
+
+# ---- adaptive confirmation: FEW replicas where a design needs no more -----------------------------
+REGULAR, CHAOTIC = "0" * 30, "100111110001111000011110100000"  # all soft; chaotic at w = 10 (authors' simulator)
+
+
+@pytest.mark.parametrize("adaptive", [None, "spread", "tangent"])
+def test_an_adaptive_confirmation_gives_few_replicas_to_a_regular_design_and_all_to_a_chaotic_one(adaptive):
+    """The all-soft sheet is regular in every case and the authors' chaotic design is chaotic at w = 10
+    (on 2 replicas and on the tangent, on this short record): adaptive, they get `FEW` = 2 and all 4
+    replicas; by default both get 4. Each record is bit for bit what `evaluate(genome, replicas=r,
+    seed=S, first_replica=1)` gives for its own `r` (for "spread", replicas 1-2 and 3-4 measured apart
+    and pooled), and its gate-nesses those of numpy on `evaluate`'s gains."""
+    scene = jaxgran.physical(steps=2000, record_start=1000)
+    genomes = np.array([[int(b) for b in g] for g in (REGULAR, CHAOTIC)], np.int8)
+    records = confirm.confirm(genomes, scene, Objective(), replicas=4, seed=7, adaptive=adaptive)
+    assert [r["replicas"] for r in records] == ([4, 4] if adaptive is None else [2, 4])
+    assert not np.any(records[0]["chaotic"]) and records[1]["chaotic"][1][2]
+    for genome, record in zip((REGULAR, CHAOTIC), records):
+        _check_gain_record(record, genome, scene, ("AND", "XOR"), ["andness", "xorness"], record["replicas"], 7)
+
+
+class Refused(Objective):
+    """An objective that fails if anything is measured: a setting refused before any work never gets here."""
+
+    def sample(self, *args, **kwargs):
+        raise AssertionError("measured before the setting was checked")
+
+
+def test_a_bad_adaptive_setting_is_refused_in_one_line_before_any_work(short):
+    genomes = np.zeros((1, 30), np.int8)
+    for adaptive, objective in (("replicas", Refused()), (True, Refused()),
+                                ("tangent", Refused(("AND", "XOR"), "contrast"))):
+        with pytest.raises(ValueError, match=r"^confirm adaptive must be one of \(None, 'spread', 'tangent'\)"):
+            confirm.confirm(genomes, short, objective, replicas=4, adaptive=adaptive)
+    with pytest.raises(ValueError, match="confirm adaptive must be one of"):
+        experiment.default_config(confirm_adaptive="sometimes")
+    with pytest.raises(ValueError, match="'tangent' not for measure 'contrast'"):
+        experiment.default_config(confirm_adaptive="tangent", measure="contrast")
+    assert experiment.default_config()["confirm_adaptive"] is None  # the default: every design all replicas

@@ -18,6 +18,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 SHORT = ["--set", "steps=1000", "--set", "record_start=500"]  # a 1000-step record, window 500
 GENOME = "110100001011110111010000001000"
 TINY = {
+    "benchmarks/adaptive_confirm.py": ["--fronts", str(ROOT / "docs/paper/physical/nsga2/front.json"), "--members", "1",
+                                       "--results", "{tmp}/adaptive_confirm.json"],
     "benchmarks/bench_evaluate.py": ["--help"],  # numba
     "benchmarks/bench_replicas.py": ["--genomes", "2", "--repeats", "1"],
     "benchmarks/contact_models.py": ["--genomes", "2", "--repeats", "1"],

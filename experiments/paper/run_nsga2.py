@@ -7,6 +7,7 @@
                                     [--functions AND XOR] [--measure gain|contrast]
                                     [--replicas 1] [--max-replicas 1] [--objective mean|lcb] [--lcb-level 0.975]
                                     [--budget REPLICA_RUNS] [--confirm 16] [--confirm-seed S]
+                                    [--confirm-adaptive spread|tangent]
                                     [--out runs/nsga2-...]
 
 --functions names one gate per drive frequency (`--set frequencies=7,10,13` for three; one,
@@ -23,7 +24,9 @@ measured once), so that protocols compare at equal simulation cost.
 
 At the end every final-front material is measured again with --confirm fresh replicas (seed
 --confirm-seed, default seed + 10000; replica 0 excluded): `front.json` gives both values, and
-`summary.json` both hypervolumes.
+`summary.json` both hypervolumes. --confirm-adaptive gives all of them only to the designs that need
+them, 2 to the others: those regular on 2 replicas (`spread`), or on one tangent run per case
+(`tangent`; not with --measure contrast); each record says its replicas (docs/chaos.md).
 
 Re-running the same command on the same --out resumes; a larger --generations or --budget extends a
 finished run. A replica already simulated in the run is never simulated again (all are logged).
@@ -68,6 +71,9 @@ def main() -> int:
     parser.add_argument("--confirm", type=int, default=defaults["confirm"],
                         help="fresh replicas that re-measure the final fronts (default 16)")
     parser.add_argument("--confirm-seed", type=int, default=None, help="their seed (default: --seed + 10000)")
+    parser.add_argument("--confirm-adaptive", default=None, choices=["spread", "tangent"],
+                        help="all --confirm replicas only for the designs that need them, the others 2, decided by "
+                             "2 replicas' spread or by one tangent run per case (default: every design all)")
     parser.add_argument("--out", type=pathlib.Path, default=None)
     args = parser.parse_args()
     configure = lambda: experiment.default_config(
@@ -75,7 +81,7 @@ def main() -> int:
         preset=args.preset, dtype=args.dtype, crossover=args.crossover, bit_flip=args.bit_flip,
         distinct=args.distinct, functions=args.functions, measure=args.measure, replicas=args.replicas,
         max_replicas=args.max_replicas, objective=args.objective, lcb_level=args.lcb_level, budget=args.budget,
-        confirm=args.confirm, confirm_seed=args.confirm_seed,
+        confirm=args.confirm, confirm_seed=args.confirm_seed, confirm_adaptive=args.confirm_adaptive,
         scene=parse_assignments(jaxgran.preset(args.preset), args.set))
     return run_folder.command(experiment.run, configure, args.out, f"nsga2-{args.preset}")
 

@@ -48,7 +48,7 @@ def default_config(**changes) -> dict:
     final best confirmed with `confirm` fresh replicas (seed `confirm_seed`, default `seed +
     confirm.SEED_OFFSET`). `search_changes`: Scene fields the search changes (default `SHORTCUTS`)."""
     config = dict(model="mass", gate="AND", runs=10, population=50, generations=200, bit_flip=0.05, seed=0,
-                  confirm=confirm.REPLICAS, confirm_seed=None, search_changes=None)
+                  confirm=confirm.REPLICAS, confirm_seed=None, confirm_adaptive=None, search_changes=None)
     unknown = set(changes) - set(config)
     if unknown:
         raise ValueError(f"unknown settings {sorted(unknown)}; known: {sorted(config)}")
@@ -162,7 +162,8 @@ def _finish(folder: run_folder.RunFolder, config: dict, seconds: float, simulate
     folder.write("history.npz", lambda f: np.savez(f, best=best, mean=mean, best_genome=np.stack([e["best_genome"] for e in log])))
     objective = Objective(functions=(config["gate"],))
     name = objective.names(scene(config))[0]
-    records = confirm.confirm(genomes, scene(config), objective, config["confirm"], config["confirm_seed"])
+    records = confirm.confirm(genomes, scene(config), objective, config["confirm"], config["confirm_seed"],
+                              config["confirm_adaptive"])
     bests = [{"run": r, "genome": "".join(map(str, genomes[r])),
               name: float(best[-1, r]) if np.isfinite(best[-1, r]) else None, "confirmed": records[r]}
              for r in range(config["runs"])]  # null: the run's whole population invalid in the search

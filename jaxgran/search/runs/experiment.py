@@ -58,7 +58,7 @@ def default_config(**changes) -> dict:
     config = dict(population=50, generations=250, runs=5, seed=0, preset="physical", dtype=None,
                   crossover=0.2, bit_flip=0.05, distinct=False, functions=["AND", "XOR"], measure="gain",
                   replicas=None, max_replicas=None, objective="mean", lcb_level=0.975, budget=None,
-                  confirm=confirm.REPLICAS, confirm_seed=None, scene={})
+                  confirm=confirm.REPLICAS, confirm_seed=None, confirm_adaptive=None, scene={})
     unknown = set(changes) - set(config)
     if unknown:
         raise ValueError(f"unknown experiment settings {sorted(unknown)}")
@@ -313,7 +313,8 @@ def _finish(folder, config, log, cache) -> dict:
             bits.append(genomes[-1, r, i])
     start = time.perf_counter()
     bits = np.array(bits, np.int8).reshape(-1, sim.n_disks)
-    for p, record in zip(front, confirm.confirm(bits, sim, goal, config["confirm"], config["confirm_seed"])):
+    records = confirm.confirm(bits, sim, goal, config["confirm"], config["confirm_seed"], config["confirm_adaptive"])
+    for p, record in zip(front, records):
         p["confirmed"] = record
     confirm_wall = time.perf_counter() - start
     distinct = len({b.tobytes() for b in bits})
@@ -332,7 +333,8 @@ def _finish(folder, config, log, cache) -> dict:
         "confirmed_hypervolume": confirm.summary(confirmed),
         **best,
         "confirmation": {"replicas": config["confirm"], "seed": config["confirm_seed"],
-                         "materials": distinct, "replica_runs": distinct * config["confirm"],
+                         "materials": distinct,
+                         "replica_runs": sum({p["genome"]: p["confirmed"]["replicas"] for p in front}.values()),
                          "wall_seconds": confirm_wall},
         "generations": len(log) - 1,
         "replica_runs": int(log[-1]["replica_runs"]),

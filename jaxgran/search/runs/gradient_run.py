@@ -35,7 +35,7 @@ REFERENCE = 0.0  # hypervolume reference point, as the NSGA-II experiment's
 def default_config(**changes) -> dict:
     config = dict(designs=8, steps=60, learning_rate=0.1, clip=1.0, penalty=1.0, polish=2, seed=0,
                   dtype="float64", log=True, remat=100, polish_replicas=None, confirm=confirm.REPLICAS,
-                  confirm_seed=None, scene={})
+                  confirm_seed=None, confirm_adaptive=None, scene={})
     unknown = set(changes) - set(config)
     if unknown:
         raise ValueError(f"unknown relaxed-design settings {sorted(unknown)}")
@@ -117,7 +117,7 @@ def _run(folder: run_folder.RunFolder) -> dict:
     genomes, f, polish_runs = gradient.polish(rounded, np.asarray(w), sim, goal.functions, passes=config["polish"],
                                               replicas=config["polish_replicas"])
     wall += time.perf_counter() - start
-    confirmed = confirm.confirm(genomes, sim, goal, config["confirm"], config["confirm_seed"])
+    confirmed = confirm.confirm(genomes, sim, goal, config["confirm"], config["confirm_seed"], config["confirm_adaptive"])
     return _finish(folder, config, np.asarray(w), rounded, genomes, f, confirmed, np.stack(history),
                    np.stack(moved_log), polish_runs, wall, goal.names(sim), goal.labels(sim))
 
