@@ -225,8 +225,9 @@ def test_invalid_designs_are_reported_invalid_in_strict_json(tmp_path):
     f = np.array([[2.0, 3.0], [-np.inf, -np.inf]])
     genomes = np.array([[0, 1] * 15, [1, 0] * 15], np.int8)
     history = np.ones((3, 2, 2))
-    confirmed = [{"andness": 2.0, "xorness": 2.5, "andness_sem": 0.1, "xorness_sem": 0.2, "valid": True},
-                 {"andness": None, "xorness": None, "andness_sem": None, "xorness_sem": None, "valid": False}]
+    confirmed = [{"andness": 2.0, "xorness": 2.5, "andness_sem": 0.1, "xorness_sem": 0.2, "valid": True, "replicas": 2},
+                 {"andness": None, "xorness": None, "andness_sem": None, "xorness_sem": None, "valid": False,
+                  "replicas": 2}]
     summary = gradient_run._finish(run_folder.RunFolder(tmp_path, {}), {"designs": 2, "confirm": 2, "confirm_seed": 7},
                                    gradient_run.weights(2), genomes, genomes, f, confirmed, history,
                                    np.ones((3, 2), bool), 62, 1.0, ["andness", "xorness"],

@@ -148,7 +148,7 @@ def _finish(folder, config, w, rounded, genomes, f, confirmed, history, moved, p
         "valid_designs": int(valid.sum()),
         "confirmed_valid_designs": sum(c["valid"] for c in confirmed),
         "confirmation": {"replicas": config["confirm"], "seed": config["confirm_seed"],
-                         "replica_runs": len(confirmed) * config["confirm"]},
+                         "replica_runs": sum(c["replicas"] for c in confirmed)},  # each record its own (adaptive)
         "gradient_evaluations": int(config["designs"] * len(history)),
         "polish_replica_runs": int(polish_runs),
         "steps_where_a_design_could_not_move": int((~moved).any(-1).sum()),
