@@ -130,10 +130,10 @@ def test_a_random_search_on_one_frequency_is_refused_before_any_work(tmp_path, p
 
 
 def _script(name: str):
-    """The module of script `experiments/<name>.py`, imported."""
+    """The module of script `experiments/*/<name>.py`, imported."""
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location(name, ROOT / "experiments" / f"{name}.py")
+    spec = importlib.util.spec_from_file_location(name, next((ROOT / "experiments").rglob(f"{name}.py")))
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
