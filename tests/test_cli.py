@@ -59,6 +59,7 @@ def test_bad_input_is_refused_in_one_line_before_any_work(monkeypatch, capsys, a
     refused(capsys, argv, *words)
 
 
+@pytest.mark.slow
 def test_stiffness_on_a_three_input_scene(capsys):
     """`--stiffness` with `--inputs` of three disks on a 3-input scene (it was refused: "--inputs 2
     disks", defect 6). The record holds the 7 driven cases, and its AND-ness is AND3's, worked by hand
@@ -85,6 +86,7 @@ def test_stiffness_on_a_three_input_scene(capsys):
     refused(capsys, ["evaluate", "--stiffness", "1,2", *flags], "--stiffness", "6")
 
 
+@pytest.mark.slow
 def test_gate_errors_of_a_three_input_gate_with_source_disks(capsys):
     """gecco2023 with three inputs, on a 2x3 sheet (source disk 3, output 4), measures all 8 cases, and
     `--gate XOR3` reports its errors: the gains rounded to 2 decimals against XOR3's truth table, written

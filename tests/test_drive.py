@@ -64,6 +64,7 @@ def test_stepping_by_hand_equals_drive_fn(short):
     np.testing.assert_array_equal(state.contacts.unproven, reference.contacts.unproven)
 
 
+@pytest.mark.slow
 def test_segments_by_hand_follow_the_numpy_reference():
     """`drive_loop`'s `(init_fn, segment_fn)` stepped segment by segment in a Python loop (each segment
     jitted): the output disk's trace is the NumPy reference run's and the DFT sums are `np.fft.fft` of its
@@ -121,6 +122,7 @@ def test_phase_tables_equal_direct_phases(short):
     np.testing.assert_allclose(tables.velocity, direct.velocity, rtol=0, atol=1e-12 * np.abs(direct.velocity).max())
 
 
+@pytest.mark.slow
 def test_offsets_agree_with_absolute_positions_in_float64():
     """float64: forces from offsets and exact rest separations against the plain path (absolute positions):
     the gains of regular runs agree to 1e-12 at the paper's amplitude over its whole protocol."""
@@ -224,7 +226,8 @@ def test_gecco2022_list_check_covers_the_exact_one():
     assert not (exact & ~linear).any() and exact.any() and (~exact).any()
 
 
-@pytest.mark.parametrize("changes", [{"dphi": 0.2}, {"amplitude": 0.03, "guard_interval": 500}],
+@pytest.mark.parametrize("changes", [{"dphi": 0.2},
+                                     pytest.param({"amplitude": 0.03, "guard_interval": 500}, marks=pytest.mark.slow)],
                          ids=["FIRE rearranges", "coarse guard"])
 def test_unproven_runs_fall_back_to_all_pairs(short, random_genomes, changes):
     """Sheets where contacts beyond the lattice bonds form (dphi = 0.2: FIRE rearranges the disks,
@@ -241,7 +244,7 @@ def test_unproven_runs_fall_back_to_all_pairs(short, random_genomes, changes):
     np.testing.assert_allclose(guarded.bins, exact.bins, rtol=1e-12, atol=0)
 
 
-@pytest.mark.parametrize("preset", ["physical", "gecco2022"])
+@pytest.mark.parametrize("preset", ["physical", pytest.param("gecco2022", marks=pytest.mark.slow)])
 def test_resumed_run_equals_the_run_from_the_start(preset, random_genomes):
     """A run resumed over all pairs from the checkpoint its lattice-bond pass proved (`DriveResult.proven`)
     is the all-pairs run from the start, bit for bit (bins, end state, list rebuilds), at every step
@@ -263,6 +266,7 @@ def test_resumed_run_equals_the_run_from_the_start(preset, random_genomes):
         physics.drive_fn(scene, record=True)(r0, k, w, amplitudes, bin0, resume=lattice.proven)
 
 
+@pytest.mark.slow
 def test_resumed_reruns_keep_the_numbers(short, random_genomes, monkeypatch):
     """`evaluation.drive`'s cascade of re-runs gives the same numbers bit for bit whether each re-run
     resumes from its last proven guard segment (`RESUME_RERUNS`, the default) or starts again."""

@@ -117,6 +117,7 @@ def strict(text: str):
     return json.loads(text, parse_constant=refuse)
 
 
+@pytest.mark.slow
 def test_a_run_whose_bests_are_all_invalid_writes_strict_json(tmp_path, monkeypatch):
     """Every material invalid (fitness -inf): the summary is strict JSON, null where a value is invalid."""
     monkeypatch.setattr(Objective, "__call__", lambda self, genomes, scene, replicas=None: np.full((len(genomes), 1),

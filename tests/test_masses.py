@@ -54,6 +54,7 @@ def test_bad_masses_and_mass_scenes_are_refused():
         jaxgran.physical(tether=1e4)
 
 
+@pytest.mark.slow
 def test_numpy_reference_run_with_masses():
     """Per-disk masses and on-site springs in the driven run, against the NumPy transcription of the
     authors' loop (`numpy_driven_run`, all pairs), 400 steps (before chaos separates rounding)."""

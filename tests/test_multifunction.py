@@ -55,6 +55,7 @@ def test_case_00_is_not_simulated_because_it_is_zero(short, random_genomes):
     assert np.abs(tr[0, 0]).max() < 1e-9 * np.abs(tr[0, 1:]).max()  # measured 6.7e-13: FIRE's residual force
 
 
+@pytest.mark.slow
 def test_traces_match_the_outputs(short, random_genomes):
     """The spectra of the recorded traces read at the tones are the outputs of `respond`."""
     genome = random_genomes[2]
@@ -165,6 +166,7 @@ def test_three_inputs_drive_the_right_disks(random_genomes):
         np.testing.assert_allclose(traces[0, c], record, atol=1e-13)
 
 
+@pytest.mark.slow
 def test_full_adder_reading(short, random_genomes):
     scene = short.replace(input_disks=(1, 3, 5))
     response = multifunction.respond(random_genomes[:2], scene, replicas=2)

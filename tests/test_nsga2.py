@@ -108,6 +108,7 @@ def test_hypervolume_equals_pymoo(m):
     np.testing.assert_allclose(hypervolume(f, 0.1), HV(ref_point=np.full(m, -0.1))(-f), rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_distinct_offspring():
     population = np.array(nsga2.init(jax.random.PRNGKey(1), 50, 30))
     population[25:] = population[:25]  # a population full of duplicates, as the paper's loop makes

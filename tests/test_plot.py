@@ -59,9 +59,11 @@ def _texts(fig) -> str:
 
 @pytest.mark.parametrize("preset, design, superposed", [
     # docs/paper.md, Figs. 5 and 6: confirmed AND-ness and XOR-ness (16 replicas), Fig. 6's superposed row
-    ("gecco2022", "AND-ness (w=7) 21.17 ± 0.057, XOR-ness (w=10) 10.67 ± 0.72 (16 replicas)",
-     "carry contrast 2.58 (AND at w=7), sum contrast 2.14 (XOR at w=10): of the means of 32 replicas"),
-    ("physical", "AND-ness (w=7) 2.081 ± 1e-11, XOR-ness (w=10) 138.5 ± 0.0047 (16 replicas)", "32 replicas"),
+    pytest.param("gecco2022", "AND-ness (w=7) 21.17 ± 0.057, XOR-ness (w=10) 10.67 ± 0.72 (16 replicas)",
+                 "carry contrast 2.58 (AND at w=7), sum contrast 2.14 (XOR at w=10): of the means of 32 replicas",
+                 marks=pytest.mark.slow),
+    pytest.param("physical", "AND-ness (w=7) 2.081 ± 1e-11, XOR-ness (w=10) 138.5 ± 0.0047 (16 replicas)", "32 replicas",
+                 marks=pytest.mark.slow),
 ])
 def test_the_committed_figures_show_the_pages_confirmed_values(preset, design, superposed, tmp_path,
                                                                monkeypatch):

@@ -3,6 +3,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from pymoo.operators.crossover.sbx import cross_sbx
 from pymoo.operators.mutation.pm import mut_pm
 
@@ -62,6 +63,7 @@ def _copies(kids, pop):
 ASK = jax.jit(real_coded.ask)  # compiled once per population shape
 
 
+@pytest.mark.slow
 def test_ask_pairs_uniform_parents_and_keeps_odd_sizes():
     """Without crossover or mutation every child copies a parent: the parents are uniform over the
     population (chi-square), the two children of a mating are independent draws, and an odd population

@@ -181,6 +181,7 @@ def remat_case(random_genomes):
     return scene, genomes, r0, args
 
 
+@pytest.mark.slow
 def test_remat_run_equals_the_plain_run(random_genomes):
     """`drive_fn(remat=k)` scans the same steps in checkpointed segments: the same bins, end state and
     contact proof as the plain scan (the same arithmetic: measured bit for bit; bound 1e-13 relative)."""

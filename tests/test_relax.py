@@ -146,6 +146,7 @@ def test_relaxed_design_settings_are_refused_by_name(changes, message):
         gradient_run.default_config(**changes)
 
 
+@pytest.mark.slow
 def test_frozen_designs_keep_their_adam_state():
     """A design that does not move in a step (unsound runs, or a gradient that is not finite) keeps its
     logits and its Adam state (count, both moments) bit for bit; every design's Adam is its own, so a

@@ -53,6 +53,7 @@ def test_chaos_flags_on_known_cases():
     assert spread[1, 1, cases["11"]] > 1e-3 and spread[1, 1, cases["10"]] < 1e-9
 
 
+@pytest.mark.slow
 def test_mean_does_not_depend_on_the_jitter():
     """On chaotic cases, the means at the default jitter (1e-10 D) and at 1e-9 D agree within 4 combined
     standard errors. (At 1e-12 D they need not: docs/chaos.md measures that the replicas of weakly chaotic

@@ -183,7 +183,7 @@ def test_the_searches_refuse_a_one_frequency_preset_in_one_line_before_any_work(
 
 
 @pytest.mark.parametrize("script, flags, preset", [
-    ("run_nsga2", NSGA2, "fast"),
+    pytest.param("run_nsga2", NSGA2, "fast", marks=pytest.mark.slow),
     pytest.param("run_nsga2", NSGA2, "physical", marks=pytest.mark.slow),
     pytest.param("run_nsga2", NSGA2, "gecco2022", marks=pytest.mark.slow),
     pytest.param("run_nsga2", NSGA2, "gecco2023", marks=pytest.mark.slow),
