@@ -8,7 +8,8 @@ every jitted function.
 
 Presets are functions returning Scenes: `physical()` (the default, no contact is ever missed),
 `gecco2022()` (the authors' Verlet lists, emulated exactly, so that the paper's numbers reproduce) and
-`gecco2023()` (the same authors' polycomputing simulator: continuous stiffness, a source disk). What
+`gecco2023()` (the same authors' polycomputing simulator: continuous stiffness, a source disk) and
+`cgm2024()` (their gradient paper's crystal: 105 disks in a box, Hertzian contacts). What
 each preset measures, and how it was checked: docs/protocol.md. The command line's `--set FIELD=VALUE`
 is read in `jaxgran.cli`.
 """
@@ -33,16 +34,22 @@ DRIVE_AXES = ("x", "y")
 GAIN_REFERENCES = ("inputs", "driven")
 GENOMES = ("stiffness", "mass")  # what a binary genome's bits set: `Scene.genome`
 RELAXATIONS = ("fire", "steepest_descent")  # `Scene.relaxation`
+LATTICES = ("periodic", "boxed")  # `Scene.lattice`
 
 
 @dataclasses.dataclass(frozen=True)
 class Scene:
     """Every constant of one simulated experiment.
 
-    Geometry: `rows` x `cols` disks on a hexagonal lattice of spacing `d0`, periodic in x, between flat
-    walls in y; all disks share one diameter `D = d0*sqrt(1 + dphi/phi0)` (see `diameter`).
-    Contacts: `U = 0.5*k*(1 - r/D)^2` for `r < D`, `k` from the pair table (`k_soft`, `k_stiff`,
-    `k_mixed`, default `k_soft*k_stiff/(k_soft+k_stiff)`); walls act as a disk's mirror image.
+    Geometry: a hexagonal lattice of spacing `d0` and `rows` rows, numbered row by row from the bottom;
+    `lattice="periodic"` (the 2022 paper's): `cols` disks per row, periodic in x, between flat walls in
+    y; "boxed" (CGM-Torch's): rows of `cols` and `cols - 1` disks in turn, the first at `x = d0/2`, in a
+    box with flat walls on all four sides. All disks share one diameter `D = d0*sqrt(1 + dphi/phi0)`
+    (see `diameter`).
+    Contacts: `U = (k/alpha)*(1 - r/D)^alpha` for `r < D` (`alpha = contact_exponent`: 2, harmonic, by
+    default; 2.5, Hertzian), `k` from the pair table (`k_soft`, `k_stiff`, `k_mixed`, default
+    `k_soft*k_stiff/(k_soft+k_stiff)`); walls act as a disk's mirror image, of the disk's own
+    stiffness, or of `wall_stiffness` for every disk when it is set.
     Materials: each disk has a stiffness in `[k_soft, k_stiff]` and a mass of at least `mass` (a binary
     genome, `genome="stiffness"`: `k_soft` or `k_stiff`, every disk of mass `mass`; `genome="mass"`, the
     EvoApplications 2022 mass contrast: `mass` or `mass_heavy`, one stiffness `k_soft == k_stiff`);
@@ -78,11 +85,14 @@ class Scene:
 
     rows: int = 5
     cols: int = 6
+    lattice: str = "periodic"
     d0: float = 0.1
     dphi: float = 0.1
     k_soft: float = 1.0
     k_stiff: float = 10.0
     k_mixed: Optional[float] = None
+    wall_stiffness: Optional[float] = None
+    contact_exponent: float = 2.0
     mass: float = 1.0
     mass_heavy: float = 10.0
     genome: str = "stiffness"
@@ -134,11 +144,23 @@ class Scene:
     # ---- derived geometry -------------------------------------------------------------------
     @property
     def n_disks(self) -> int:
-        return self.rows * self.cols
+        """`rows*cols`; in a boxed lattice every second row (from the second) holds one disk less."""
+        return self.rows * self.cols - (self.rows // 2 if self.lattice == "boxed" else 0)
+
+    @property
+    def periodic(self) -> bool:
+        """Whether x is periodic (lattice "periodic"); else walls close the box in x too ("boxed")."""
+        return self.lattice == "periodic"
+
+    @property
+    def wall_axes(self) -> tuple:
+        """The axes with walls at `0` and at the box's length: `(1,)` (y) when periodic in x, else `(1, 0)`."""
+        return (1,) if self.periodic else (1, 0)
 
     @property
     def box(self) -> tuple:
-        """`(Lx, Ly)`: periodic length in x, distance between the walls in y."""
+        """`(Lx, Ly)`: the periodic length in x (or the distance between the x walls, "boxed"), and the
+        distance between the walls in y."""
         return self.cols * self.d0, (self.rows - 1) * math.sqrt(3) / 2 * self.d0 + self.d0
 
     @property
@@ -173,8 +195,8 @@ class Scene:
     @property
     def k_max(self) -> float:
         """The stiffest contact: the largest of `k_soft`, `k_stiff`, `k_mix` (continuous materials, the
-        bilinear extension of `physics.stiffness`, never exceed it)."""
-        return max(self.k_soft, self.k_stiff, self.k_mix)
+        bilinear extension of `physics.stiffness`, never exceed it) and `wall_stiffness`."""
+        return max(self.k_soft, self.k_stiff, self.k_mix, self.wall_stiffness or 0.0)
 
     # ---- derived protocol -------------------------------------------------------------------
     @property
@@ -189,8 +211,10 @@ class Scene:
     @property
     def max_stable_dt(self) -> float:
         """Velocity-Verlet limit `2/omega_max`, `omega_max^2` the Gershgorin bound of the stiffest disk of
-        the lightest mass (`mass`: no disk is lighter), its tether included."""
-        k_max = max(self.k_soft, self.k_stiff, self.k_mix)
+        the lightest mass (`mass`: no disk is lighter), its tether included. The bound is the harmonic
+        contact's; a contact of exponent `alpha > 2` is softer at overlaps below `(alpha - 1)^(-1/(alpha - 2))`
+        (0.44 at 2.5; the disks' overlaps are a few percent), so it holds for it too."""
+        k_max = self.k_max
         omega_max = math.sqrt((2 * _MAX_CONTACTS * k_max + 4 * self.tether) / (self.mass * self.diameter**2))
         return 2.0 / omega_max
 
@@ -301,8 +325,21 @@ def evoapps2022_stiffness(**changes) -> Scene:
     return gecco2022(frequencies=(7.0,)).replace(**changes)
 
 
+def cgm2024(**changes) -> Scene:
+    """The same authors' gradient paper's granular crystal (CGM-Torch, arXiv 2404.04825; docs/protocol.md,
+    "CGM-Torch 2024"): 105 disks, 11 rows of 10 and 9 in turn, in a box walled on all four sides (wall
+    stiffness 1), Hertzian contacts (exponent 5/2: our reading, their force file is missing),
+    per-disk stiffness `1 + 9 K` (K in [0, 1]) with their pair rule, unit masses, drag 1; inputs at
+    disks 19 and 76 (their 0-based indices) driven in x at amplitude 1e-3, held at rest when off; output
+    disk 56 read in x; AND at w = 15; dt = 5e-3, 6000 steps per case, gains over the second half; FIRE
+    up to 1e5 steps. The physical contact model, lattice-shell pairs with their proof."""
+    return Scene(lattice="boxed", rows=11, cols=10, wall_stiffness=1.0, contact_exponent=2.5, pair_rule="authors",
+                 dt=5e-3, steps=6000, record_start=3000, amplitude=1e-3, frequencies=(15.0,), input_disks=(19, 76),
+                 output_disk=56, fire_max_steps=100_000).replace(**changes)
+
+
 PRESETS = {"physical": physical, "gecco2022": gecco2022, "gecco2023": gecco2023, "fast": fast,
-           "evoapps2022_mass": evoapps2022_mass, "evoapps2022_stiffness": evoapps2022_stiffness}
+           "evoapps2022_mass": evoapps2022_mass, "evoapps2022_stiffness": evoapps2022_stiffness, "cgm2024": cgm2024}
 
 
 def preset(name: str, dtype: Optional[str] = None, **changes) -> Scene:
@@ -338,8 +375,15 @@ def _validate(s: Scene):
                  "verlet_cutoff", "verlet_skin", "fire_dt_max_ratio", "fire_dt_min_ratio", "fire_f_inc", "fire_f_dec",
                  "fire_alpha_start", "fire_f_alpha", "spectrum_cutoff"):
         _positive(s, name)
-    for name in ("k_mixed", "dt", "fire_dt0", "fire_tolerance"):
+    for name in ("k_mixed", "wall_stiffness", "dt", "fire_dt0", "fire_tolerance"):
         _positive(s, name, allow_none=True)
+    if s.lattice not in LATTICES:
+        raise ValueError(f"Scene.lattice must be one of {LATTICES}, got {s.lattice!r}")
+    exponent = s.contact_exponent
+    if isinstance(exponent, bool) or not isinstance(exponent, (int, float)) or not (math.isfinite(exponent)
+                                                                                   and exponent >= 2):
+        raise ValueError(f"Scene.contact_exponent must be a finite number >= 2 (2: harmonic, 2.5: Hertzian), got "
+                         f"{exponent!r}")
     _integer(s, "rows", 2)
     _integer(s, "cols", 3)
     _integer(s, "steps", 2)
@@ -387,7 +431,7 @@ def _validate(s: Scene):
         raise ValueError(
             f"Scene.dt = {s.time_step:.4g}{' (the default, D/40)' if s.dt is None else ''} is past the "
             f"stability limit of the stiffest contact: it must be in (0, {s.max_stable_dt:.4g}) for "
-            f"k = {max(s.k_soft, s.k_stiff, s.k_mix):g}, mass = {s.mass:g}, D = {s.diameter:.4g}; set dt below "
+            f"k = {s.k_max:g}, mass = {s.mass:g}, D = {s.diameter:.4g}; set dt below "
             f"that (e.g. dt={0.5 * s.max_stable_dt:.3g}), or lower the stiffnesses or raise the mass")
     if not s.frequencies:
         raise ValueError("Scene.frequencies must hold at least one angular frequency")
