@@ -1,6 +1,19 @@
 """The gradient-relaxed design experiment: a sweep of scalarisation weights, one design per weight,
 optimised together with optax, rounded and polished, checkpointed every step into a run folder.
 
+Two ways to binary materials (`binarize`, `BINARIZE`):
+
+- `"penalty"` (the default): Adam on logits `theta` (`s = sigmoid(theta)`), the objectives read at the
+  continuous `s`, and an annealed penalty `penalty * 4 s (1 - s)` pushing `s` to 0/1
+  (`gradient.design_step`); the end rounds `s > 0.5`.
+- `"straight_through"`: the gradient paper's `binarize` (CGM-Torch, `CGMtorch/binarize.py`), a
+  straight-through estimator (`straight_through`): Adam on `s` itself, the objectives read at the
+  binary material `s >= 0.5` only, their gradient there passed to `s` unchanged (the identity backward),
+  and `s` clipped to [0, 1] after each step, as theirs (`straight_through_step`). The start is today's:
+  `s = sigmoid(theta)` of `gradient.design_init`'s logits, so the same seed starts from the same
+  rounding (theirs starts every disk at 0.5 or at random bits). `penalty` is not used; every material
+  simulated is binary, and the end takes `s >= 0.5`, the last material stepped from.
+
 Folder (`run_folder`): `config.json`, `checkpoint.npz` (logits, optimiser state leaves, per-step
 objectives; rewritten atomically each step), and at the end `designs.json` (per design: weights,
 genome, `valid`, the exact objectives the polish saw (`objective`: `andness` and `xorness` of two inputs,
@@ -30,12 +43,13 @@ from jaxgran.search.algorithms.hypervolume import hypervolume
 from jaxgran.search.objectives import Objective
 
 REFERENCE = 0.0  # hypervolume reference point, as the NSGA-II experiment's
+BINARIZE = ("penalty", "straight_through")  # how designs become binary (module docstring)
 
 
 def default_config(**changes) -> dict:
     config = dict(designs=8, steps=60, learning_rate=0.1, clip=1.0, penalty=1.0, polish=2, seed=0,
                   dtype="float64", log=True, remat=100, polish_replicas=None, confirm=confirm.REPLICAS,
-                  confirm_seed=None, confirm_adaptive=None, scene={})
+                  confirm_seed=None, confirm_adaptive=None, binarize="penalty", scene={})
     unknown = set(changes) - set(config)
     if unknown:
         raise ValueError(f"unknown relaxed-design settings {sorted(unknown)}")
@@ -57,6 +71,8 @@ def default_config(**changes) -> dict:
         raise ValueError(f"polish_replicas must be None or an integer >= 1, got {replicas!r}")
     if not isinstance(config["log"], bool):
         raise ValueError(f"log must be True or False, got {config['log']!r}")
+    if config["binarize"] not in BINARIZE:
+        raise ValueError(f"binarize must be one of {BINARIZE}, got {config['binarize']!r}")
     sim = scene(config)
     Objective.paper(sim).check(sim)
     if config["remat"] is not None:
@@ -75,6 +91,50 @@ def weights(n: int) -> np.ndarray:
     return np.stack([a, 1 - a], axis=-1)
 
 
+def straight_through(s: jax.Array) -> jax.Array:
+    """`s [...]` in [0, 1] thresholded forward (1 where `s >= 0.5`, else 0: the gradient paper's `binarize`
+    at the midpoint of its range), the identity backward: `s + stop_gradient(hard - s)`, whose value is
+    `hard` exactly (`1 - s` is exact for s in [0.5, 1], Sterbenz)."""
+    return s + jax.lax.stop_gradient(jnp.where(s >= 0.5, 1.0, 0.0).astype(s.dtype) - s)
+
+
+def straight_through_init(key: jax.Array, n_designs: int, sim, params: gradient.DesignParams) -> gradient.DesignState:
+    """`gradient.design_init`'s designs as fractions: `theta` holds `s = sigmoid(theta) [B, N]` itself, and
+    each design's optax state is that of `s`."""
+    state = gradient.design_init(key, n_designs, sim, params)
+    s = jax.nn.sigmoid(state.theta)
+    return gradient.DesignState(s, jax.vmap(gradient.optimiser(params).init)(s), state.step)
+
+
+def straight_through_step(state: gradient.DesignState, grad_fn, weights: jax.Array, params: gradient.DesignParams):
+    """One Adam step of the straight-through estimator for every design: the objectives and their gradient
+    at the binary `straight_through(s)`, the gradient taken as that of `s` (its identity backward), Adam
+    ascending `weights . f`, then `s` clipped to [0, 1]. `state.theta` holds `s` (`straight_through_init`).
+    A design whose runs were not sound or whose gradient is not finite is frozen this step, `s` and Adam
+    state, as in `gradient.design_step`. Returns `(state, RelaxedObjectives, moved [B])`."""
+    import optax
+
+    s = state.theta
+    out, grad = grad_fn(straight_through(s), weights)
+    moved = out.ok & jnp.all(jnp.isfinite(grad), axis=-1)
+    updates, opt_state = jax.vmap(gradient.optimiser(params).update)(-grad, state.opt_state, s)
+    kept = lambda new, old: jnp.where(moved.reshape(moved.shape + (1,) * (new.ndim - 1)), new, old)
+    stepped = kept(jnp.clip(optax.apply_updates(s, updates), 0.0, 1.0), s)
+    return gradient.DesignState(stepped, jax.tree.map(kept, opt_state, state.opt_state), state.step + 1), out, moved
+
+
+def fractions(state: gradient.DesignState, binarize: str) -> np.ndarray:
+    """The stiffness fractions `s [B, N]` of a state of `binarize`'s."""
+    return np.asarray(jax.nn.sigmoid(state.theta) if binarize == "penalty" else state.theta)
+
+
+def rounded(state: gradient.DesignState, binarize: str) -> np.ndarray:
+    """The binary materials `[B, N]` (int8) a state ends at: `s > 0.5` (penalty), the forward `s >= 0.5`
+    (straight-through)."""
+    s = fractions(state, binarize)
+    return (s > 0.5 if binarize == "penalty" else s >= 0.5).astype(np.int8)
+
+
 def run(out: pathlib.Path, config: dict) -> dict:
     """Run or resume the relaxed-design experiment of `config` in `out`; returns the summary. A folder in
     use or holding other settings is refused (`run_folder.hold`)."""
@@ -89,7 +149,10 @@ def _run(folder: run_folder.RunFolder) -> dict:
     w = jnp.asarray(weights(config["designs"]))
     goal = Objective.paper(sim)
     grad_fn = gradient.scalarised_grad_fn(sim, goal.functions, log=config["log"], remat=config["remat"])
-    state = gradient.design_init(jax.random.PRNGKey(config["seed"]), config["designs"], sim, params)
+    penalty = config["binarize"] == "penalty"
+    init, step = (gradient.design_init, gradient.design_step) if penalty else (straight_through_init,
+                                                                               straight_through_step)
+    state = init(jax.random.PRNGKey(config["seed"]), config["designs"], sim, params)
     leaves, treedef = jax.tree.flatten(state.opt_state)
     history, moved_log, wall = [], [], 0.0
     saved = folder.load()
@@ -101,7 +164,7 @@ def _run(folder: run_folder.RunFolder) -> dict:
     bar = tqdm(range(int(state.step), params.steps), initial=int(state.step), total=params.steps, desc="step")
     for _ in bar:
         start = time.perf_counter()
-        state, objectives, moved = gradient.design_step(state, grad_fn, w, params)
+        state, objectives, moved = step(state, grad_fn, w, params)
         value = np.asarray(objectives.value)
         history.append(np.exp(value) if config["log"] else value)
         moved_log.append(np.asarray(moved))
@@ -111,14 +174,14 @@ def _run(folder: run_folder.RunFolder) -> dict:
                     **{f"opt_{i}": np.asarray(x) for i, x in enumerate(jax.tree.leaves(state.opt_state))})
         f = history[-1]
         bar.set_postfix(**{g: f"{f[:, i].max():.3g}" for i, g in enumerate(goal.functions)}, stuck=int((~moved).sum()),
-                        s_binary=f"{np.mean(np.abs(jax.nn.sigmoid(state.theta) - 0.5) > 0.45):.2f}")
+                        s_binary=f"{np.mean(np.abs(fractions(state, config['binarize']) - 0.5) > 0.45):.2f}")
     start = time.perf_counter()
-    rounded = (np.asarray(jax.nn.sigmoid(state.theta)) > 0.5).astype(np.int8)
-    genomes, f, polish_runs = gradient.polish(rounded, np.asarray(w), sim, goal.functions, passes=config["polish"],
+    binary = rounded(state, config["binarize"])
+    genomes, f, polish_runs = gradient.polish(binary, np.asarray(w), sim, goal.functions, passes=config["polish"],
                                               replicas=config["polish_replicas"])
     wall += time.perf_counter() - start
     confirmed = confirm.confirm(genomes, sim, goal, config["confirm"], config["confirm_seed"], config["confirm_adaptive"])
-    return _finish(folder, config, np.asarray(w), rounded, genomes, f, confirmed, np.stack(history),
+    return _finish(folder, config, np.asarray(w), binary, genomes, f, confirmed, np.stack(history),
                    np.stack(moved_log), polish_runs, wall, goal.names(sim), goal.labels(sim))
 
 
