@@ -33,32 +33,21 @@ finished run. A replica already simulated in the run is never simulated again (a
 """
 
 import argparse
-import pathlib
 import sys
 
 import jaxgran
 
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
-from jaxgran.cli import parse_assignments  # noqa: E402
-from jaxgran.search.runs import experiment, run_folder  # noqa: E402
+from jaxgran.search.runs import experiment, options  # noqa: E402
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def parser() -> argparse.ArgumentParser:
+    """This command line: the options every search script shares (`options.parser`) and the experiment's."""
     defaults = experiment.default_config()
-    parser.add_argument("--population", type=int, default=defaults["population"])
-    parser.add_argument("--generations", type=int, default=defaults["generations"])
-    parser.add_argument("--runs", type=int, default=defaults["runs"])
-    parser.add_argument("--seed", type=int, default=defaults["seed"])
-    parser.add_argument("--preset", default=defaults["preset"], choices=sorted(jaxgran.PRESETS))
-    parser.add_argument("--dtype", default=None, choices=["float64", "float32"],
-                        help="float type (default: the preset's, float32 in fast and float64 otherwise)")
-    parser.add_argument("--crossover", type=float, default=defaults["crossover"])
-    parser.add_argument("--bit-flip", type=float, default=defaults["bit_flip"])
+    parser = options.parser(__doc__, defaults, ("population", "generations", "runs", "crossover", "bit_flip", "lcb_level"),
+                            confirms="the final fronts")
     parser.add_argument("--distinct", action="store_true",
                         help="eliminate duplicate offspring, as pymoo does (off: the paper's loop)")
-    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                        help="change a Scene field, as in `python -m jaxgran evaluate`")
     parser.add_argument("--functions", nargs="+", default=defaults["functions"], metavar="GATE",
                         help="one gate per drive frequency (default: AND XOR, the paper's)")
     parser.add_argument("--measure", default=defaults["measure"], choices=["gain", "contrast"])
@@ -66,24 +55,12 @@ def main() -> int:
     parser.add_argument("--max-replicas", type=int, default=None,
                         help="replicas a guarded entrant may accumulate (default: --replicas, no guard)")
     parser.add_argument("--objective", default=defaults["objective"], choices=["mean", "lcb"])
-    parser.add_argument("--lcb-level", type=float, default=defaults["lcb_level"])
     parser.add_argument("--budget", type=int, default=None, help="stop after this many replica-runs")
-    parser.add_argument("--confirm", type=int, default=defaults["confirm"],
-                        help="fresh replicas that re-measure the final fronts (default 16)")
-    parser.add_argument("--confirm-seed", type=int, default=None, help="their seed (default: --seed + 10000)")
-    parser.add_argument("--confirm-adaptive", default=None, choices=["spread", "tangent"],
-                        help="all --confirm replicas only for the designs that need them, the others 2, decided by "
-                             "2 replicas' spread or by one tangent run per case (default: every design all)")
-    parser.add_argument("--out", type=pathlib.Path, default=None)
-    args = parser.parse_args()
-    configure = lambda: experiment.default_config(
-        population=args.population, generations=args.generations, runs=args.runs, seed=args.seed,
-        preset=args.preset, dtype=args.dtype, crossover=args.crossover, bit_flip=args.bit_flip,
-        distinct=args.distinct, functions=args.functions, measure=args.measure, replicas=args.replicas,
-        max_replicas=args.max_replicas, objective=args.objective, lcb_level=args.lcb_level, budget=args.budget,
-        confirm=args.confirm, confirm_seed=args.confirm_seed, confirm_adaptive=args.confirm_adaptive,
-        scene=parse_assignments(jaxgran.preset(args.preset), args.set))
-    return run_folder.command(experiment.run, configure, args.out, f"nsga2-{args.preset}")
+    return parser
+
+
+def main() -> int:
+    return options.main(parser(), experiment.default_config, experiment.run, "nsga2-{preset}")
 
 
 if __name__ == "__main__":

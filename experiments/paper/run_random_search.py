@@ -13,34 +13,25 @@ frequency (evoapps2022_*) is refused before any work: AND-ness and XOR-ness need
 """
 
 import argparse
-import pathlib
 import sys
 
 import jaxgran
 
 jaxgran.configure()  # float64, JAXGRAN_CPU_DEVICES or one CPU device per core: before JAX starts
-from jaxgran.search.runs import random_search, run_folder  # noqa: E402
+from jaxgran.search.runs import options, random_search  # noqa: E402
+
+
+def parser() -> argparse.ArgumentParser:
+    """This command line: the options every search script shares (`options.parser`) and the random search's."""
+    defaults = random_search.default_config()
+    parser = options.parser(__doc__, defaults, ("samples", "chunk"), confirms="the front and the extremes")
+    parser.add_argument("--replicas", type=int, default=None,
+                        help="runs per driven case (default 4; 1 in gecco2022, the paper's protocol)")
+    return parser
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    defaults = random_search.default_config()
-    parser.add_argument("--samples", type=int, default=defaults["samples"])
-    parser.add_argument("--seed", type=int, default=defaults["seed"])
-    parser.add_argument("--preset", default="physical", choices=sorted(jaxgran.PRESETS))
-    parser.add_argument("--dtype", default=None, choices=["float64", "float32"],
-                        help="float type (default: the preset's, float32 in fast and float64 otherwise)")
-    parser.add_argument("--chunk", type=int, default=defaults["chunk"])
-    parser.add_argument("--replicas", type=int, default=None,
-                        help="runs per driven case (default 4; 1 in gecco2022, the paper's protocol)")
-    parser.add_argument("--confirm", type=int, default=defaults["confirm"],
-                        help="fresh replicas that re-measure the front and the extremes (default 16)")
-    parser.add_argument("--out", type=pathlib.Path, default=None)
-    args = parser.parse_args()
-    configure = lambda: random_search.default_config(
-        samples=args.samples, seed=args.seed, preset=args.preset, dtype=args.dtype, chunk=args.chunk,
-        replicas=args.replicas, confirm=args.confirm)
-    return run_folder.command(random_search.run, configure, args.out, f"random-{args.preset}")
+    return options.main(parser(), random_search.default_config, random_search.run, "random-{preset}")
 
 
 if __name__ == "__main__":
