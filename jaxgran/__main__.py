@@ -2,7 +2,7 @@
 
     python -m jaxgran evaluate GENOME... [--preset P] [--dtype D] [--sheet ROWSxCOLS] [--set F=V ...]
                                [--replicas R] [--jitter E] [--seed S] [--chaos replicas|tangent] [--json]
-    python -m jaxgran evaluate --preset gecco2023 --stiffness K1,...,KN [--stiffness ...]
+    python -m jaxgran evaluate --preset gecco2023|cgm2024 --stiffness K1,...,KN [--stiffness ...]
                                [--inputs I,J,... ...] [--gate NAND] [--replicas R] [--json]
     python -m jaxgran half-adder GENOME... [--preset P] [--dtype D] [--sheet ROWSxCOLS] [--set F=V ...]
                                  [--drive superposed|sequential] [--replicas R] [--jitter E] [--seed S] [--json]
@@ -41,16 +41,17 @@ class _Parser(argparse.ArgumentParser):
         raise ValueError(message)
 
 
-def _sheet(text: str) -> dict:
-    """`ROWSxCOLS` -> the Scene fields of that sheet (`scene.sheet_fields`)."""
+def _sheet(text: str, lattice: str) -> dict:
+    """`ROWSxCOLS` -> the Scene fields of that sheet on a `lattice` (`scene.sheet_fields`)."""
     rows, _, cols = text.lower().partition("x")
     if not (rows.isdigit() and cols.isdigit()):
         raise ValueError(f"--sheet expects ROWSxCOLS (e.g. 20x24), got {text!r}")
-    return sheet_fields(int(rows), int(cols))
+    return sheet_fields(int(rows), int(cols), lattice)
 
 
 def _scene(args) -> Scene:
-    scene = preset(args.preset, dtype=args.dtype, **(_sheet(args.sheet) if args.sheet else {}))
+    scene = preset(args.preset, dtype=args.dtype)
+    scene = scene.replace(**_sheet(args.sheet, scene.lattice)) if args.sheet else scene
     return scene.replace(**parse_assignments(scene, args.set))
 
 

@@ -30,9 +30,15 @@ Array = jax.Array
 
 # ---- lattice and separations ---------------------------------------------------------------------
 def lattice(scene: Scene) -> np.ndarray:
-    """Ideal hexagonal lattice, float64 `[N, 2]`; disk `i = row*cols + col`, row 0 at the bottom."""
-    rows, cols = np.divmod(np.arange(scene.n_disks), scene.cols)
-    x = cols * scene.d0 + np.where(rows % 2 == 1, scene.d0 / 2, 0.0)
+    """Ideal hexagonal lattice, float64 `[N, 2]`, numbered row by row, row 0 at the bottom at `y = d0/2`,
+    rows `sqrt(3)/2*d0` apart. Periodic: disk `i = row*cols + col` at `x = col*d0`, plus `d0/2` on odd
+    rows. Boxed (CGM-Torch's `XY_init`): even rows of `cols` disks at `x = col*d0 + d0/2`, odd rows of
+    `cols - 1` at `x = col*d0 + d0`, so every disk is `d0/2` from the x walls at the ends of its row."""
+    rows, cols = np.divmod(np.arange(scene.rows * scene.cols), scene.cols)
+    if not scene.periodic:  # the last site of every odd row is left out
+        keep = (rows % 2 == 0) | (cols < scene.cols - 1)
+        rows, cols = rows[keep], cols[keep]
+    x = cols * scene.d0 + np.where(rows % 2 == 1, scene.d0 / 2, 0.0) + (0.0 if scene.periodic else scene.d0 / 2)
     y = rows * math.sqrt(3) / 2 * scene.d0 + scene.d0 / 2
     return np.stack([x, y], axis=-1)
 
@@ -48,19 +54,24 @@ def minimum_image(dx: Array, lx: float, xp=jnp) -> Array:
     return dx - _image_shift(dx, lx, xp)
 
 
+def separation_x(scene: Scene, dx: Array, xp=jnp) -> Array:
+    """The x separation `dx` as the scene's space has it: its minimum image when periodic in x, else itself."""
+    return minimum_image(dx, scene.box[0], xp) if scene.periodic else dx
+
+
 def pair_separations(scene: Scene, r: Array, table: PairTable, rest: Optional[Array] = None) -> tuple[Array, Array]:
     """`(dx, dy)` `[P, *B]` from each pair's `j` to its `i`: of positions `r [N, 2, *B]`, or, given the
     pairs' separations `rest [P, >=2, *B]` at an origin, of offsets `r` from that origin."""
     d = r[table.i] - r[table.j]
     if rest is None:
-        return minimum_image(d[:, 0], scene.box[0]), d[:, 1]
+        return separation_x(scene, d[:, 0]), d[:, 1]
     return offset_x(scene, rest[:, 0], d[:, 0])[0], rest[:, 1] + d[:, 1]
 
 
 def offset_x(scene: Scene, rest_x: Array, du_x: Array) -> tuple[Array, Array]:
     """`(dx, change)`: the minimum-image x separation `rest_x + du_x` and its change from `rest_x`, which is
-    `du_x` itself (no rounding) unless the pair crosses half the box."""
-    change = du_x - _image_shift(rest_x + du_x, scene.box[0])
+    `du_x` itself (no rounding) unless the pair crosses half the box (never, when not periodic)."""
+    change = du_x - _image_shift(rest_x + du_x, scene.box[0]) if scene.periodic else du_x
     return rest_x + change, change
 
 
@@ -74,7 +85,7 @@ def _lattice_pairs(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     sites = lattice(scene)
     i, j = np.triu_indices(scene.n_disks, 1)
     d = sites[i] - sites[j]
-    return i, j, np.hypot(minimum_image(d[:, 0], scene.box[0], np), d[:, 1])
+    return i, j, np.hypot(separation_x(scene, d[:, 0], np), d[:, 1])
 
 
 # ---- pair tables ---------------------------------------------------------------------------------
@@ -165,7 +176,8 @@ class Frame(NamedTuple):
     pairs: `[P, 4, *B]`, for each pair of the force table its separation x, y (from `j` to `i`, minimum
       image), distance and overlap `1 - distance/D` at the origin.
     unlisted: `[Q, 2, *B]`, the separations at the origin of the pairs `Unlisted` checks one by one.
-    walls: `[N, 2, *B]`, each disk's overlap with the bottom and the top wall at the origin.
+    walls: `[N, 2A, *B]`, each disk's overlap with the low and the high wall of each axis of
+      `Scene.wall_axes` at the origin (bottom, top; then left, right in a boxed lattice), `wall_overlaps`.
     lattice: `[N, 2, *B]`, the origin less the lattice sites.
     """
 
@@ -178,16 +190,25 @@ class Frame(NamedTuple):
 def offset_frame(scene: Scene, origin: Array, table: PairTable, others: "Unlisted", dtype) -> Frame:
     """The `Frame` of offsets from `origin [N, 2, *B]` (float64 where enabled) in `dtype`, for the force
     table `table` and the unlisted pairs `others`."""
-    diameter, ly = scene.diameter, scene.box[1]
+    diameter = scene.diameter
     origin = jnp.asarray(origin, precise_dtype(dtype))
     dx, dy = pair_separations(scene, origin, table)
     distance = jnp.hypot(dx, dy)
     pairs = jnp.stack([dx, dy, distance, 1 - distance / diameter], axis=1)
     unlisted = jnp.stack(pair_separations(scene, origin, others), axis=1)
-    y = origin[:, 1]
-    walls = jnp.stack([1 - 2 * y / diameter, 1 - 2 * (ly - y) / diameter], axis=1)
+    walls = jnp.stack(wall_overlaps(scene, origin), axis=1)
     sites = np.asarray(others.lattice).reshape(others.lattice.shape + (1,) * (origin.ndim - 2))
     return Frame(*(a.astype(dtype) for a in (pairs, unlisted, walls, origin - sites)))
+
+
+def wall_overlaps(scene: Scene, r: Array) -> list:
+    """Each disk's overlap `1 - d/(D/2)` with the walls, `d` its distance to one: `[low, high]` `[N, *B]`
+    for each axis of `Scene.wall_axes` in turn (bottom, top; then left, right), positions `r [N, 2, *B]`."""
+    out = []
+    for axis in scene.wall_axes:
+        c = r[:, axis]
+        out += [1 - 2 * c / scene.diameter, 1 - 2 * (scene.box[axis] - c) / scene.diameter]
+    return out
 
 
 def precise_dtype(dtype) -> np.dtype:

@@ -99,7 +99,8 @@ def _checked(stiffness, inputs, mass, scene: Scene) -> tuple[np.ndarray, np.ndar
     bad = ~(np.isfinite(k) & (k >= scene.k_soft) & (k <= scene.k_stiff))
     if bad.any():
         raise ValueError(f"stiffness must be finite and in [k_soft, k_stiff] = [{scene.k_soft:g}, "
-                         f"{scene.k_stiff:g}], got {k[bad][:5].tolist()}")
+                         f"{scene.k_stiff:g}] (its fraction K = (k - k_soft)/(k_stiff - k_soft) in [0, 1]), got "
+                         f"{k[bad][:5].tolist()}")
     m = np.full(k.shape, scene.mass) if mass is None else _numbers(mass, "mass", k.shape, scene)
     bad = ~(np.isfinite(m) & (m >= scene.mass))
     if bad.any():

@@ -1,8 +1,9 @@
 """The soft-disk sheet's dynamics: space, stiffness, energy and forces, relaxation and the driven run.
 
 Every builder here takes a static `Scene` and returns pure functions over arrays, the way jax-md builds
-physics from a space: `periodic_x` returns `(displacement_fn, shift_fn)`, `energy_fn` turns
-stiffnesses into the total energy (jax-md's `soft_sphere`, alpha 2, walls as mirror images),
+physics from a space: `periodic_x` returns `(displacement_fn, shift_fn)` (a boxed lattice's space is
+free), `energy_fn` turns stiffnesses into the total energy (jax-md's `soft_sphere`, alpha
+`Scene.contact_exponent`, walls as mirror images),
 `force_fn` gives its forces over a static `PairTable`, `fire_fn` returns FIRE as jax-md's
 `(init_fn, step_fn)` pair (`descent_fn` the EvoApplications mass model's steepest descent) and
 `relax_fn` runs the scene's to the end (`jax.lax.while_loop`). The driven run has the same shape, in
@@ -35,7 +36,7 @@ from jax_md import energy, space
 
 from jaxgran.contacts import (Contacts, PairTable, all_pairs, candidate_pairs, close_segment, contacts_at, lattice,
                               minimum_image, offset_frame, offset_x, pair_separations, precise_dtype, track,
-                              unlisted_pairs)
+                              unlisted_pairs, wall_overlaps)
 from jaxgran.scene import Scene
 
 Array = jax.Array
@@ -82,10 +83,11 @@ def stiffness(s: Array, scene: Scene) -> Stiffness:
     (0: `k_soft`, 1: `k_stiff`; a disk's stiffness is `k_soft*(1 - s) + k_stiff*s`, exact at 0 and 1).
 
     Pairs follow `Scene.pair_rule`: "table", the bilinear extension of the 2x2 table (soft-soft
-    `k_soft`, stiff-stiff `k_stiff`, mixed `k_mix`; smooth and symmetric in between); "authors", `k`
-    for equal disks and `k_i k_j/(k_i + k_j)` otherwise; "harmonic", `2 k_i k_j/(k_i + k_j)`. At binary
+    `k_soft`, stiff-stiff `k_stiff`, mixed `k_mix`; smooth and symmetric in between); "authors", `k_i`
+    for equal disks (closer than `Scene.pair_tolerance`; exactly equal at 0) and `k_i k_j/(k_i + k_j)`
+    otherwise; "harmonic", `2 k_i k_j/(k_i + k_j)`. At binary
     `s` the three agree when `k_mixed` is None, but for "harmonic"'s mixed pairs (twice the series).
-    Walls: each disk's own stiffness.
+    Walls: each disk's own stiffness, or `Scene.wall_stiffness` for every disk when set.
     """
     s = jnp.asarray(s)
     soft = 1 - s
@@ -96,8 +98,9 @@ def stiffness(s: Array, scene: Scene) -> Stiffness:
     else:
         ki, kj = k[:, None], k[None, :]
         series = ki * kj / (ki + kj)
-        pair = jnp.where(ki == kj, ki, series) if scene.pair_rule == "authors" else 2 * series
-    return Stiffness(pair, k)
+        equal = ki == kj if scene.pair_tolerance == 0 else jnp.abs(ki - kj) < scene.pair_tolerance
+        pair = jnp.where(equal, ki, series) if scene.pair_rule == "authors" else 2 * series
+    return Stiffness(pair, k if scene.wall_stiffness is None else jnp.full_like(k, scene.wall_stiffness))
 
 
 def pair_stiffness(k: Stiffness, table: PairTable) -> Array:
@@ -106,25 +109,30 @@ def pair_stiffness(k: Stiffness, table: PairTable) -> Array:
 
 
 # ---- energy and forces ---------------------------------------------------------------------------
-def _pair_energy(distance: Array, k: Array, diameter: float) -> Array:
-    return energy.soft_sphere(distance, sigma=diameter, epsilon=k, alpha=2)
+def _pair_energy(distance: Array, k: Array, diameter: float, exponent: float = 2) -> Array:
+    """jax-md's `soft_sphere`, `(k/alpha)*(1 - r/D)^alpha` for `r < D`: an integer power at alpha 2 (as
+    before), else its masked real power (finite gradients where the pair is apart)."""
+    alpha = 2 if exponent == 2 else np.float64(exponent)
+    return energy.soft_sphere(distance, sigma=diameter, epsilon=k, alpha=alpha)
 
 
 def energy_fn(scene: Scene) -> Callable[[Array, Stiffness], Array]:
     """Total potential energy `U(R [N, 2], Stiffness) -> scalar` of one material.
 
-    Disk pairs: jax-md `soft_sphere` (alpha 2) over every pair, minimum image in x. Walls: each disk
-    against its mirror image in each wall (same law, so `U = 0.5*k_i*(1 - d/(D/2))^2`).
+    Disk pairs: jax-md `soft_sphere` (alpha `Scene.contact_exponent`) over every pair, minimum image in
+    x when periodic. Walls (the y walls; in a boxed lattice the x walls too): each disk against its
+    mirror image in each wall (same law, so `U = (k_w/alpha)*(1 - d/(D/2))^alpha`, `k_w` `Stiffness.wall`).
     """
-    displacement, _ = periodic_x(scene.box[0])
+    displacement = periodic_x(scene.box[0])[0] if scene.periodic else (lambda ra, rb: ra - rb)  # boxed: free
     table = all_pairs(scene.n_disks)
-    diameter, ly = scene.diameter, scene.box[1]
+    diameter, exponent = scene.diameter, scene.contact_exponent
 
     def total_energy(r: Array, k: Stiffness) -> Array:
         dist = space.distance(displacement(r[table.i], r[table.j]))
-        y = r[:, 1]
-        walls = _pair_energy(2 * y, k.wall, diameter) + _pair_energy(2 * (ly - y), k.wall, diameter)
-        return jnp.sum(_pair_energy(dist, pair_stiffness(k, table), diameter)) + jnp.sum(walls)
+        walls = sum(_pair_energy(2 * r[:, axis], k.wall, diameter, exponent)
+                    + _pair_energy(2 * (scene.box[axis] - r[:, axis]), k.wall, diameter, exponent)
+                    for axis in scene.wall_axes)
+        return jnp.sum(_pair_energy(dist, pair_stiffness(k, table), diameter, exponent)) + jnp.sum(walls)
 
     return total_energy
 
@@ -133,15 +141,19 @@ def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
     """Forces `F(R [N,2,*B], k_pairs [P,*B], k_wall [N,*B], mask [P,*B]|None, frame=None) -> [N,2,*B]`.
 
     `-grad` of `energy_fn` restricted to the pairs of `table` (where `mask`), written out: each pair
-    is computed once, and each disk sums its pairs through the static `table.incidence`.
+    is computed once, and each disk sums its pairs through the static `table.incidence`. A pair of
+    overlap `o = 1 - r/D > 0` pushes with `k*o^(alpha - 1)/D` (alpha `Scene.contact_exponent`; at 2, `k*o/D`
+    as written before), a wall with `2*k_w*o^(alpha - 1)/D` (`o = 1 - d/(D/2)`).
     `once`: make XLA keep to that on CPU (`_computed_once`: the paper's sheet's forces 2.4x faster, the
     same values but for the rounding of fused multiply-adds).
     `frame`: a `contacts.Frame` of the same batch: `R` are then offsets from its origin, and each pair's overlap is
     its exact rest overlap less the change `(2 d0.du + du.du) / ((|d0 + du| + |d0|) D)` of separation
     `d0 + du`, so its rounding is that of the offsets, not of the positions.
     """
-    ly, diameter = scene.box[1], scene.diameter
+    diameter = scene.diameter
     incidence, sign = table.incidence, table.sign
+    soften = _softening(scene.contact_exponent)  # k -> k*o^(alpha - 2) for alpha != 2
+    push = lambda o: jnp.maximum(o, 0) if soften is None else jnp.maximum(o, 0) * soften(o)
 
     def forces(r, k_pairs, k_wall, mask=None, frame=None):
         if frame is None:
@@ -149,9 +161,9 @@ def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
             dist = jnp.sqrt(dx * dx + dy * dy)
             overlap = 1 - dist / diameter
             touching = overlap > 0 if mask is None else (overlap > 0) & mask
-            magnitude = jnp.where(touching, k_pairs * overlap / (diameter * dist), 0.0)
-            y = r[:, 1]
-            bottom, top = 1 - 2 * y / diameter, 1 - 2 * (ly - y) / diameter
+            k = k_pairs if soften is None else k_pairs * soften(overlap)
+            magnitude = jnp.where(touching, k * overlap / (diameter * dist), 0.0)
+            walls = wall_overlaps(scene, r)  # [low, high] per wall axis
         else:  # overlap * (|d| + |d0|) * D, with |d| - |d0| = (2 d0.du + du.du) / (|d| + |d0|): one division
             du = r[table.i] - r[table.j]
             rest = frame.pairs  # [P, 4, *B]: x, y, distance, overlap at the origin
@@ -161,9 +173,12 @@ def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
             both = dist + rest[:, 2]
             scaled = rest[:, 3] * diameter * both - (change_x * (rest[:, 0] + dx) + du[:, 1] * (rest[:, 1] + dy))
             touching = scaled > 0 if mask is None else (scaled > 0) & mask
-            magnitude = jnp.where(touching, k_pairs * scaled / (diameter ** 2 * dist * both), 0.0)
-            uy = 2 * r[:, 1] / diameter
-            bottom, top = frame.walls[:, 0] - uy, frame.walls[:, 1] + uy
+            k = k_pairs if soften is None else k_pairs * soften(scaled / (diameter * both))
+            magnitude = jnp.where(touching, k * scaled / (diameter ** 2 * dist * both), 0.0)
+            walls = []
+            for a, axis in enumerate(scene.wall_axes):
+                u = 2 * r[:, axis] / diameter
+                walls += [frame.walls[:, 2 * a] - u, frame.walls[:, 2 * a + 1] + u]
         if once:  # the magnitude (a square root and a division) once per pair, not per component
             magnitude = _computed_once(magnitude, r)
         f = jnp.stack([magnitude * dx, magnitude * dy], axis=1)  # on i, from j: [P, 2, *B]
@@ -171,10 +186,25 @@ def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
         f = jnp.concatenate([f, jnp.zeros_like(f[:1])])
         s = sign.reshape(sign.shape + (1,) * (f.ndim - 1)).astype(f.dtype)
         total = jnp.sum(f[incidence] * s, axis=1)
-        wall = 2 * k_wall / diameter * (jnp.maximum(bottom, 0) - jnp.maximum(top, 0))
-        return total.at[:, 1].add(wall)
+        for a, axis in enumerate(scene.wall_axes):
+            low, high = walls[2 * a], walls[2 * a + 1]
+            total = total.at[:, axis].add(2 * k_wall / diameter * (push(low) - push(high)))
+        return total
 
     return forces
+
+
+def _softening(exponent: float) -> Optional[Callable]:
+    """`o -> o^(alpha - 2)` where the overlap `o > 0` (0 elsewhere; finite derivatives everywhere): the
+    factor that turns a harmonic contact's force `k*o` into one of exponent `alpha`; None at alpha 2."""
+    if exponent == 2:
+        return None
+
+    def soften(o: Array) -> Array:
+        touching = o > 0
+        return jnp.where(touching, jnp.where(touching, o, 1.0) ** (exponent - 2), 0.0)
+
+    return soften
 
 
 def _computed_once(a: Array, key: Array) -> Array:

@@ -56,7 +56,9 @@ class Scene:
     `pair_rule` gives a pair's: "table", the bilinear extension of the 2x2 table in the disks' stiffness
     fractions (exact at binary disks); "authors", the GECCO 2023 rule (`k` for equal disks, in series
     `k_i k_j/(k_i + k_j)` for unequal ones: the table at binary disks when `k_mixed` is None);
-    "harmonic", `2 k_i k_j/(k_i + k_j)` (smooth, `k` for equal disks). A disk meets a wall with its own.
+    "harmonic", `2 k_i k_j/(k_i + k_j)` (smooth, `k` for equal disks); under "authors", two disks are
+    equal when their stiffnesses differ by less than `pair_tolerance` (0: exactly equal, GECCO 2023's;
+    CGM-Torch's 1e-3). A disk meets a wall with its own.
     Driven runs: velocity Verlet with time step `dt` (default `D/40`) for `steps` steps, `a = F/m`, linear
     drag `drag` (force `-drag*v`), each disk tethered to its rest position by an on-site spring of
     force `-tether*u/(D/2)^2` at displacement `u` (`tether=0`: none, the 2022 paper; 1: the
@@ -110,6 +112,7 @@ class Scene:
     tone_amplitudes: Optional[tuple] = None
     gain_reference: str = "inputs"
     pair_rule: str = "table"
+    pair_tolerance: float = 0.0
     contact_model: str = "physical"
     candidate_shells: Optional[int] = 1
     guard_interval: int = 10
@@ -272,12 +275,13 @@ def gecco2022(**changes) -> Scene:
     return Scene(contact_model="gecco2022").replace(**changes)
 
 
-def sheet_fields(rows: int, cols: int) -> dict:
+def sheet_fields(rows: int, cols: int, lattice: str = "periodic") -> dict:
     """The Scene fields of a `rows x cols` sheet with its ports placed by the paper's rule: inputs in the
-    bottom row at columns `cols//3` and `2*cols//3`, output in the top row at column `cols//2` (6x5:
-    disks 2, 4 and 27, the paper's)."""
-    return dict(rows=rows, cols=cols, input_disks=(cols // 3, 2 * cols // 3),
-                output_disk=(rows - 1) * cols + cols // 2)
+    bottom row at columns `cols//3` and `2*cols//3`, output in the top row at its middle column (6x5:
+    disks 2, 4 and 27, the paper's). `lattice`: "boxed" numbers its rows of `cols - 1` disks too."""
+    top = rows - 1
+    first, length = (top * cols, cols) if lattice == "periodic" else (top * cols - top // 2, cols - top % 2)
+    return dict(rows=rows, cols=cols, input_disks=(cols // 3, 2 * cols // 3), output_disk=first + length // 2)
 
 
 def sheet(rows: int, cols: int, **changes) -> Scene:
@@ -329,17 +333,18 @@ def cgm2024(**changes) -> Scene:
     """The same authors' gradient paper's granular crystal (CGM-Torch, arXiv 2404.04825; docs/protocol.md,
     "CGM-Torch 2024"): 105 disks, 11 rows of 10 and 9 in turn, in a box walled on all four sides (wall
     stiffness 1), Hertzian contacts (exponent 5/2: our reading, their force file is missing),
-    per-disk stiffness `1 + 9 K` (K in [0, 1]) with their pair rule, unit masses, drag 1; inputs at
+    per-disk stiffness `1 + 9 K` (K in [0, 1]) with their pair rule (equal within 1e-3), unit masses, drag 1; inputs at
     disks 19 and 76 (their 0-based indices) driven in x at amplitude 1e-3, held at rest when off; output
     disk 56 read in x; AND at w = 15; dt = 5e-3, 6000 steps per case, gains over the second half; FIRE
     up to 1e5 steps. The physical contact model, lattice-shell pairs with their proof."""
     return Scene(lattice="boxed", rows=11, cols=10, wall_stiffness=1.0, contact_exponent=2.5, pair_rule="authors",
-                 dt=5e-3, steps=6000, record_start=3000, amplitude=1e-3, frequencies=(15.0,), input_disks=(19, 76),
+                 pair_tolerance=1e-3, dt=5e-3, steps=6000, record_start=3000, amplitude=1e-3, frequencies=(15.0,), input_disks=(19, 76),
                  output_disk=56, fire_max_steps=100_000).replace(**changes)
 
 
 PRESETS = {"physical": physical, "gecco2022": gecco2022, "gecco2023": gecco2023, "fast": fast,
-           "evoapps2022_mass": evoapps2022_mass, "evoapps2022_stiffness": evoapps2022_stiffness, "cgm2024": cgm2024}
+           "evoapps2022_mass": evoapps2022_mass, "evoapps2022_stiffness": evoapps2022_stiffness,
+           "cgm2024": cgm2024}
 
 
 def preset(name: str, dtype: Optional[str] = None, **changes) -> Scene:
@@ -418,6 +423,13 @@ def _validate(s: Scene):
     if s.k_stiff < s.k_soft:
         raise ValueError(f"Scene.k_stiff must be >= k_soft (the disks' stiffnesses lie between them), got "
                          f"k_soft={s.k_soft!r}, k_stiff={s.k_stiff!r}")
+    tolerance = s.pair_tolerance
+    if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not (math.isfinite(tolerance)
+                                                                                     and tolerance >= 0):
+        raise ValueError(f"Scene.pair_tolerance must be a finite number >= 0 (0: equal disks exactly equal), got "
+                         f"{tolerance!r}")
+    if tolerance and s.pair_rule != "authors":
+        raise ValueError(f"Scene.pair_tolerance applies to pair_rule='authors' only, got pair_rule={s.pair_rule!r}")
     if s.k_mixed is not None and s.pair_rule != "table":
         raise ValueError(f"Scene.k_mixed applies to pair_rule='table' only, got pair_rule={s.pair_rule!r}")
     if s.tone_amplitudes is not None:
