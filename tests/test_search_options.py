@@ -4,8 +4,10 @@ they did before they shared it (names, defaults, choices and help, recorded from
 
 import argparse
 import importlib.util
+import json
 import pathlib
 
+import numpy as np
 import pytest
 
 import jaxgran
@@ -48,6 +50,7 @@ RECORDED = {
         "--replicas": ("int", None, None, None, None, "runs per driven case (default 4; 1 in gecco2022, the paper's protocol)"),
         "--confirm": ("int", 16, None, None, None,
                       "fresh replicas that re-measure the front and the extremes (default 16)"),
+        "--confirm-adaptive": (None, None, ["spread", "tangent"], None, None, ADAPTIVE),  # new, run_nsga2.py's
         "--out": ("Path", None, None, None, None, None)},
     "run_relax": {
         "--designs": ("int", 8, None, None, None, None), "--steps": ("int", 60, None, None, None, None),
@@ -99,8 +102,9 @@ CASES = [  # script, arguments, the settings the script's own code gave them (81
                                scene={"steps": 1000, "record_start": 500})),
     ("run_random_search", [], random_search.default_config()),
     ("run_random_search", ["--samples", "9", "--seed", "2", "--preset", "fast", "--dtype", "float64", "--chunk", "3",
-                           "--replicas", "5", "--confirm", "4"],
-     random_search.default_config(samples=9, seed=2, preset="fast", dtype="float64", chunk=3, replicas=5, confirm=4)),
+                           "--replicas", "5", "--confirm", "4", "--confirm-adaptive", "tangent"],
+     random_search.default_config(samples=9, seed=2, preset="fast", dtype="float64", chunk=3, replicas=5, confirm=4,
+                                  confirm_adaptive="tangent")),
     ("run_relax", [], gradient_run.default_config()),
     ("run_relax", ["--designs", "2", "--steps", "3", "--learning-rate", "0.2", "--clip", "0.5", "--penalty", "2",
                    "--polish", "0", "--seed", "4", "--dtype", "float32", "--no-log", "--remat", "10", "--binarize",
@@ -141,3 +145,95 @@ def test_main_names_the_folder_by_its_options_and_refuses_a_bad_setting_before_a
     error = capsys.readouterr().err.strip()
     assert error.startswith("error: ") and "steps" in error and "\n" not in error
     assert len(runs) == 1 and not (tmp_path / "x").exists()
+
+
+# ---- the random search's adaptive confirmation (--confirm-adaptive) ---------------------------------
+def _gains(genomes, scene, replicas, first_replica=0, seed=0):
+    """Made-up gains `[G, R, F, 3]` (01, 10, 11) of replicas `first_replica, ...`, each a function of the
+    genome, the replica index, the seed and the drive frequency alone: a material whose first disk is
+    stiff spreads by 30 % over its replicas (chaotic), the others by 1e-9 (regular: under the chaos rule's
+    1e-7 of float64)."""
+    g = np.asarray(genomes, np.int64).reshape(-1, scene.n_disks)
+    weight = (g @ np.arange(1, scene.n_disks + 1))[:, None, None, None]
+    r = (first_replica + np.arange(replicas))[None, :, None, None]
+    w = np.asarray(scene.frequencies)[None, None, :, None]
+    case = np.array([1.0, 1.7, 2.3])
+    base = 1 + (weight % 7 + w * case) / 10
+    spread = np.where(g[:, 0] == 1, 0.3, 1e-9)[:, None, None, None]
+    return base * (1 + spread * np.sin(seed + 3.1 * r + weight + w * case)), np.ones(len(g), bool)
+
+
+def _by_hand(genome: str, scene, replicas: int, seed: int) -> dict:
+    """AND-ness at w1, XOR-ness at w2 and at w1 of the made-up gains' replica means (replicas 1 ...)."""
+    m = _gains(np.array([[int(b) for b in genome]]), scene, replicas, 1, seed)[0][0].mean(0)  # [F, 3]
+    xor = lambda g: (g[0] + g[1]) / 2 / g[2]
+    return {"andness": 1 / xor(m[0]), "xorness": xor(m[1]), "xorness_w1": xor(m[0])}
+
+
+@pytest.fixture
+def made_up(monkeypatch):
+    """The random search measures `_gains`; the tangent flags the materials whose first disk is stiff."""
+    from jaxgran import tangent
+    from jaxgran.search.objectives import Objective
+
+    monkeypatch.setattr(Objective, "sample", lambda self, genomes, scene, replicas=None, first_replica=0, seed=0:
+                        _gains(genomes, scene, replicas, first_replica, seed))
+    monkeypatch.setattr(tangent, "flags", lambda genomes, scene, seed: tangent.TangentResult(
+        **{**dict.fromkeys(tangent.TangentResult._fields),
+           "sound": np.ones(len(genomes), bool),
+           "chaotic": np.broadcast_to((np.asarray(genomes)[:, 0] == 1)[:, None, None], (len(genomes), 2, 3))}))
+
+
+def _points(out: pathlib.Path, summary: dict) -> dict:
+    front = json.loads((out / "front.json").read_text())
+    return {p["sample"]: p for p in front + list(summary["marked"].values())}
+
+
+def test_the_random_searchs_default_confirmation_is_every_material_all_replicas(tmp_path, made_up):
+    """Default (None): every record 4 replicas, each value the numpy one of the made-up gains' means over
+    replicas 1-4 (seed + 10000); a folder written before the setting existed is read back, not refused."""
+    config = random_search.default_config(samples=8, chunk=4, replicas=2, confirm=4)
+    assert config["confirm_adaptive"] is None
+    summary = random_search.run(tmp_path, config)
+    points, scene = _points(tmp_path, summary), jaxgran.physical()
+    assert points and summary["confirmation"]["replica_runs"] == 2 * 4 * summary["confirmation"]["materials"]
+    for p in points.values():
+        assert p["confirmed"]["replicas"] == 4
+        for name, value in _by_hand(p["genome"], scene, 4, 10_000).items():
+            assert p["confirmed"][name] == pytest.approx(value, rel=1e-13)
+    before = json.loads((tmp_path / "config.json").read_text())
+    del before["confirm_adaptive"]
+    (tmp_path / "config.json").write_text(json.dumps(before))
+    assert random_search.run(tmp_path, config) == summary
+
+
+@pytest.mark.parametrize("adaptive", ["spread", "tangent"])
+def test_the_random_searchs_adaptive_confirmation_agrees_with_all_replicas_within_its_error(tmp_path, made_up,
+                                                                                           adaptive):
+    """Adaptive: a regular material gets 2 replicas (1-2), a chaotic one all 4; each value, the authors'
+    XOR-ness at w1 too, is the numpy one over the record's own replicas, within 3 standard errors of the
+    default's (a chaotic material's equal to it), and the summary counts each record's own replicas."""
+    fixed = random_search.run(tmp_path / "fixed", random_search.default_config(samples=8, chunk=4, replicas=2,
+                                                                               confirm=4))
+    config = random_search.default_config(samples=8, chunk=4, replicas=2, confirm=4, confirm_adaptive=adaptive)
+    summary = random_search.run(tmp_path / adaptive, config)
+    every, points, scene = _points(tmp_path / "fixed", fixed), _points(tmp_path / adaptive, summary), jaxgran.physical()
+    assert points.keys() == every.keys()
+    chaotic = {i for i, p in points.items() if p["genome"][0] == "1"}
+    assert 0 < len(chaotic) < len(points)  # both kinds confirmed
+    assert summary["confirmation"]["replica_runs"] == 2 * sum(2 + 2 * (i in chaotic) for i in points)
+    for i, p in points.items():
+        c, f = p["confirmed"], every[i]["confirmed"]
+        assert c["replicas"] == (4 if i in chaotic else 2)
+        for name, value in _by_hand(p["genome"], scene, c["replicas"], 10_000).items():
+            assert c[name] == pytest.approx(value, rel=1e-13)
+            assert abs(c[name] - f[name]) <= 3 * np.hypot(c[f"{name}_sem"], f[f"{name}_sem"])
+            if i in chaotic:
+                assert c[name] == pytest.approx(f[name], rel=1e-13)
+            else:
+                assert c[name] != f[name]  # 2 replicas, not 4: a difference, within the error
+
+
+def test_the_random_search_refuses_a_bad_adaptive_setting_before_any_work():
+    with pytest.raises(ValueError, match="confirm adaptive must be one of"):
+        random_search.default_config(confirm_adaptive="sometimes")

@@ -2,11 +2,13 @@
 
     python experiments/paper/run_random_search.py [--samples 5000] [--seed 0] [--preset physical|gecco2022|fast|gecco2023]
                                             [--dtype float64|float32] [--chunk 250] [--replicas R]
-                                            [--confirm 16] [--out runs/random-...]
+                                            [--confirm 16] [--confirm-adaptive spread|tangent] [--out runs/random-...]
 
 Objectives are replica means (`--replicas`, default 4; 1 in gecco2022, the paper's protocol). The folder
 (`jaxgran.search.runs.random_search`) holds `config.json`, `samples.npz`, `front.json` (the samples' front and
-the best and worst of each histogram, each confirmed by `--confirm` fresh replicas, seed + 10000),
+the best and worst of each histogram, each confirmed by `--confirm` fresh replicas, seed + 10000;
+--confirm-adaptive gives all of them only to the materials that need them, 2 to the others, as in
+run_nsga2.py, and each record says its replicas),
 `summary.json` (statistics beside the paper's) and `histograms.png` (Fig. 3c). Re-running the same
 command on a finished folder prints its summary; other settings are refused. A preset that drives one
 frequency (evoapps2022_*) is refused before any work: AND-ness and XOR-ness need two.

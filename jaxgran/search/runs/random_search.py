@@ -5,12 +5,15 @@ bounded, in a run folder like every search's (`run_folder`), each chunk logged a
 Folder: `config.json` (settings and provenance), `generations/` (each chunk's scores and the wall time
 of the chunks done so far, over every session), `samples.npz` (genomes, objectives and their standard
 errors, chaos flags), `front.json` (the samples' non-dominated materials in AND-ness and XOR-ness, and the
-best and worst of each histogram, each with its `confirmed` record: fresh replicas, `confirm`),
+best and worst of each histogram, each with its `confirmed` record: fresh replicas, `confirm`, or with
+`confirm_adaptive` only for the materials that need them, `confirm.FEW` for the others, the authors'
+XOR-ness at w1 measured on the same replicas as the rest of the record),
 `histograms.png` (Fig. 3c; empty panels saying so without a valid sample) and last `summary.json`
 (statistics beside the paper's, each null where no sample is valid; the chaotic share of each case,
 null for one replica, which cannot tell, or without a valid sample; the front's hypervolume as sampled
 and as confirmed; `objectives`, the front's objective names; `wall_seconds`, every session's chunks and
-the last one's confirmation), whose presence marks the run finished.
+the last one's confirmation; `confirmation`, with the replica-runs of both confirmations, the scene's and
+the authors' at w1), whose presence marks the run finished.
 A scene must drive two frequencies (AND-ness at the first, XOR-ness at the second); one that does not,
 as the evoapps2022 presets, is refused by `default_config`.
 """
@@ -40,9 +43,10 @@ PAPER = {"andness": {"min": 0.026, "max": 7.88, "mean": 0.760},  # the paper's t
 def default_config(**changes) -> dict:
     """`samples` uniform random materials (seed `seed`) of `preset`, each measured with `replicas`
     (default: the preset's, `evaluation.replica_settings`), the marked ones confirmed with `confirm` fresh
-    replicas (seed `seed + confirm.SEED_OFFSET`)."""
+    replicas (seed `seed + confirm.SEED_OFFSET`), every one of them (`confirm_adaptive` None) or only
+    those that need them (`"spread"`, `"tangent"`: `confirm.confirm`)."""
     config = dict(samples=5000, seed=0, preset="physical", dtype=None, chunk=250, replicas=None,
-                  confirm=confirm.REPLICAS)
+                  confirm=confirm.REPLICAS, confirm_adaptive=None)
     unknown = set(changes) - set(config)
     if unknown:
         raise ValueError(f"unknown random-search settings {sorted(unknown)}")
@@ -60,6 +64,7 @@ def default_config(**changes) -> dict:
             raise ValueError(f"{name} must be an integer >= 1, got {config[name]!r}")
     if not isinstance(config["confirm"], int) or config["confirm"] < 2:
         raise ValueError(f"confirm must be an integer >= 2 (replicas, for a standard error), got {config['confirm']!r}")
+    confirm.check_adaptive(config["confirm_adaptive"])
     return config
 
 
@@ -143,11 +148,13 @@ def run(out: pathlib.Path, config: dict) -> dict:
                   if valid.any()}
         chosen = sorted(set(on_front.tolist()) | set(marked.values()))
         seed = config["seed"] + confirm.SEED_OFFSET
-        records = dict(zip(chosen, confirm.confirm(result["genomes"][chosen], scene, goal, config["confirm"], seed)))
-        xor_w1 = confirm.confirm(result["genomes"][chosen], scene.replace(frequencies=scene.frequencies[:1] * 2),
-                                 goal, config["confirm"], seed)  # the authors' XOR-ness, at w1
-        for i, c in zip(chosen, xor_w1):
-            records[i]["xorness_w1"], records[i]["xorness_w1_sem"] = c[names[1]], c[f"{names[1]}_sem"]
+        records = dict(zip(chosen, confirm.confirm(result["genomes"][chosen], scene, goal, config["confirm"], seed,
+                                                   config["confirm_adaptive"])))
+        w1 = scene.replace(frequencies=scene.frequencies[:1] * 2)  # the authors' XOR-ness, at w1
+        for r in sorted({c["replicas"] for c in records.values()}):  # on each record's own replicas
+            same = [i for i in chosen if records[i]["replicas"] == r]
+            for i, c in zip(same, confirm.confirm(result["genomes"][same], w1, goal, r, seed)):
+                records[i]["xorness_w1"], records[i]["xorness_w1_sem"] = c[names[1]], c[f"{names[1]}_sem"]
         point = lambda i: {"sample": int(i), "genome": "".join(map(str, result["genomes"][i])),
                            **{k: float(result[k][i]) for k in KEYS}, "confirmed": records[i]}
         front = [point(i) for i in on_front]
@@ -160,7 +167,8 @@ def run(out: pathlib.Path, config: dict) -> dict:
             chaotic_share=chaotic_share(result, scene) if config["replicas"] > 1 else None,
             marked={name: point(i) for name, i in marked.items()},
             front_hypervolume=hypervolume(f[on_front]), confirmed_front_hypervolume=confirmed,
-            confirmation={"replicas": config["confirm"], "seed": seed, "materials": len(chosen)},
+            confirmation={"replicas": config["confirm"], "seed": seed, "materials": len(chosen),
+                          "replica_runs": 2 * sum(c["replicas"] for c in records.values())},  # both scenes
             paper=PAPER)
         folder.write("histograms.png", lambda file: plot.histograms(result, file))
         run_folder.write_json(out / "summary.json", summary)  # last: a folder with its summary is finished
