@@ -35,12 +35,13 @@ each pair of methods.
 
 `--json` is the problem file of `jaxgran.search.runs.gradients_page` (`{"name", "parameters",
 "budget_s", "better", "methods": {NAME: {"kind", "confirmed", "wall_s"}}, "provenance", "note"}`, with
-`"pilot": true` under `--pilot`), rewritten after every seed. The folder `--out` is held as every
+`"pilot": true` under `--pilot`), rewritten after every method's seed. The folder `--out` is held as every
 search's (`run_folder.hold`): locked while it runs, refused with other settings but `--seeds`, which
 may grow; a rerun resumes, finished seeds read back.
 """
 
 import argparse
+import os
 import pathlib
 import sys
 import time
@@ -63,7 +64,8 @@ CALIBRATION = "calibration.json"
 def calibrate(designs: int) -> dict:
     """Seconds of one material measured once (`Objective.paper`, a batch of `POPULATION`) and of one
     gradient step of `designs` designs (`gradient.scalarised_grad_fn` at random `s`), each timed on its
-    second call (the first compiles), with the compile calls' seconds."""
+    second call (the first compiles), with the compile calls' seconds and the machine's load average
+    (1, 5, 15 minutes) at the end."""
     import jax.numpy as jnp
 
     from jaxgran.search.algorithms import gradient
@@ -84,7 +86,7 @@ def calibrate(designs: int) -> dict:
         start = time.perf_counter()
         jax.block_until_ready(grad_fn(s, w))
         timed[name] = time.perf_counter() - start
-    return {**timed, "seconds_per_material": timed["evaluate_s"] / POPULATION,
+    return {**timed, "load_average": list(os.getloadavg()), "seconds_per_material": timed["evaluate_s"] / POPULATION,
             "seconds_per_gradient_step": timed["gradient_s"], "designs": designs, "materials": POPULATION,
             "gradient_per_material_in_evaluations": timed["gradient_s"] / designs / (timed["evaluate_s"] / POPULATION)}
 
@@ -118,7 +120,8 @@ def run_seed(folder: pathlib.Path, method: str, config: dict) -> tuple[float, fl
 
 
 def problem(results: dict, config: dict, calibration: dict, sizes: dict, provenance: list) -> dict:
-    """The problem file (module docstring) of `results` (`{method: [(confirmed, wall_s), ...]}`)."""
+    """The problem file (module docstring) of `results` (`{method: [(confirmed, wall_s), ...]}`; a method
+    with no seed yet left out)."""
     from scipy import stats
 
     methods = {m: {"kind": METHODS[m], "confirmed": [r[0] for r in rs], "wall_s": [r[1] for r in rs]}
@@ -181,8 +184,8 @@ def main() -> int:
                                                     method_config(method, seed, sizes, args)))
                     print(f"== {method} seed {seed}: confirmed hypervolume {results[method][-1][0]:.4g}, "
                           f"{results[method][-1][1]:.0f} s", flush=True)
-                args.json.parent.mkdir(parents=True, exist_ok=True)
-                run_folder.write_json(args.json, problem(results, config, calibration, sizes, provenance))
+                    args.json.parent.mkdir(parents=True, exist_ok=True)
+                    run_folder.write_json(args.json, problem(results, config, calibration, sizes, provenance))
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
