@@ -31,7 +31,8 @@ RECORDED = {
         "--crossover": ("float", 0.2, None, None, None, None), "--bit-flip": ("float", 0.05, None, None, None, None),
         "--distinct": ("flag", "eliminate duplicate offspring, as pymoo does (off: the paper's loop)"),
         "--set": (None, [], None, None, "FIELD=VALUE", SET),
-        "--functions": (None, ["AND", "XOR"], None, "+", "GATE", "one gate per drive frequency (default: AND XOR, the paper's)"),
+        "--functions": (None, ["AND", "XOR"], None, "+", "GATE",
+                        "one gate per drive frequency (default: AND XOR, the paper's)"),
         "--measure": (None, "gain", ["gain", "contrast"], None, None, None),
         "--replicas": ("int", 1, None, None, None, "replicas of a new material (default 1)"),
         "--max-replicas": ("int", None, None, None, None,
@@ -47,7 +48,8 @@ RECORDED = {
         "--samples": ("int", 5000, None, None, None, None), "--seed": ("int", 0, None, None, None, None),
         "--preset": (None, "physical", PRESETS, None, None, None), "--dtype": (None, None, FLOATS, None, None, DTYPE),
         "--chunk": ("int", 250, None, None, None, None),
-        "--replicas": ("int", None, None, None, None, "runs per driven case (default 4; 1 in gecco2022, the paper's protocol)"),
+        "--replicas": ("int", None, None, None, None,
+                       "runs per driven case (default 4; 1 in gecco2022, the paper's protocol)"),
         "--confirm": ("int", 16, None, None, None,
                       "fresh replicas that re-measure the front and the extremes (default 16)"),
         "--confirm-adaptive": (None, None, ["spread", "tangent"], None, None, ADAPTIVE),  # new, run_nsga2.py's
@@ -75,8 +77,8 @@ def _script(name: str):
 def _signature(action) -> tuple:
     if action.nargs == 0:
         return "flag", action.help
-    return (getattr(action.type, "__name__", None), action.default, None if action.choices is None else list(action.choices),
-            action.nargs, action.metavar, action.help)
+    choices = None if action.choices is None else list(action.choices)
+    return getattr(action.type, "__name__", None), action.default, choices, action.nargs, action.metavar, action.help
 
 
 @pytest.mark.parametrize("name", sorted(SCRIPTS))

@@ -44,8 +44,8 @@ from jaxgran.search.runs import experiment, options  # noqa: E402
 def parser() -> argparse.ArgumentParser:
     """This command line: the options every search script shares (`options.parser`) and the experiment's."""
     defaults = experiment.default_config()
-    parser = options.parser(__doc__, defaults, ("population", "generations", "runs", "crossover", "bit_flip", "lcb_level"),
-                            confirms="the final fronts")
+    plain = ("population", "generations", "runs", "crossover", "bit_flip", "lcb_level")
+    parser = options.parser(__doc__, defaults, plain, confirms="the final fronts")
     parser.add_argument("--distinct", action="store_true",
                         help="eliminate duplicate offspring, as pymoo does (off: the paper's loop)")
     parser.add_argument("--functions", nargs="+", default=defaults["functions"], metavar="GATE",
