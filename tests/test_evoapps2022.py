@@ -144,20 +144,38 @@ def test_the_comparison_is_strict_json_and_ranks_an_invalid_best_lowest(tmp_path
     assert result["mann_whitney"]["U"] == 2 + 2 + 3  # 1 and 2 beat the two invalid, 4 beats all three
 
 
-def test_a_committed_arm_is_read_back_and_its_extension_refused_before_any_work(tmp_path, monkeypatch):
-    """docs/evoapps2022's arms hold their checkpoint but not their generations log: a rerun with their
-    settings reads the summary back; an extension is refused, with what to do, before anything is
-    simulated (it could not rebuild the curves of the first 200 generations)."""
+def test_a_committed_arm_is_read_back_and_extends_from_its_log(tmp_path, monkeypatch):
+    """docs/evoapps2022's arms hold their checkpoint and generations log: a rerun with their settings
+    reads the summary back without simulating; one more generation continues from generation 200 (the
+    committed curves kept as they are, one row added), and a partial copy without the log is refused
+    before anything is simulated."""
     arm = tmp_path / "mass_AND"
     shutil.copytree(ROOT / "docs" / "evoapps2022" / "mass_AND", arm)
     committed = strict((arm / "summary.json").read_text())
+    curves = np.load(arm / "history.npz")["best"]
 
     def refuse(*args, **kwargs):
-        raise AssertionError("simulated before the refusal")
+        raise AssertionError("simulated")
 
     monkeypatch.setattr(Objective, "__call__", refuse)
     monkeypatch.setattr(evoapps2022.confirm, "confirm", refuse)
     config = evoapps2022.default_config(model="mass", gate="AND")
     assert evoapps2022.run(arm, config) == committed
+    assert curves.shape == (200, 10)
+
+    simulated = []
+    monkeypatch.setattr(Objective, "__call__", lambda self, genomes, scene, replicas=None: (
+        simulated.append(len(genomes)) or np.zeros((len(genomes), 1))))
+    monkeypatch.setattr(evoapps2022.confirm, "confirm", lambda genomes, *a: [
+        {"andness": 0.0, "andness_sem": 0.0, "valid": True, "chaotic": [[False] * 3], "replicas": 16,
+         "seed": 10000} for _ in genomes])
+    evoapps2022.run(arm, {**config, "generations": 201})
+    extended = np.load(arm / "history.npz")["best"]
+    assert extended.shape == (201, 10) and np.array_equal(extended[:200], curves)
+    assert 0 < sum(simulated) <= 10 * 49  # one generation's new genomes, not 200
+
+    partial = tmp_path / "partial"
+    shutil.copytree(ROOT / "docs" / "evoapps2022" / "mass_AND", partial, ignore=shutil.ignore_patterns("generations"))
+    monkeypatch.setattr(Objective, "__call__", refuse)
     with pytest.raises(ValueError, match="no generations log .* a new --out"):
-        evoapps2022.run(arm, {**config, "generations": 201})
+        evoapps2022.run(partial, {**config, "generations": 201})

@@ -12,9 +12,8 @@ with the same seeds. Then, per gate, the two models' confirmed final bests are c
 Mann-Whitney U test (H1: the stiffness runs' bests are larger), and `--out/comparison.json` and
 `--out/curves.png` (best and mean fitness per generation, mean and std over runs, the models side by
 side) are written; in `comparison.json` null is a best invalid on its fresh replicas (ranked below every
-valid one), or a median that falls on one. The arms committed under docs/evoapps2022 hold no
-generations log: run this command on them with their settings to read them back; to extend one, run
-it again from the start in a new --out.
+valid one), or a median that falls on one. The arms committed under docs/evoapps2022 hold their
+generations logs: `--out docs/evoapps2022` reads them back, and with more `--generations` extends them.
 
 With `--authors PATH` (a checkout of github AtoosaParsa/AcousticLogicGates), the authors' own simulator then
 judges our mass model (`authors_code.judge_mass_model`: `--judge-materials` mass genomes, all light, all

@@ -16,10 +16,10 @@ genome, and the session's seconds so far); `summary.json` (each run's final best
 where a run's whole final population is invalid, and confirmed with `confirm` fresh replicas;
 `confirmed_median` null where no best is valid when confirmed); `history.npz` (the curves).
 A run resumes and extends from its checkpoint and its log, which holds the curves of every generation
-done. A folder with the checkpoint but not the log, as docs/evoapps2022's committed arms (their
-`history.npz` keeps the curves, not the invalid counts), is read back at its own `generations` and
-refused beyond them: to extend such an arm, run it again from the start in a new folder (an arm took
-985 to 1487 s on 2 CPU cores, its `wall_seconds_this_session`).
+done (docs/evoapps2022's committed arms hold both, so they extend). A folder with the checkpoint but not
+the whole log (a partial copy: `history.npz` keeps the curves, not the invalid counts) is read back at
+its own `generations` and refused beyond them: run it again from the start in a new folder (an arm
+takes 15 to 25 minutes on 2 CPU cores, its `wall_seconds_this_session`).
 """
 
 from __future__ import annotations
@@ -109,8 +109,8 @@ def _run(folder: run_folder.RunFolder) -> dict:
         return run_folder.read_json(summary)
     if len(folder.log()) < done:  # the curves of the generations done cannot be rebuilt
         raise ValueError(f"{folder.out} holds a checkpoint after generation {done} but no generations log of them "
-                         f"({folder.out / run_folder.LOG}), as docs/evoapps2022's committed arms: it cannot be "
-                         "resumed or extended; run it from the start in a new --out")
+                         f"({folder.out / run_folder.LOG}): it cannot be resumed or extended; run it from the start "
+                         "in a new --out")
     if saved is None:
         states = jax.vmap(lambda k: afpo.init(k, size, prob, 1))(jax.random.split(base, runs))
         first = 0
