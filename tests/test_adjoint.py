@@ -97,6 +97,7 @@ def test_gradient_equals_autodiff_and_central_differences(small):
     np.testing.assert_allclose(ad, fd, rtol=1e-6)
 
 
+@pytest.mark.slow  # two gradient programs with FIRE's implicit gradient to compile
 def test_objectives_with_the_adjoint_equal_autodiff(small):
     """The gradient objectives (FIRE's implicit gradient, both log gate-nesses) with the adjoint equal
     those with autodiff through the runs, value and gradient, for each objective."""

@@ -46,8 +46,9 @@ def test_binary_s_equals_evaluate_on_three_inputs():
 @pytest.mark.slow
 @pytest.mark.parametrize("objective", [0, 1])
 def test_gradient_equals_finite_differences_full_protocol(objective):
-    """The paper's protocol (1e4 steps): directional derivatives along random directions at interior
-    points equal central differences as h shrinks (the best of h = 1e-5, 1e-6, 1e-7 within 1e-4
+    """The paper's protocol (1e4 steps), with the default adjoint of the runs (`jaxgran.adjoint`;
+    tests/test_adjoint.py checks it against autodiff): directional derivatives along random directions at
+    interior points equal central differences as h shrinks (the best of h = 1e-5, 1e-6, 1e-7 within 1e-4
     relative), for each objective. Some XOR-ness values bend on the 1e-6 scale (the sensitivity of
     the driven runs, `benchmarks/gradient_check.py`), so no single h fits every point."""
     scene = jaxgran.physical()

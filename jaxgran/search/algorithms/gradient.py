@@ -13,10 +13,18 @@ Differentiable objectives (`objective_fn`), for the physical contact model:
   So a material is unsound (`ok` False) where FIRE did not converge, where it stopped at a saddle
   (`spectra.stable`), or where its contact search is unproven (it may have missed a contact, so
   `F(R*, s)` over all pairs is not zero and `R*` need not be `evaluate`'s minimum).
-- Driven runs: reverse mode through the 1e4-step scans, rematerialised in segments
-  (`physics.drive_fn(remat=...)`), so the memory per run is ~`steps/remat + remat` states.
-  The guarded lattice-shell contact search is kept; where its proof fails (`unproven`), the value and
-  gradient miss a contact and the optimiser is told (the final designs are re-evaluated exactly).
+- Driven runs: `evaluate`'s runs (`physics.drive_fn`), with the hand-written adjoint of
+  `jaxgran.adjoint` (`adjoint="pairs"`, the default: one state kept per guard segment, each segment
+  recomputed once backward, the force's transpose a pair sum), or reverse-mode autodiff through the
+  scans rematerialised in groups of `remat` steps (`adjoint="autodiff"`, `physics.drive_fn(remat=...)`,
+  ~`steps/remat + remat` states per run). The two agree to rounding (tests/test_adjoint.py);
+  `benchmarks/gradient_cost.py` measures their cost. The guarded lattice-shell contact search is kept;
+  where its proof fails (`unproven`), the value and gradient miss a contact and the optimiser is told
+  (the final designs are re-evaluated exactly).
+- Layout: `evaluate`'s plan (`measurement.drive_plan`), runs material-major, outputs interpolated and
+  read as gains as `evaluate` reads them (`[B, F, C]`, `measurement.gains`), validity `measurement.sound`.
+  The jitted calls (`scalarised_grad_fn`, `objectives`) split the batch over the devices as
+  `evaluate` does (each material's value and gradient are its own).
 - Objectives: the gain ratios of `measurement.gateness` at each tone, as logarithms by default
   (`log=True`): scalarising log-objectives weighs relative changes, and one objective near 0 or very
   large does not swamp the other. Or (`measure="error"`, for scenes with source disks: every case measured)
@@ -33,6 +41,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxgran import adjoint as adjoints
 from jaxgran import measurement, physics, spectra
 from jaxgran.scene import Scene
 
@@ -73,18 +82,24 @@ class RelaxedObjectives(NamedTuple):
 
 
 MEASURES = ("ratio", "error")
+ADJOINTS = ("pairs", "autodiff")  # the driven runs' gradient: `jaxgran.adjoint`'s, or autodiff with remat
 
 
 def objective_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True, remat: int = 100,
-                 measure: str = "ratio") -> Callable[[Array], RelaxedObjectives]:
+                 measure: str = "ratio", adjoint: str = "pairs") -> Callable[[Array], RelaxedObjectives]:
     """`f(s [B, N]) -> RelaxedObjectives`: the objectives of `functions` (one per tone of
     `Scene.frequencies`) of continuous materials at the scene's ports, differentiable in `s` (`jax.grad`
     of a scalar of it): gain ratios (`measure="ratio"`, logarithms when `log`), or minus the mean gate
     error over every case (`"error"`, which needs source disks; `log` unused). `functions` are gates of the
     scene's inputs (`Objective.check`); a ratio reads the driven cases (`measurement.driven`).
+    `adjoint` (`ADJOINTS`): the driven runs' gradient, `"pairs"` (`jaxgran.adjoint`) or `"autodiff"`
+    through groups of `remat` steps (None: no rematerialisation, every step's intermediates kept).
+    The value is the same either way, and without a gradient it is `evaluate`'s arithmetic.
     """
     if measure not in MEASURES:
         raise ValueError(f"measure must be one of {MEASURES}, got {measure!r}")
+    if adjoint not in ADJOINTS:
+        raise ValueError(f"adjoint must be one of {ADJOINTS}, got {adjoint!r}")
     if measure == "error" and not scene.source_disks:
         raise ValueError("measure='error' reads every case, 00 included: the scene needs source disks (gecco2023)")
     if scene.contact_model != "physical":
@@ -93,19 +108,19 @@ def objective_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True, remat
     from jaxgran.search.objectives import Objective
 
     Objective(tuple(functions), "error" if measure == "error" else "gain").check(scene)  # gates of the scene's inputs
-    w, amplitudes, bin0, fraction = measurement.drive_plan(scene)  # runs ordered (tone, case)
-    run = physics.drive_fn(scene, remat=remat)
-    n_runs = len(w)
+    plan = measurement.drive_plan(scene)  # evaluate's runs, ordered (tone, case)
+    run = adjoints.drive_fn(scene) if adjoint == "pairs" else physics.drive_fn(scene, remat=remat)
+    n_runs = len(plan.w)
 
     def f(s: Array) -> RelaxedObjectives:
         s = physics.batch_last(jnp.asarray(s, scene.dtype))  # [N, B]
         b = s.shape[1]
         r, converged, minimum, proven = _relaxed_positions(s, scene)
-        rep = lambda a: jnp.repeat(a, n_runs, axis=-1)  # [..., B] -> [..., B*R], material-major
-        tile = lambda a: jnp.tile(physics.batch_last(jnp.asarray(a)), (1, b))  # [R, X] -> [X, B*R]
-        out = run(rep(r), physics.stiffness(rep(s), scene), tile(w), tile(amplitudes), tile(bin0))
-        magnitude = measurement.interpolate(physics.batch_first(out.bins[0]).reshape(b, n_runs, 2), fraction[:, 0],
-                                            scene.window)
+        rep = lambda a: jnp.repeat(a, n_runs, axis=-1)  # [..., B] -> [..., B*T], material-major as evaluate's
+        tile = lambda a: jnp.tile(physics.batch_last(jnp.asarray(a)), (1, b))  # [T, X] -> [X, B*T]
+        out = run(rep(r), physics.stiffness(rep(s), scene), tile(plan.w), tile(plan.amplitudes), tile(plan.bin0))
+        bins = physics.batch_first(out.bins).reshape((b, n_runs) + out.bins.shape[:2])  # [B, T, F, 2]
+        magnitude = measurement.interpolate(bins, plan.fraction, scene.window)  # [B, T, F]
         per_run = lambda a: a.reshape(b, n_runs)
         gains = measurement.gains(magnitude.reshape(b, len(scene.frequencies), -1), scene)
         ok = measurement.sound(converged, minimum, per_run(out.finite).all(-1), per_run(out.resolved).all(-1),
@@ -120,26 +135,41 @@ def objective_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True, remat
     return f
 
 
+def _split(fn, n_args: int, batch: int):
+    """`fn` of `n_args` inputs over a batch of `batch` materials (the leading axis of its inputs and
+    outputs), split over as many devices as divide it evenly (`evaluate`'s `shard_map`; one device for an
+    odd batch on two)."""
+    from jaxgran.evaluation import _sharded
+
+    n_dev = max(d for d in range(1, jax.local_device_count() + 1) if batch % d == 0)
+    return fn if n_dev == 1 else _sharded(fn, n_args, n_dev)
+
+
 def scalarised_grad_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True, remat: int = 100,
-                       measure: str = "ratio"):
-    """Jitted `(s [B, N], weights [B, M]) -> (objectives RelaxedObjectives, d(sum_b w_b . f_b)/ds [B, N])`."""
-    f = objective_fn(scene, functions, log, remat, measure)
+                       measure: str = "ratio", adjoint: str = "pairs"):
+    """Jitted `(s [B, N], weights [B, M]) -> (objectives RelaxedObjectives, d(sum_b w_b . f_b)/ds [B, N])`,
+    the batch split over the devices (`objective_fn` for the arguments)."""
+    f = objective_fn(scene, functions, log, remat, measure, adjoint)
 
     def total(s, weights):
         out = f(s)
         return jnp.sum(weights * out.value), out
 
-    @jax.jit
-    def value_and_grad(s, weights):
+    def local(s, weights):
         (_, out), grad = jax.value_and_grad(total, has_aux=True)(s, weights)
         return out, grad
+
+    @jax.jit
+    def value_and_grad(s, weights):
+        return _split(local, 2, len(s))(s, weights)
 
     return value_and_grad
 
 
 @functools.partial(jax.jit, static_argnums=(1, 2, 3, 4))
 def _objectives(s, scene, functions, log, measure):
-    return objective_fn(scene, functions, log, remat=None, measure=measure)(s)
+    f = objective_fn(scene, functions, log, remat=None, measure=measure, adjoint="autodiff")  # no gradient: no tape
+    return _split(f, 1, len(s))(s)
 
 
 def objectives(s, scene: Scene, functions=("AND", "XOR"), log: bool = True, measure: str = "ratio") -> RelaxedObjectives:
