@@ -3,8 +3,9 @@ numpy's FFT, the driven runs at a tiny amplitude, the gradient against central d
 the AND-ness bound of a linear sheet, bad input refused.
 
 Provenance of the constants: 1e-12 where the same float64 numbers come by another path (a closed form,
-numpy's FFT); the driven-run tolerance is `5 * transient(scene)`, the transient's share of the record
-(derived at `transient`); the finite-difference steps h = 1e-4..1e-6 bracket the optimum of truncation
+numpy's FFT); the driven-run tolerance is `5 * transient(scene)` of the material's largest gain, the
+transient's share of the record (derived at `transient`; a 4x longer record brings the difference to
+3e-6, docs/linear_response.md); the finite-difference steps h = 1e-4..1e-6 bracket the optimum of truncation
 against rounding, and 1e-6 is 100x the worst agreement measured (5.6e-9, 2026-12-24); amplitudes, seeds
 and sizes are arbitrary and fixed."""
 
@@ -23,7 +24,9 @@ def transient(scene) -> float:
     """A bound on the start's transient in the record, relative to the steady state: every mode of the
     free disks decays at least as `exp(-drag t/(2m))` (underdamped; damping `drag/m` on each disk), so at
     the record's start it is `exp(-drag t0/(2m))` of its start, and the window's DFT averages that envelope
-    over `T`, a factor `2m/(drag T)`."""
+    over `T`, a factor `2m/(drag T)`. It is a share of the material's response to the drive's start, at
+    its own modes' frequencies, so a case or a tone of small output keeps its absolute size: `close`
+    scales it by the material's largest gain."""
     rate = scene.drag / (2 * scene.mass)
     t0, window = scene.record_start * scene.time_step, scene.window * scene.time_step
     return math.exp(-rate * t0) / (rate * window)
@@ -91,19 +94,26 @@ def linear(tiny, random_genomes):
     return s, jax.jit(linear_response.gains_fn(tiny))(s)
 
 
+def close(linear: np.ndarray, runs: np.ndarray, scene) -> None:
+    """Gains `[G, F, C]` agree within `5 * transient(scene)` of each material's largest gain."""
+    bound = 5 * transient(scene) * np.abs(runs).max((-2, -1), keepdims=True)
+    assert (np.abs(linear - runs) <= bound).all(), np.max(np.abs(linear - runs) / bound)
+
+
 def test_agrees_with_the_driven_runs_at_a_tiny_amplitude(tiny, random_genomes, linear):
     """At amplitude 1e-5 the measured linear gains are `evaluate`'s (one trajectory) within 5x the
-    transient's share of the record (2.3e-4)."""
+    transient's share of the record (2.3e-4 of the material's largest gain)."""
     e = jaxgran.evaluate(random_genomes[:2], tiny, replicas=1)
     gains, ok = np.asarray(linear[1].gains)[:2], np.asarray(linear[1].ok)[:2]
     assert ok.all() and e.sound.all()
-    np.testing.assert_allclose(gains, e.gains, rtol=5 * transient(tiny))
+    close(gains, e.gains, tiny)
 
 
 @pytest.mark.slow  # 6 driven runs of 1e4 steps per material, and two compiles: about 40 s on 2 cores
 def test_agrees_with_the_paper_protocol_at_a_tiny_amplitude(random_genomes):
     """The paper's protocol (1e4 steps, record from 5000, drag 1) at amplitude 1e-5: the measured
-    reading within 5x the transient's share (1.05e-3); the continuous amplitude ratio differs by more
+    reading within 5x the transient's share (1.05e-3 of the material's largest gain: 1.8e-3 relative on a
+    case of gain 0.03 at a tone whose gains are all below 0.04, measured 2026-12-24); the continuous amplitude ratio differs by more
     (the time step's added stiffness and the window's reading of the output's phase, up to 0.9 %)."""
     scene = jaxgran.physical(amplitude=1e-5)
     genomes = random_genomes[2:5]
@@ -111,7 +121,7 @@ def test_agrees_with_the_paper_protocol_at_a_tiny_amplitude(random_genomes):
     s = materials.fractions(materials.validate(genomes, scene), scene)
     measured = jax.jit(linear_response.gains_fn(scene))(s)
     assert np.asarray(measured.ok).all() and e.sound.all()
-    np.testing.assert_allclose(np.asarray(measured.gains), e.gains, rtol=5 * transient(scene))
+    close(np.asarray(measured.gains), e.gains, scene)
     continuous = np.asarray(jax.jit(linear_response.gains_fn(scene, measured=False))(s).gains)
     assert np.abs(continuous / e.gains - 1).max() > 10 * transient(scene)
 

@@ -8,9 +8,10 @@ the measurements behind docs/linear_response.md.
 On `--materials` uniform random binary genomes of the physical preset (seed 2027), `evaluate` (seed 0,
 `--replicas` replicas) at each amplitude against the amplitude-free linear gains, both readings
 (`measured=True`: the velocity-Verlet steady state read through the record's window; False: the
-continuous amplitude ratio). A case agrees where `|G_linear - G_runs| <= max(2 std, floor)`, `std` the
-replicas' sample std and `floor = 5 x` the start's transient share of the record (`transient`, the
-tolerance of tests/test_linear_response.py: 1.05e-3 for the paper's protocol); the amplitude bound is
+continuous amplitude ratio). A case agrees where `|G_linear - G_runs| <= max(2 std, floor G_max)`, `std`
+the replicas' sample std, `floor = 5 x` the start's transient share of the record (`transient`, the
+tolerance of tests/test_linear_response.py: 1.05e-3 for the paper's protocol) and `G_max` the material's
+largest gain (the transient is a share of its response to the drive's start, at its own modes); the amplitude bound is
 the largest amplitude at or below which every sound case agrees, for all materials and for each (beside
 its `contact_margin`, the smallest distance of its relaxed state from a contact's edge). The AND-ness <= 1 bound of a linear
 sheet is checked on the linear gains and set beside the driven runs' AND-ness. Cost: seconds per material
@@ -105,6 +106,11 @@ def contact_margin(positions: np.ndarray, scene) -> np.ndarray:
     return np.minimum(np.abs(r[:, i, j] - scene.diameter).min(1), walls.min(1))
 
 
+def scale(gains: np.ndarray) -> np.ndarray:
+    """The largest gain of each material, over its tones and cases, `[..., F, C] -> [..., 1, 1]`."""
+    return np.abs(gains).max((-2, -1), keepdims=True)
+
+
 def summarise(runs: dict, linear: dict, amplitudes, scene, margin: np.ndarray) -> dict:
     """Per amplitude and reading: the share of sound cases that agree, the relative differences, chaos."""
     floor = 5 * transient(scene)
@@ -117,7 +123,7 @@ def summarise(runs: dict, linear: dict, amplitudes, scene, margin: np.ndarray) -
             ok = r["sound"] & linear[f"{reading}_ok"]
             diff = np.abs(linear[reading] - r["gains"])[ok]
             rel = diff / np.abs(r["gains"][ok])
-            agree = diff <= np.maximum(2 * r["gains_std"][ok], floor * np.abs(r["gains"][ok]))
+            agree = diff <= np.maximum(2 * r["gains_std"][ok], floor * scale(r["gains"][ok]))
             row["readings"][reading] = {
                 "materials": int(ok.sum()), "cases": int(agree.size), "agree": float(agree.mean()),
                 "median_relative_difference": float(np.median(rel)), "max_relative_difference": float(rel.max()),
@@ -135,7 +141,7 @@ def summarise(runs: dict, linear: dict, amplitudes, scene, margin: np.ndarray) -
     per_material = []
     for g in range(len(margin)):
         agreeing = [a for a in amplitudes if ok[g] and runs[a]["sound"][g] and (np.abs(linear["measured"][g] - runs[a]["gains"][g])
-                    <= np.maximum(2 * runs[a]["gains_std"][g], floor * np.abs(runs[a]["gains"][g]))).all()]
+                    <= np.maximum(2 * runs[a]["gains_std"][g], floor * scale(runs[a]["gains"][g]))).all()]
         below = [a for a in sorted(amplitudes) if all(b in agreeing for b in sorted(amplitudes) if b <= a)]
         per_material.append({"material": g, "contact_margin": float(margin[g]), "bound": max(below) if below else None})
     out["materials"] = per_material  # the measured reading's bound per material, beside its contact margin
