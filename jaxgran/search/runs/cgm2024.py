@@ -24,7 +24,8 @@ Their protocol, as `train.py` and `loadData.py` run it (not as the paper's prose
 
 Gradients: reverse mode through the window's steps (`physics.drive_loop`, rematerialised every `remat`
 steps); the relaxation by the implicit gradient at the FIRE minimum (`gradient._relaxed_positions`), the
-exact derivative of the loss as defined. Their FIRE is in the missing file, so whether their gradient
+exact derivative of the loss as defined where `spectra.dynamical_matrix_fn` is the scene's Hessian (on
+cgm2024 it is not yet: harmonic and x-periodic, so that part of the gradient is wrong there). Their FIRE is in the missing file, so whether their gradient
 went through it is unknown. A sample whose simulation is not sound (FIRE not converged to a minimum, a
 contact search unproven, a run not finite) or whose gradient is not finite moves nothing (Adam's state
 included) and is counted.
