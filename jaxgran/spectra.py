@@ -15,8 +15,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxgran.measurement import array_module
-from jaxgran.contacts import PairTable, all_pairs, candidate_pairs, minimum_image
-from jaxgran.physics import Stiffness
+from jaxgran.contacts import PairTable, all_pairs, candidate_pairs, separation_x
+from jaxgran.physics import Stiffness, _softening
 from jaxgran.scene import Scene
 
 Array = jax.Array
@@ -40,9 +40,12 @@ def dynamical_matrix_fn(scene: Scene, table: Optional[PairTable] = None) -> Call
     disk's diagonal), `M` each disk's mass (default `Scene.mass` for all), assembled from the 2x2 blocks
     of the touching pairs of `table` and the walls.
 
-    A pair at distance `r < D` along the unit vector `n` has the block `U'' n n^T + (U'/r)(1 - n n^T)`,
-    `U' = -k (1 - r/D)/D`, `U'' = k/D^2`, added to the blocks `(i, i)` and `(j, j)` and subtracted from
-    `(i, j)` and `(j, i)`; a wall a disk touches adds `4 k_i/D^2` to its `yy` term. `table` defaults to
+    A pair at distance `r < D` (the x separation as the scene's space has it: minimum image when periodic)
+    along the unit vector `n` has the block `U'' n n^T + (U'/r)(1 - n n^T)`, with overlap `o = 1 - r/D`
+    and exponent `alpha = Scene.contact_exponent`: `U' = -k o^(alpha-1)/D`, `U'' = (alpha-1) k o^(alpha-2)/D^2`
+    (harmonic, alpha 2: `-k o/D` and `k/D^2`), added to the blocks `(i, i)` and `(j, j)` and subtracted
+    from `(i, j)` and `(j, i)`; a wall a disk touches (overlap `o = 1 - d/(D/2)`, on every axis of
+    `Scene.wall_axes`) adds `4 (alpha-1) k_w o^(alpha-2)/D^2` to that axis' diagonal term. `table` defaults to
     `contacts.candidate_pairs(scene)` in the physical model: complete at a state where FIRE proved that
     no other pair touched (`evaluation.relax` relaxes the others with all pairs, whose table is then all
     pairs); in gecco2022 to all pairs, the total potential's, since the authors' FIRE minimises over its
@@ -52,17 +55,21 @@ def dynamical_matrix_fn(scene: Scene, table: Optional[PairTable] = None) -> Call
     """
     if table is None:
         table = all_pairs(scene.n_disks) if scene.contact_model == "gecco2022" else candidate_pairs(scene)
-    n, diameter, ly, lx = scene.n_disks, scene.diameter, scene.box[1], scene.box[0]
+    n, diameter = scene.n_disks, scene.diameter
     i, j, sites = table.i, table.j, np.arange(n)
+    alpha, soften = scene.contact_exponent, _softening(scene.contact_exponent)  # o -> o^(alpha-2); None at 2
+    # U'' and U' per unit k at overlap o (harmonic: 1/D^2 and -o/D, as before)
+    bend = (lambda o: 1.0) if soften is None else (lambda o: (alpha - 1) * soften(o))
 
     def matrix(r: Array, k: Stiffness, mass: Optional[Array] = None) -> Array:
         d = r[i] - r[j]
-        dx, dy = minimum_image(d[:, 0], lx), d[:, 1]
+        dx, dy = separation_x(scene, d[:, 0]), d[:, 1]
         dist = jnp.hypot(dx, dy)
         touching = dist < diameter
         kp = k.pair[i, j]
-        curvature = kp / diameter ** 2  # U''
-        tension = -kp * (1 - dist / diameter) / (diameter * dist)  # U'/r
+        overlap = 1 - dist / diameter
+        curvature = kp * bend(overlap) / diameter ** 2  # U''
+        tension = -(kp if soften is None else kp * soften(overlap)) * overlap / (diameter * dist)  # U'/r
         nx, ny = dx / dist, dy / dist
         xx = curvature * nx * nx + tension * (1 - nx * nx)
         xy = (curvature - tension) * nx * ny
@@ -70,9 +77,14 @@ def dynamical_matrix_fn(scene: Scene, table: Optional[PairTable] = None) -> Call
         block = jnp.where(touching[:, None, None], jnp.stack([jnp.stack([xx, xy], -1), jnp.stack([xy, yy], -1)], -2), 0.0)
         h = jnp.zeros((n, 2, n, 2), r.dtype)
         h = h.at[i, :, i, :].add(block).at[j, :, j, :].add(block).at[i, :, j, :].add(-block).at[j, :, i, :].add(-block)
-        y = r[:, 1]
-        walls = 4 * k.wall / diameter ** 2 * ((2 * y < diameter).astype(r.dtype) + (2 * (ly - y) < diameter))
-        h = h.at[sites, 1, sites, 1].add(walls)
+        for axis in scene.wall_axes:
+            c = r[:, axis]
+            if soften is None:  # harmonic: the curvature does not depend on the overlap
+                walls = 4 * k.wall / diameter ** 2 * ((2 * c < diameter).astype(r.dtype) + (2 * (scene.box[axis] - c) < diameter))
+            else:
+                low, high = 1 - 2 * c / diameter, 1 - 2 * (scene.box[axis] - c) / diameter
+                walls = 4 * k.wall / diameter ** 2 * (bend(low) + bend(high))  # bend is 0 where apart
+            h = h.at[sites, axis, sites, axis].add(walls)
         if scene.tether:
             h = h.at[sites, :, sites, :].add(4 * scene.tether / diameter ** 2 * jnp.eye(2, dtype=r.dtype))
         h = h.reshape(2 * n, 2 * n)

@@ -130,6 +130,29 @@ def test_pair_block_hessian_equals_autodiff_of_the_energy(short, random_genomes,
     np.testing.assert_allclose(np.sign(freqs[-1]) * freqs[-1] ** 2, expected, atol=1e-9 * np.abs(expected).max())
 
 
+def test_hertzian_boxed_hessian_equals_autodiff_of_the_energy():
+    """cgm2024 (Hertzian contacts, exponent 5/2, walls on all four sides, no periodic image): the pair
+    blocks equal `jax.hessian` of `physics.energy_fn` to 1e-10 of the largest entry at FIRE's minima of
+    two random continuous materials, and at a state pushed so that disks press into the x walls (whose
+    curvature, unlike the harmonic one, depends on the overlap)."""
+    scene = jaxgran.scene.preset("cgm2024")
+    rng = np.random.default_rng(5)
+    s = rng.uniform(0, 1, (2, scene.n_disks))
+    relaxed, _ = relax(jaxgran.materials.Materials(scene.k_soft + (scene.k_stiff - scene.k_soft) * s, None, None), scene)
+    energy = physics.energy_fn(scene)
+    autodiff_fn = jax.jit(lambda r, k: jax.hessian(lambda q: energy(q.reshape(r.shape), k))(r.reshape(-1)))
+    blocks_fn = jax.jit(spectra.dynamical_matrix_fn(scene, contacts.all_pairs(scene.n_disks)))
+    squeezed = relaxed.position[0].copy()  # every disk moved 0.004 towards its nearer x wall
+    squeezed[:, 0] += np.where(squeezed[:, 0] < 0.5 * scene.box[0], -0.004, 0.004)
+    for si, r in zip([s[0], s[1], s[0]], [relaxed.position[0], relaxed.position[1], squeezed]):
+        k = physics.stiffness(jnp.asarray(si), scene)
+        autodiff = np.asarray(autodiff_fn(jnp.asarray(r), k)) / scene.mass
+        blocks = np.asarray(blocks_fn(jnp.asarray(r), k))
+        np.testing.assert_allclose(blocks, autodiff, atol=1e-10 * np.abs(autodiff).max(), rtol=0)
+    x = squeezed[:, 0]
+    assert (2 * np.minimum(x, scene.box[0] - x) < scene.diameter).sum() >= 4  # the x walls were pressed
+
+
 # ---- gecco2022 with Verlet-list rebuilds against NumPy ------------------------------------------
 def numpy_gains(r0, genome, scene, verlet_list):
     """Gains `[F, 3]` and rebuilds `[F, 3]` of one material from `numpy_reference` runs: the record's
