@@ -14,15 +14,15 @@ import importlib.metadata
 
 from jaxgran.config import configure, require_dtype
 from jaxgran.materials import Materials
-from jaxgran.scene import (PRESETS, Scene, evoapps2022_mass, evoapps2022_stiffness, fast, gecco2022, gecco2023,
-                           physical, preset)
+from jaxgran.scene import (PRESETS, Scene, cgm2024, evoapps2022_mass, evoapps2022_stiffness, fast, gecco2022,
+                           gecco2023, physical, preset)
 
 try:
     __version__ = importlib.metadata.version("jaxgran")  # pyproject.toml's, as installed
 except importlib.metadata.PackageNotFoundError:  # run from a checkout that is not installed
     __version__ = "unknown"
 
-__all__ = ["Evaluation", "Materials", "PRESETS", "Scene", "configure", "evaluate", "evoapps2022_mass",
+__all__ = ["Evaluation", "Materials", "PRESETS", "Scene", "cgm2024", "configure", "evaluate", "evoapps2022_mass",
            "evoapps2022_stiffness", "fast", "gecco2022", "gecco2023", "physical", "preset", "require_dtype"]
 
 

@@ -152,7 +152,7 @@ def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
     """
     diameter = scene.diameter
     incidence, sign = table.incidence, table.sign
-    soften = _softening(scene.contact_exponent)  # k -> k*o^(alpha - 2) for alpha != 2
+    soften = softening(scene.contact_exponent)  # k -> k*o^(alpha - 2) for alpha != 2
     push = lambda o: jnp.maximum(o, 0) if soften is None else jnp.maximum(o, 0) * soften(o)
 
     def forces(r, k_pairs, k_wall, mask=None, frame=None):
@@ -194,7 +194,7 @@ def force_fn(scene: Scene, table: PairTable, once: bool = False) -> Callable:
     return forces
 
 
-def _softening(exponent: float) -> Optional[Callable]:
+def softening(exponent: float) -> Optional[Callable]:
     """`o -> o^(alpha - 2)` where the overlap `o > 0` (0 elsewhere; finite derivatives everywhere): the
     factor that turns a harmonic contact's force `k*o` into one of exponent `alpha`; None at alpha 2."""
     if exponent == 2:

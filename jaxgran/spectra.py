@@ -16,7 +16,7 @@ import numpy as np
 
 from jaxgran.measurement import array_module
 from jaxgran.contacts import PairTable, all_pairs, candidate_pairs, separation_x
-from jaxgran.physics import Stiffness, _softening
+from jaxgran.physics import Stiffness, softening
 from jaxgran.scene import Scene
 
 Array = jax.Array
@@ -57,7 +57,7 @@ def dynamical_matrix_fn(scene: Scene, table: Optional[PairTable] = None) -> Call
         table = all_pairs(scene.n_disks) if scene.contact_model == "gecco2022" else candidate_pairs(scene)
     n, diameter = scene.n_disks, scene.diameter
     i, j, sites = table.i, table.j, np.arange(n)
-    alpha, soften = scene.contact_exponent, _softening(scene.contact_exponent)  # o -> o^(alpha-2); None at 2
+    alpha, soften = scene.contact_exponent, softening(scene.contact_exponent)  # o -> o^(alpha-2); None at 2
     # U'' and U' per unit k at overlap o (harmonic: 1/D^2 and -o/D, as before)
     bend = (lambda o: 1.0) if soften is None else (lambda o: (alpha - 1) * soften(o))
 

@@ -10,7 +10,7 @@ import jaxgran
 import jaxgran.__main__ as main
 from jaxgran import evaluation
 from jaxgran.cli import parse_assignments
-from jaxgran.scene import PRESETS, preset
+from jaxgran.scene import PRESETS, preset, sheet_fields
 
 TINY = ["--set", "steps=1000", "--set", "record_start=500"]  # window 500: w = 7 to 20 lie inside [4.8, 590]
 
@@ -140,8 +140,10 @@ def presets_and_commands():
     for name in sorted(PRESETS):
         s = preset(name)
         k = ",".join([format((s.k_soft + s.k_stiff) / 2, "g")] * s.n_disks)
-        for label, command in (("genome", ["evaluate", "01" * (s.n_disks // 2)]),
-                               ("sheet", ["evaluate", "01" * 6, "--sheet", "3x4"]),
+        bits = lambda n: ("01" * n)[:n]
+        small = s.replace(**sheet_fields(3, 4, s.lattice)).n_disks  # 12, or 11 on a boxed lattice
+        for label, command in (("genome", ["evaluate", bits(s.n_disks)]),
+                               ("sheet", ["evaluate", bits(small), "--sheet", "3x4"]),
                                ("stiffness", ["evaluate", "--stiffness", k]), ("half-adder", ["half-adder", "0" * s.n_disks])):
             yield pytest.param(name, command, id=f"{name}-{label}")
 
