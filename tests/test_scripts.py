@@ -30,12 +30,14 @@ TINY = {
     "benchmarks/profile_drive.py": ["--sizes", "2x3", "--runs", "2", "--steps", "2000", "--repeats", "1"],
     "benchmarks/retry_tiers.py": ["--genomes", "2", "--history", "none", "--repeats", "1",
                                   "--settings", "start:16,2,1", "resume:8,2,1", "--steps", "1000"],
+    "benchmarks/roofline.py": ["--help"],  # numba
     "benchmarks/scaling.py": ["--sizes", "3x2", "--batches", "1", "--repeats", "1", "--out", "{tmp}/scaling"],
     "benchmarks/sheet_sizes.py": ["--sizes", "3x2", "4x3", "--genomes", "1"],
     "benchmarks/shortcuts.py": ["--genomes", "2"],
     "benchmarks/speed_accuracy.py": ["--samples", "4", "--replicas", "2", "--only", "dt x2", "--cost-genomes", "2",
                                      "--cost-rounds", "1", "--out", "{tmp}/sa"],
     "experiments/paper/animate.py": ["--genome", GENOME, "--frames", "3", "--out", "{tmp}/a.gif", *SHORT],
+    "experiments/studies/cgm2024_comparison.py": ["--help"],  # the crystal's protocol: tests/test_cgm2024_protocol.py
     "experiments/studies/chaos_study.py": ["--samples", "3", "--replicas", "2", "--out", "{tmp}/chaos"],
     "experiments/studies/compare_contact_models.py": ["--samples", "3", "--out", "{tmp}/contacts"],
     "experiments/studies/compare_continuous.py": ["--help"],  # a gradient of the whole gecco2023 run: minutes
@@ -43,6 +45,7 @@ TINY = {
     "experiments/studies/contrast_robustness.py": [GENOME],
     "experiments/studies/evaluate_cluster.py": ["--help"],  # several processes
     "experiments/companions/extract_gecco2023_bests.py": ["--help"],  # the authors' repository
+    "experiments/studies/gradients.py": ["--page-only", "--docs", "{tmp}/docs"],
     "experiments/studies/half_adder_arms.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",
                                        "--out", "{tmp}/arms", *SHORT],
     "experiments/paper/plot_design.py": ["--genome", GENOME, "--replicas", "2", "--adder-replicas", "2", "--out",
@@ -55,7 +58,10 @@ TINY = {
     "experiments/companions/run_polycomputing.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",
                                          "--out", "{tmp}/poly", *SHORT],
     "experiments/paper/run_random_search.py": ["--samples", "4", "--confirm", "2", "--out", "{tmp}/random"],
+    "experiments/studies/linear_response.py": ["--materials", "1", "--replicas", "2", "--amplitudes", "1e-4",
+                                               "--out", "{tmp}/linear", "--figure", "{tmp}/linear.png"],
     "experiments/studies/run_relax.py": ["--designs", "1", "--steps", "2", "--no-log", "--out", "{tmp}/relax", *SHORT],
+    "experiments/studies/straight_through.py": ["--help"],  # equal wall time: tests/test_straight_through.py
     "experiments/studies/tangent_vs_replicas.py": ["--materials", "1", "--replicas", "2", "--chunk", "1", "--out",
                                                    "{tmp}/tangent", "--results", "{tmp}/tangent.json"],
     "experiments/studies/screen_full_adder.py": ["--samples", "2", "--out", "{tmp}/screen.json", *SHORT],

@@ -40,6 +40,7 @@ def main():
             script, option = STUDIES[name]
             command = [sys.executable, str(HERE / script), option, str(folder / f"{name}.json")]
             subprocess.run(command + (["--pilot"] if args.pilot else []), check=True)
+    folder.mkdir(parents=True, exist_ok=True)
     problems = gradients_page.collect(folder)
     run_folder.write_json(folder / gradients_page.SUMMARY, gradients_page.summary(problems))
     text = gradients_page.page(problems, "python experiments/studies/gradients.py")
