@@ -18,7 +18,7 @@ def test_separated_seeds_give_the_exact_smallest_p():
     c = gradients_page.comparison(problem())
     assert c["best_gradient"] == "adam" and c["best_black_box"] == "cmaes"
     assert c["p_gradient_better"] == pytest.approx(1 / 20)
-    assert c["methods"]["adam"]["median"] == 4.0 and c["methods"]["adam"]["quartiles"] == [3.0, 4.0]
+    assert c["methods"]["adam"]["median"] == 4.0 and c["methods"]["adam"]["quartiles"] == [3.5, 4.5]
 
 
 def test_lower_is_better_flips_the_verdict():
@@ -32,7 +32,7 @@ def test_an_invalid_best_ranks_below_every_valid_one():
     c = gradients_page.comparison(problem("lower", grad=(None, -5.0, -4.0), box=(0.0, 1.0, 2.0)))
     # ranks (better first): -5, -4 beat all three black-box seeds, null loses to all: U = 6 of 9
     assert c["p_gradient_better"] == pytest.approx(0.35)  # exact: P(U >= 6) = 7/20
-    assert c["methods"]["adam"]["median"] == -4.0
+    assert c["methods"]["adam"]["median"] == -4.0 and c["methods"]["adam"]["quartiles"] == [None, -4.5]
 
 
 def test_the_page_and_summary_are_written_from_problem_files(tmp_path):
@@ -40,7 +40,7 @@ def test_the_page_and_summary_are_written_from_problem_files(tmp_path):
     problems = gradients_page.collect(tmp_path)
     text = gradients_page.page(problems, "python experiments/studies/gradients.py")
     assert "## toy (3 parameters, 10 s per seed, higher is better) — pilot" in text
-    assert "| adam | gradient | 3 | 4 | 3 .. 4 | 10 |" in text
+    assert "| adam | gradient | 3 | 4 | 3.5 .. 4.5 | 10 |" in text
     assert "**adam** does not beat (at p < 0.05)" in text  # p = 0.05 exactly is not below 0.05
     json.dumps(gradients_page.summary(problems), allow_nan=False)
 

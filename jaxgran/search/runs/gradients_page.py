@@ -59,8 +59,8 @@ def _ranked(values: list, better: str) -> np.ndarray:
 
 
 def comparison(problem: dict) -> dict:
-    """Per method its seed count, median and quartiles of the confirmed bests (null where the median is
-    an invalid seed) and median wall time; the best method of each kind by median, and the one-sided
+    """Per method its seed count, median and quartiles of the confirmed bests (linear interpolation; null
+    where one falls on, or between, an invalid seed) and median wall time; the best method of each kind by median, and the one-sided
     Mann-Whitney p that the best gradient method's seeds are better than the best black-box method's
     (null when a kind is missing)."""
     from scipy import stats
@@ -70,11 +70,12 @@ def comparison(problem: dict) -> dict:
     methods = {}
     for name, m in problem["methods"].items():
         ranked = _ranked(m["confirmed"], better)
-        q = np.quantile(ranked, [0.25, 0.5, 0.75], method="lower")
+        with np.errstate(invalid="ignore"):  # a quantile between an invalid seed and a valid one: null
+            q = np.quantile(ranked, [0.25, 0.5, 0.75])
         value = lambda x: float(sign * x) if np.isfinite(x) else None
         methods[name] = {"kind": m["kind"], "seeds": len(ranked), "median": value(q[1]),
                          "quartiles": sorted([value(q[0]), value(q[2])], key=lambda v: (v is not None, v)),
-                         "median_wall_s": float(np.median(m["wall_s"])), "_rank": float(q[1])}
+                         "median_wall_s": float(np.median(m["wall_s"])), "_rank": float(np.nan_to_num(q[1], nan=-math.inf))}
     best = {}
     for kind in KINDS:
         named = [n for n, m in methods.items() if m["kind"] == kind]
