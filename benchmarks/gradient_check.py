@@ -6,14 +6,11 @@ At random interior materials `s` (each disk's stiffness fraction uniform in [0.2
 directions `v`, the autodiff directional derivative `grad f . v` of each log-objective is compared
 with central differences `(f(s + h v) - f(s - h v)) / 2h`. Small `h` checks that the gradient is
 right; `h = 1e-2` is the scale of one optimiser step (Adam moves a logit by ~0.1, `s` by ~0.025), and
-there the comparison says whether the gradient predicts what a step does. Also prints the cost of one
-gradient against one forward evaluation, the process's peak memory, and the gradient's norm (chaotic
-materials have huge ones).
+there the comparison says whether the gradient predicts what a step does. Also prints the gradient's
+norm (chaotic materials have huge ones). What a gradient costs: `benchmarks/gradient_cost.py`.
 """
 
 import argparse
-import resource
-import time
 
 import numpy as np
 
@@ -42,18 +39,10 @@ def main():
         scene = jaxgran.physical(steps=steps, record_start=steps // 2)
         grad_fn = gradient.scalarised_grad_fn(scene)
         f = lambda x: np.asarray(gradient.objectives(x, scene).value)
-        f(s)  # compile
-        start = time.perf_counter()
-        f(s)
-        forward = time.perf_counter() - start
         for m, name in enumerate(("log AND-ness", "log XOR-ness")):
             w = np.zeros((args.points, 2))
             w[:, m] = 1
-            grad_fn(s[:1].repeat(args.points, 0), w)  # compile
-            start = time.perf_counter()
-            out, grad = grad_fn(s, w)
-            grad = np.asarray(grad)
-            backward = time.perf_counter() - start
+            grad = np.asarray(grad_fn(s, w)[1])
             ad = np.sum(grad * v, axis=1)
             cells, informative = [], None
             for h in H:
@@ -65,10 +54,6 @@ def main():
             norm = np.linalg.norm(grad, axis=1)
             print(f"| {steps} | {name} | " + " | ".join(cells) + f" | {informative:.2f} | "
                   f"{np.median(norm):.2g} / {norm.max():.2g} |", flush=True)
-        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-        print(f"<!-- steps {steps}: forward {1e3 * forward / args.points:.0f} ms/material, gradient "
-              f"{1e3 * backward / args.points:.0f} ms/material ({backward / forward:.1f}x); peak memory of this "
-              f"process so far {rss:.0f} MiB for {args.points} materials x 6 runs -->", flush=True)
 
 
 if __name__ == "__main__":

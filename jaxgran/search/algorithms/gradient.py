@@ -23,8 +23,6 @@ Differentiable objectives (`objective_fn`), for the physical contact model:
   (the final designs are re-evaluated exactly).
 - Layout: `evaluate`'s plan (`measurement.drive_plan`), runs material-major, outputs interpolated and
   read as gains as `evaluate` reads them (`[B, F, C]`, `measurement.gains`), validity `measurement.sound`.
-  The jitted calls (`scalarised_grad_fn`, `objectives`) split the batch over the devices as
-  `evaluate` does (each material's value and gradient are its own).
 - Objectives: the gain ratios of `measurement.gateness` at each tone, as logarithms by default
   (`log=True`): scalarising log-objectives weighs relative changes, and one objective near 0 or very
   large does not swamp the other. Or (`measure="error"`, for scenes with source disks: every case measured)
@@ -135,41 +133,27 @@ def objective_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True, remat
     return f
 
 
-def _split(fn, n_args: int, batch: int):
-    """`fn` of `n_args` inputs over a batch of `batch` materials (the leading axis of its inputs and
-    outputs), split over as many devices as divide it evenly (`evaluate`'s `shard_map`; one device for an
-    odd batch on two)."""
-    from jaxgran.evaluation import _sharded
-
-    n_dev = max(d for d in range(1, jax.local_device_count() + 1) if batch % d == 0)
-    return fn if n_dev == 1 else _sharded(fn, n_args, n_dev)
-
-
 def scalarised_grad_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True, remat: int = 100,
                        measure: str = "ratio", adjoint: str = "pairs"):
-    """Jitted `(s [B, N], weights [B, M]) -> (objectives RelaxedObjectives, d(sum_b w_b . f_b)/ds [B, N])`,
-    the batch split over the devices (`objective_fn` for the arguments)."""
+    """Jitted `(s [B, N], weights [B, M]) -> (objectives RelaxedObjectives, d(sum_b w_b . f_b)/ds [B, N])`
+    (`objective_fn` for the arguments)."""
     f = objective_fn(scene, functions, log, remat, measure, adjoint)
 
     def total(s, weights):
         out = f(s)
         return jnp.sum(weights * out.value), out
 
-    def local(s, weights):
-        (_, out), grad = jax.value_and_grad(total, has_aux=True)(s, weights)
-        return out, grad
-
     @jax.jit
     def value_and_grad(s, weights):
-        return _split(local, 2, len(s))(s, weights)
+        (_, out), grad = jax.value_and_grad(total, has_aux=True)(s, weights)
+        return out, grad
 
     return value_and_grad
 
 
 @functools.partial(jax.jit, static_argnums=(1, 2, 3, 4))
 def _objectives(s, scene, functions, log, measure):
-    f = objective_fn(scene, functions, log, remat=None, measure=measure, adjoint="autodiff")  # no gradient: no tape
-    return _split(f, 1, len(s))(s)
+    return objective_fn(scene, functions, log, remat=None, measure=measure, adjoint="autodiff")(s)  # no tape
 
 
 def objectives(s, scene: Scene, functions=("AND", "XOR"), log: bool = True, measure: str = "ratio") -> RelaxedObjectives:
