@@ -84,7 +84,7 @@ def _check(scene: Scene) -> int:
         raise ValueError(f"the driven runs' adjoint is for the physical contact model in float64, got "
                          f"contact_model={scene.contact_model!r}, dtype={scene.dtype!r}")
     # `force_vjp` is the harmonic law (alpha 2) in a sheet periodic in x between y walls
-    law = (getattr(scene, "contact_exponent", 2), getattr(scene, "periodic", True), tuple(getattr(scene, "wall_axes", (1,))))
+    law = (scene.contact_exponent, scene.periodic, tuple(scene.wall_axes))
     if law != (2, True, (1,)):
         raise ValueError(f"the driven runs' adjoint is for harmonic contacts (contact_exponent 2) in a sheet periodic "
                          f"in x with y walls, got (contact_exponent, periodic, wall_axes) = {law}")
