@@ -25,6 +25,7 @@ TINY = {
     "benchmarks/contact_models.py": ["--genomes", "2", "--repeats", "1"],
     "benchmarks/dynamic_ports.py": ["--genomes", "2", "--repeats", "1"],
     "benchmarks/gpu_check.py": ["--help"],  # a GPU; its --quick CPU dry run takes minutes
+    "benchmarks/gradient_cost.py": ["--materials", "2", "--genomes", "2", "--steps", "1000", "--repeats", "1"],
     "benchmarks/gradient_check.py": ["--points", "2", "--steps", "2000"],
     "benchmarks/phases.py": ["--genomes", "2", "--repeats", "1"],
     "benchmarks/profile_drive.py": ["--sizes", "2x3", "--runs", "2", "--steps", "2000", "--repeats", "1"],
