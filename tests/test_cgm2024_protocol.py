@@ -16,7 +16,7 @@ import pytest
 
 import jaxgran
 from jaxgran import measurement
-from jaxgran.search.runs import cgm2024, run_folder
+from jaxgran.search.runs import budgeted, cgm2024, run_folder
 
 from numpy_reference import numpy_forces
 
@@ -214,9 +214,8 @@ def test_backward_pass_on_the_cgm2024_crystal_equals_central_differences(monkeyp
 @pytest.mark.parametrize("method", ["cmaes", "real_coded_ga", "random"])
 def test_a_black_box_method_runs_one_generation_on_no_budget_and_reports_its_best(tiny, method):
     scene, _ = tiny
-    cgm2024.warm(scene, 4)
-    found = cgm2024.blackbox(method, 0, 0.0, scene, 4)
-    assert found.evaluations == 4 and found.wall_s > 0
+    found = budgeted.blackbox(method, 0, 0.0, cgm2024.andness_fn(scene), scene.n_disks, 4)
+    assert found.evaluations == 4 and found.steps == 1 and found.wall_s > 0
     assert found.k_fraction.shape == (scene.n_disks,) and (0 <= found.k_fraction).all() and (found.k_fraction <= 1).all()
     again = cgm2024.andness_fn(scene)(found.k_fraction[None])[0]
     assert again == found.value  # its own measure of its best, as evaluate gives it

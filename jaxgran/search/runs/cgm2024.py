@@ -32,7 +32,7 @@ included) and is counted.
 
 `train(out, config)` runs one seed in a run folder (`run_folder`: `config.json`, `checkpoint.npz` after
 every epoch, resumed from; then `history.npz`, `summary.json` with the final design's confirmed AND-ness
-at the preset (`confirmed`: fresh replicas, chaos flags), `loss.png`). `compare(out, config)` is the
+at the preset (`budgeted.confirmed`: fresh replicas, chaos flags), `loss.png`). `compare(out, config)` is the
 equal-wall-time comparison: per seed, the protocol, then CMA-ES, a real-coded GA and random search, each
 for the protocol's wall time of that seed, every best confirmed alike (`results.json`, per (method, seed),
 resumed from); `write_results` writes its problem file, the row of docs/gradients/summary.json.
@@ -40,7 +40,6 @@ resumed from); `write_results` writes its problem file, the row of docs/gradient
 
 from __future__ import annotations
 
-import functools
 import math
 import pathlib
 import time
@@ -56,9 +55,9 @@ from jaxgran import measurement, physics
 from jaxgran.materials import Materials
 from jaxgran.scene import Scene
 from jaxgran.search import confirm
-from jaxgran.search.algorithms import gradient, nsga2, real_coded
+from jaxgran.search.algorithms import gradient
 from jaxgran.search.objectives import Objective
-from jaxgran.search.runs import run_folder
+from jaxgran.search.runs import budgeted, run_folder
 
 Array = jax.Array
 
@@ -225,31 +224,6 @@ def default_config(**changes) -> dict:
     return config
 
 
-def stiffness_of(k_fraction: np.ndarray, scene: Scene) -> np.ndarray:
-    """Each disk's stiffness `[..., N]` of fractions `K` of the scene's range (`1 + 9 K` at 1 and 10)."""
-    return scene.k_soft + (scene.k_stiff - scene.k_soft) * np.asarray(k_fraction, np.float64)
-
-
-def confirmed(k_fraction: np.ndarray, scene: Scene, replicas: int, seed: int) -> list[dict]:
-    """The confirmed record (`confirm.record`) of each material of fractions `K [G, N]`: AND-ness at the
-    scene's tone on `replicas` fresh replicas (from replica 1, seed `seed`), its standard error, `valid`,
-    the chaos flags per case, and the replica-mean gains of cases 01, 10, 11 (`gains`) beside it.
-    (`confirm.confirm` takes binary genomes only; this is its non-adaptive path for `Materials`.)"""
-    goal = Objective((GATE,))
-    m = Materials(stiffness_of(np.atleast_2d(k_fraction), scene))
-    values, sound = goal.sample(m, scene, replicas, first_replica=1, seed=seed)
-    f, sem = goal.score(values, sound)
-    chaotic = measurement.replica_summary(values, 1, measurement.chaos_floor(scene)).chaotic
-    gains = measurement.driven(values).mean(1)[:, 0]  # [G, 3]
-    out = []
-    for fi, si, ci, gi in zip(f, sem, chaotic, gains):
-        valid = bool(np.isfinite(fi).all())
-        rec = confirm.record({"andness": fi[0]}, {"andness": si[0]}, valid, ci, replicas, seed)
-        rec["gains"] = dict(zip(measurement.DRIVEN, (float(g) if valid else None for g in gi)))
-        out.append(rec)
-    return out
-
-
 def train(out: pathlib.Path, config: dict) -> dict:
     """Run or resume one seed of the protocol (`default_config`) in run folder `out`; returns the summary."""
     config = default_config(**config)
@@ -306,8 +280,8 @@ def _finish(folder, scene, protocol, k, losses, oks, epoch_s) -> dict:
     import matplotlib.pyplot as plt
 
     config = folder.config
-    start, final = confirmed(np.stack([np.full(scene.n_disks, 0.5), k]), scene, config["confirm"],
-                             config["confirm_seed"])
+    start, final = budgeted.confirmed(np.stack([np.full(scene.n_disks, 0.5), k]), scene, GATE, config["confirm"],
+                                      config["confirm_seed"])
     curve = np.nanmean(losses, axis=1)
     folder.write("history.npz", lambda file: np.savez(file, losses=losses, ok=oks, epoch_s=epoch_s, k=k))
     number = lambda v: float(v) if np.isfinite(v) else None
@@ -315,7 +289,7 @@ def _finish(folder, scene, protocol, k, losses, oks, epoch_s) -> dict:
         "loss_per_epoch": [number(v) for v in curve],  # mean over the epoch's samples; epoch 0 before training
         "unsound_samples": int((~oks).sum()),
         "k_fraction": k.tolist(),
-        "stiffness": stiffness_of(k, scene).tolist(),
+        "stiffness": budgeted.stiffness_of(k, scene).tolist(),
         "confirmed": final,
         "confirmed_start": start,  # K = 0.5 everywhere, the protocol's start
         "wall_s": float(epoch_s[1:].sum()),  # the training epochs 1..E; epoch 0 measures, compile excluded
@@ -334,94 +308,12 @@ def _finish(folder, scene, protocol, k, losses, oks, epoch_s) -> dict:
     return summary
 
 
-# ---- the black-box methods, each for a wall-time budget ----------------------------------------
+# ---- what the black-box methods maximise (`budgeted.blackbox`) ----------------------------------
 def andness_fn(scene: Scene) -> Callable[[np.ndarray], np.ndarray]:
     """`f(K [G, N]) -> [G]`: AND-ness at the scene's tone, one unperturbed trajectory per case
     (`evaluate`'s replica 0), `-inf` where invalid: what the black-box methods maximise."""
     goal = Objective((GATE,))
-    return lambda k: goal(Materials(stiffness_of(k, scene)), scene, replicas=1)[:, 0]
-
-
-class Found(NamedTuple):
-    """A search's best `K [N]` by its own measure, that measure, the materials evaluated, and its wall
-    time (s)."""
-
-    k_fraction: np.ndarray
-    value: float
-    evaluations: int
-    wall_s: float
-
-
-def blackbox(method: str, seed: int, budget_s: float, scene: Scene, population: int) -> Found:
-    """`method` (`cmaes`: evosax's CMA-ES on logits `K = sigmoid(theta)` from `theta = 0`, i.e. K = 0.5,
-    std 1, as `algorithms.cmaes`; `real_coded_ga`: `real_coded.ask` (SBX, PM) with (mu + lambda) survival,
-    `nsga2.tell`, on one objective, from a uniform population; `random`: uniform K) for as many
-    generations of `population` materials as fit in `budget_s` seconds of wall time (a generation is not
-    started when the mean generation's time would pass the budget; at least one). The method's own
-    jitted steps are compiled before the clock starts; call `warm` first for `evaluate`'s."""
-    if method not in METHODS[1:]:
-        raise ValueError(f"method must be one of {METHODS[1:]}, got {method!r}")
-    f = andness_fn(scene)
-    key, n = jax.random.PRNGKey(seed), scene.n_disks
-    rng = np.random.default_rng(seed)
-    if method == "cmaes":
-        from evosax.algorithms import CMA_ES
-
-        strategy = CMA_ES(population_size=population, solution=jnp.zeros(n))
-        params = strategy.default_params.replace(std_init=1.0)
-        es = strategy.init(key, jnp.zeros(n), params)
-        ask, tell = jax.jit(strategy.ask), jax.jit(strategy.tell)
-
-        def generation(k_g, es):
-            theta, es = ask(k_g, es, params)
-            k = np.asarray(jax.nn.sigmoid(theta))
-            value = f(k)
-            valid = np.isfinite(value)  # evosax minimises: -log AND-ness, 1e9 where invalid
-            es, _ = tell(k_g, theta, jnp.asarray(np.where(valid, -np.log(np.where(valid, value, 1.0)), 1e9)), es, params)
-            return k, value, es
-    elif method == "real_coded_ga":
-        low, high = jnp.zeros(n), jnp.ones(n)
-        ask = jax.jit(lambda k, p: real_coded.ask(k, p, low, high))
-        tell = jax.jit(lambda k, x, v, state: nsga2.tell(k, x, v, state, None))
-        es = None
-
-        def generation(k_g, ga):
-            k = rng.uniform(0, 1, (population, n)) if ga is None else np.asarray(ask(k_g, ga.population))
-            value = f(k)
-            objectives = jnp.asarray(value[:, None])
-            ga = nsga2.State(jnp.asarray(k), objectives, jnp.int32(0)) if ga is None else tell(k_g, jnp.asarray(k),
-                                                                                                  objectives, ga)
-            return k, value, ga
-    else:
-        es = None
-
-        def generation(k_g, state):
-            k = rng.uniform(0, 1, (population, n))
-            return k, f(k), state
-    if method != "random":  # compile ask and tell on throwaway inputs
-        dummy = jnp.full((population, n), 0.5)
-        if method == "cmaes":
-            theta, _ = ask(key, es, params)
-            jax.block_until_ready(tell(key, theta, jnp.zeros(population), es, params))
-        else:
-            ga = nsga2.State(dummy, jnp.zeros((population, 1)), jnp.int32(0))
-            jax.block_until_ready((ask(key, dummy), tell(key, dummy, jnp.zeros((population, 1)), ga)))
-    best, best_f, evaluations, wall, g = np.full(n, 0.5), -np.inf, 0, 0.0, 0
-    while g == 0 or wall + wall / g <= budget_s:
-        began = time.perf_counter()
-        k, value, es = generation(jax.random.fold_in(key, g), es)
-        if value.max() > best_f:
-            best, best_f = k[int(np.argmax(value))], float(value.max())
-        evaluations += len(k)
-        wall += time.perf_counter() - began
-        g += 1
-    return Found(best, best_f, evaluations, wall)
-
-
-@functools.cache
-def warm(scene: Scene, population: int) -> None:
-    """Compile `evaluate` for batches of `population` materials of `scene` (once per process)."""
-    andness_fn(scene)(np.full((population, scene.n_disks), 0.5))
+    return lambda k: goal(Materials(budgeted.stiffness_of(k, scene)), scene, replicas=1)[:, 0]
 
 
 # ---- the comparison ------------------------------------------------------------------------------
@@ -473,9 +365,9 @@ def compare(out: pathlib.Path, config: dict) -> dict:
                 label = f"{method}/{seed}"
                 if label in results:
                     continue
-                warm(scene, config["population"])
-                found = blackbox(method, seed, budget, scene, config["population"])
-                record = confirmed(found.k_fraction[None], scene, config["confirm"], seed + confirm.SEED_OFFSET)[0]
+                found = budgeted.blackbox(method, seed, budget, andness_fn(scene), scene.n_disks, config["population"])
+                record = budgeted.confirmed(found.k_fraction[None], scene, GATE, config["confirm"],
+                                            seed + confirm.SEED_OFFSET)[0]
                 results[label] = {"confirmed": record, "wall_s": found.wall_s, "search_andness": found.value,
                                   "evaluations": found.evaluations, "k_fraction": found.k_fraction.tolist()}
                 run_folder.write_json(path, results)
