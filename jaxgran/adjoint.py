@@ -1,5 +1,6 @@
-"""The driven runs' gradient by a hand-written adjoint: `drive_fn(scene)` is `physics.drive_fn(scene)` with
-a `jax.custom_vjp` for the DFT bins, in the materials (stiffness) and the rest positions.
+"""Hand-written adjoints: the driven runs' (`drive_fn(scene)` is `physics.drive_fn(scene)` with a
+`jax.custom_vjp` for the DFT bins, in the materials (stiffness) and the rest positions) and the
+relaxation's (`relaxed_positions`: FIRE's minimum with the implicit gradient).
 
 Reverse mode through `physics.drive_fn(remat=...)` replays every step and differentiates it with
 autodiff: the transposes of the pair gathers are scatters, the contact guard's bookkeeping is carried,
@@ -29,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxgran import physics
+from jaxgran import physics, spectra
 from jaxgran.contacts import PairTable, candidate_pairs, pair_separations
 from jaxgran.physics import Stiffness
 from jaxgran.scene import Scene
@@ -186,3 +187,29 @@ def drive_fn(scene: Scene) -> Callable:
         return rest._replace(bins=(sums[:, :, 0] + 1j * sums[:, :, 1]).astype(dtype))
 
     return run
+
+
+def relaxed_positions(s: Array, scene: Scene):
+    """FIRE minima `[N, 2, B]` of materials `s [N, B]` with the implicit gradient (one Newton step `H^+ F`
+    from the minimum, held out of the primal: its value is FIRE's positions, its derivative the implicit
+    function theorem's `H^+ dF/ds`, `F = -dE/dr`), and per material `[B]`
+    whether FIRE converged, to a minimum (`spectra.stable`), with its contact search proven complete (the
+    first, second and last of `measurement.sound`)."""
+    k = physics.stiffness(s, scene)
+    fire = physics.relax_fn(scene)(jax.lax.stop_gradient(k))
+    r_star = jax.lax.stop_gradient(fire.position)
+    energy = physics.energy_fn(scene)
+    matrix = spectra.dynamical_matrix_fn(scene)
+
+    def newton(r, k_one):  # one material: H^+ F(R*, s), H held fixed; and the eigenvalues of H
+        h = jax.lax.stop_gradient(matrix(r, k_one) * scene.mass)
+        lam, vec = jnp.linalg.eigh(h)
+        keep = jnp.abs(lam) > 1e-9 * jnp.max(jnp.abs(lam))
+        inv = jnp.where(keep, 1 / jnp.where(keep, lam, 1), 0.0)
+        force = -jax.grad(energy)(r, k_one).reshape(-1)
+        return (vec @ (inv * (vec.T @ force))).reshape(r.shape), lam
+
+    step, curvatures = jax.vmap(newton)(physics.batch_first(r_star), physics.batch_first(k))  # [B, N, 2], [B, 2N]
+    step = physics.batch_last(step - jax.lax.stop_gradient(step))
+    minimum = spectra.stable(spectra.signed_sqrt(curvatures))
+    return r_star + step, fire.converged, minimum, ~fire.unproven

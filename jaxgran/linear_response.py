@@ -12,8 +12,8 @@ on every disk. The steady state of a tone `w`, `u(t) = Im(U e^{iwt})` against th
 disk's `U` along the drive axis is the gain's numerator: `G = |U_out| / (n A)` over the `n` disks the
 case drives (`n` as `measurement.gains` counts them). The gradient in the stiffness is exact: reverse
 mode through `jnp.linalg.solve` is its adjoint (one more solve with the same LU factors), through the
-Hessian's assembly, and through the relaxed state by its implicit gradient at the minimum (the
-gradient search's `_relaxed_positions`).
+Hessian's assembly, and through the relaxed state by its implicit gradient at the minimum
+(`adjoint.relaxed_positions`).
 
 Two readings of the same solve (`gains_fn(measured=...)`):
 
@@ -44,7 +44,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxgran import measurement, physics, spectra
+from jaxgran import adjoint, measurement, physics, spectra
 from jaxgran.scene import Scene
 
 Array = jax.Array
@@ -125,7 +125,6 @@ def gains_fn(scene: Scene, frequencies=None, measured: bool = True) -> Callable[
         raise ValueError("the linear response is defined for the physical contact model (gecco2022's Verlet "
                          f"lists are discrete events), got contact_model={scene.contact_model!r}")
     w = _check_frequencies(scene, scene.frequencies if frequencies is None else frequencies, measured)
-    from jaxgran.search.algorithms.gradient import _relaxed_positions  # the implicit gradient at the minimum
 
     n, axis = scene.n_disks, scene.axis
     ports = np.array(scene.input_disks + scene.source_disks)
@@ -160,7 +159,7 @@ def gains_fn(scene: Scene, frequencies=None, measured: bool = True) -> Callable[
         if mass.shape != s.shape:
             raise ValueError(f"mass must be per-disk masses of the shape of s {s.shape}, got shape {mass.shape}")
         s_last = physics.batch_last(s)
-        r, converged, minimum, proven = _relaxed_positions(s_last, scene)
+        r, converged, minimum, proven = adjoint.relaxed_positions(s_last, scene)
         k = physics.batch_first(physics.stiffness(s_last, scene))
         transfer = jax.vmap(one)(physics.batch_first(r), k, mass)  # [B, F, P]
         u = jnp.einsum("bfp,cp->bfc", transfer, on.astype(transfer.real.dtype))  # output per unit amplitude

@@ -189,15 +189,15 @@ def test_backward_pass_on_the_cgm2024_crystal_equals_central_differences(monkeyp
     relaxation's implicit gradient is not checked here: it reads `spectra.dynamical_matrix_fn`, whose
     Hessian is still the harmonic, x-periodic one (on this preset its derivative of the FIRE positions
     is -3.3x the central difference)."""
-    from jaxgran.search.algorithms import gradient
+    from jaxgran import adjoint
 
     config = cgm2024.default_config(protocol=dict(steps=200, window=100, measured_from=50, remat=None))
     scene, protocol = cgm2024.scene_of(config), cgm2024.protocol_of(config)
     rng = np.random.default_rng(2024)
     k = rng.uniform(0.3, 0.7, scene.n_disks)
-    relaxed = gradient._relaxed_positions(k[:, None], scene)
+    relaxed = adjoint.relaxed_positions(k[:, None], scene)
     fixed = (jax.lax.stop_gradient(relaxed[0]),) + tuple(relaxed[1:])
-    monkeypatch.setattr(gradient, "_relaxed_positions", lambda s, sc: fixed)
+    monkeypatch.setattr(adjoint, "relaxed_positions", lambda s, sc: fixed)
     value_and_grad = cgm2024.loss_fn(scene, protocol)
     amplitudes = measurement.drive_plan(scene).amplitudes[2]
     (loss, ok), g = value_and_grad(k, amplitudes, 0.0, 100)

@@ -39,6 +39,7 @@ TINY = {
                                      "--cost-rounds", "1", "--out", "{tmp}/sa"],
     "experiments/paper/animate.py": ["--genome", GENOME, "--frames", "3", "--out", "{tmp}/a.gif", *SHORT],
     "experiments/studies/cgm2024_comparison.py": ["--help"],  # the crystal's protocol: tests/test_cgm2024_protocol.py
+    "experiments/studies/large_sheet_comparison.py": ["--help"],  # a tiny comparison: tests/test_large_sheet.py
     "experiments/studies/chaos_study.py": ["--samples", "3", "--replicas", "2", "--out", "{tmp}/chaos"],
     "experiments/studies/compare_contact_models.py": ["--samples", "3", "--out", "{tmp}/contacts"],
     "experiments/studies/compare_continuous.py": ["--help"],  # a gradient of the whole gecco2023 run: minutes

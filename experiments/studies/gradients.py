@@ -24,6 +24,7 @@ HERE = pathlib.Path(__file__).resolve().parent
 STUDIES = {  # name: (script, its problem-file option)
     "cgm2024": ("cgm2024_comparison.py", "--results"),
     "straight_through": ("straight_through.py", "--json"),
+    "large_sheet": ("large_sheet_comparison.py", "--results"),
 }
 
 

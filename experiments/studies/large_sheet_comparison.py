@@ -11,8 +11,8 @@ Per seed, each method for `--budget-s` seconds of wall time on the linear-respon
 CMA-ES, a real-coded GA and random search; every best confirmed by the driven runs on `--confirm` fresh
 replicas. The run folder (`--out`) resumes per (method, seed); more seeds may be added. `--results` gets
 the problem file (the row of docs/gradients/summary.json: `jaxgran.search.runs.gradients_page` reads it);
-`--pilot` runs a reduced budget and marks it so. Run it on one CPU device (JAXGRAN_CPU_DEVICES=1) for
-wall times of one core.
+`--pilot` runs a reduced budget and marks it so. It runs on one CPU device (every search is one design
+or one generation at a time; the committed result ran pinned to one core, `taskset -c 1`).
 """
 
 import argparse
@@ -20,7 +20,7 @@ import pathlib
 
 import jaxgran
 
-jaxgran.configure()  # float64, one CPU device per core: before JAX starts
+jaxgran.configure(cpu_devices=1)  # float64, one CPU device: before JAX starts
 
 from jaxgran.search.runs import large_sheet  # noqa: E402
 

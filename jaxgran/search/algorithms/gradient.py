@@ -40,34 +40,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxgran import adjoint as adjoints
-from jaxgran import measurement, physics, spectra
+from jaxgran import measurement, physics
 from jaxgran.scene import Scene
 
 Array = jax.Array
-
-
-def _relaxed_positions(s: Array, scene: Scene):
-    """FIRE minima `[N, 2, B]` of materials `s [N, B]` with the implicit gradient, and per material `[B]`
-    whether FIRE converged, to a minimum (`spectra.stable`), with its contact search proven complete (the
-    first, second and last of `measurement.sound`)."""
-    k = physics.stiffness(s, scene)
-    fire = physics.relax_fn(scene)(jax.lax.stop_gradient(k))
-    r_star = jax.lax.stop_gradient(fire.position)
-    energy = physics.energy_fn(scene)
-    matrix = spectra.dynamical_matrix_fn(scene)
-
-    def newton(r, k_one):  # one material: H^+ F(R*, s), H held fixed; and the eigenvalues of H
-        h = jax.lax.stop_gradient(matrix(r, k_one) * scene.mass)
-        lam, vec = jnp.linalg.eigh(h)
-        keep = jnp.abs(lam) > 1e-9 * jnp.max(jnp.abs(lam))
-        inv = jnp.where(keep, 1 / jnp.where(keep, lam, 1), 0.0)
-        force = -jax.grad(energy)(r, k_one).reshape(-1)
-        return (vec @ (inv * (vec.T @ force))).reshape(r.shape), lam
-
-    step, curvatures = jax.vmap(newton)(physics.batch_first(r_star), physics.batch_first(k))  # [B, N, 2], [B, 2N]
-    step = physics.batch_last(step - jax.lax.stop_gradient(step))
-    minimum = spectra.stable(spectra.signed_sqrt(curvatures))
-    return r_star + step, fire.converged, minimum, ~fire.unproven
 
 
 class RelaxedObjectives(NamedTuple):
@@ -113,7 +89,7 @@ def objective_fn(scene: Scene, functions=("AND", "XOR"), log: bool = True, remat
     def f(s: Array) -> RelaxedObjectives:
         s = physics.batch_last(jnp.asarray(s, scene.dtype))  # [N, B]
         b = s.shape[1]
-        r, converged, minimum, proven = _relaxed_positions(s, scene)
+        r, converged, minimum, proven = adjoints.relaxed_positions(s, scene)
         rep = lambda a: jnp.repeat(a, n_runs, axis=-1)  # [..., B] -> [..., B*T], material-major as evaluate's
         tile = lambda a: jnp.tile(physics.batch_last(jnp.asarray(a)), (1, b))  # [T, X] -> [X, B*T]
         out = run(rep(r), physics.stiffness(rep(s), scene), tile(plan.w), tile(plan.amplitudes), tile(plan.bin0))

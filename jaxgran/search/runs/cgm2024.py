@@ -23,7 +23,7 @@ Their protocol, as `train.py` and `loadData.py` run it (not as the paper's prose
   torch's Adam and optax's are the same update (b1 0.9, b2 0.999, eps 1e-8 added to the root).
 
 Gradients: reverse mode through the window's steps (`physics.drive_loop`, rematerialised every `remat`
-steps); the relaxation by the implicit gradient at the FIRE minimum (`gradient._relaxed_positions`), the
+steps); the relaxation by the implicit gradient at the FIRE minimum (`adjoint.relaxed_positions`), the
 exact derivative of the loss as defined where `spectra.dynamical_matrix_fn` is the scene's Hessian (on
 cgm2024 it is not yet: harmonic and x-periodic, so that part of the gradient is wrong there). Their FIRE is in the missing file, so whether their gradient
 went through it is unknown. A sample whose simulation is not sound (FIRE not converged to a minimum, a
@@ -51,11 +51,10 @@ import numpy as np
 from tqdm import tqdm
 
 import jaxgran
-from jaxgran import measurement, physics
+from jaxgran import adjoint, measurement, physics
 from jaxgran.materials import Materials
 from jaxgran.scene import Scene
 from jaxgran.search import confirm
-from jaxgran.search.algorithms import gradient
 from jaxgran.search.objectives import Objective
 from jaxgran.search.runs import budgeted, run_folder
 
@@ -174,7 +173,7 @@ def loss_fn(scene: Scene, protocol: Protocol) -> Callable:
     sample's loss (`window_loss`) of the material of stiffness fractions `K` (`k = k_soft + (k_stiff -
     k_soft) K`), FIRE redone from the lattice, then `window` steps from rest from step `n0` (static) of
     the drive, the sources at `amplitudes` (`measurement.drive_plan`'s row of the case). `ok`: FIRE
-    converged to a minimum with its contacts proven (`gradient._relaxed_positions`), the run finite with
+    converged to a minimum with its contacts proven (`adjoint.relaxed_positions`), the run finite with
     its contacts proven."""
     plan = measurement.drive_plan(scene)
     w, bin0 = jnp.asarray(plan.w[:1].T), jnp.asarray(plan.bin0[:1].T)  # [F=1, B=1]
@@ -182,7 +181,7 @@ def loss_fn(scene: Scene, protocol: Protocol) -> Callable:
 
     def loss(k_fraction, amplitudes, target, n0: int):
         s = jnp.asarray(k_fraction, scene.dtype)[:, None]  # [N, 1]
-        r, converged, minimum, proven = gradient._relaxed_positions(s, scene)
+        r, converged, minimum, proven = adjoint.relaxed_positions(s, scene)
         init_fn, segment_fn = physics.drive_loop(scene, r, physics.stiffness(s, scene), w,
                                                  jnp.asarray(amplitudes, scene.dtype)[:, None], bin0, record=True)
         loop, trace = physics.scan_segments(segment_fn, init_fn(), n0, n0 + protocol.window, True, seg, protocol.remat)

@@ -156,6 +156,24 @@ def compare(out: pathlib.Path, config: dict) -> dict:
         return results
 
 
+def _costs(results: dict, config: dict) -> str:
+    """What one step cost in the runs themselves (median over seeds): Adam's value and gradient of one
+    design, and the random search's forward evaluation per material of a generation."""
+    per = lambda m, key: [r["wall_s"] / r[key] for label, r in results.items() if label.split("/")[0] == m]
+    parts = []
+    if per("adam", "steps"):
+        parts.append(f"a value and gradient of one design cost {1e3 * np.median(per('adam', 'steps')):.3g} ms")
+    if per("random", "evaluations"):
+        parts.append(f"a forward evaluation {1e3 * np.median(per('random', 'evaluations')):.3g} ms per material "
+                     f"in generations of {config['population']}")
+    if not parts:
+        return ""
+    return (" Why this problem should favour gradients: the driven runs are linear at this drive; a linear "
+            "sheet's XOR is interference, so the search is for where the two inputs' responses cancel at the "
+            "output (G11 -> 0), a root in 100 dimensions that a gradient points to; and, measured in these "
+            "runs, " + " and ".join(parts) + ".")
+
+
 def write_results(path: pathlib.Path, out: pathlib.Path, results: dict, config: dict, pilot: bool) -> dict:
     """The comparison's problem file (`gradients_page`'s row schema, strict JSON) at `path`: per method the
     confirmed XOR-ness of each seed's best (None where not valid) and its wall time; beside them `pilot`,
@@ -176,7 +194,7 @@ def write_results(path: pathlib.Path, out: pathlib.Path, results: dict, config: 
             f"(evaluate: {scene.steps} steps per case from rest) on {config['confirm']} fresh replicas. Every method "
             f"ran for {config['budget_s']:g} s of wall time per seed (its own steps; compilation and confirmation "
             "excluded), one seed and one method at a time on one CPU device; hybrid is CMA-ES for half the budget, "
-            "then Adam from its best.")
+            "then Adam from its best." + _costs(results, config))
     row = {"name": f"sheet{config['rows']}x{config['cols']}_xor_small_drive", "parameters": scene.n_disks,
            "budget_s": float(config["budget_s"]), "better": "higher", "methods": methods, "pilot": pilot,
            "note": note, "provenance": run_folder.read_json(out / run_folder.CONFIG)[run_folder.PROVENANCE],
