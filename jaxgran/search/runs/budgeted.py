@@ -178,3 +178,13 @@ def confirmed(k_fraction: np.ndarray, scene: Scene, gate: str, replicas: int, se
         rec["gains"] = dict(zip(measurement.case_names(len(gi)), (float(g) if valid else None for g in gi)))
         out.append(rec)
     return out
+
+
+def entry(found: Found, scene: Scene, gate: str, replicas: int, seed: int) -> dict:
+    """One (method, seed)'s results entry: the search's best `found` confirmed (`confirmed`, fresh
+    replicas from seed `seed`), its wall time, its own value of the gate's ratio (`search_<gate>ness`,
+    None where not finite), its evaluations and steps, and its design `k_fraction`."""
+    name = f"{gate.lower()}ness"
+    return {"confirmed": confirmed(found.k_fraction[None], scene, gate, replicas, seed)[0], "wall_s": found.wall_s,
+            f"search_{name}": float(found.value) if np.isfinite(found.value) else None,
+            "evaluations": found.evaluations, "steps": found.steps, "k_fraction": np.asarray(found.k_fraction).tolist()}

@@ -41,6 +41,7 @@ resumed from); `write_results` writes its problem file, the row of docs/gradient
 from __future__ import annotations
 
 import math
+import os
 import pathlib
 import time
 from typing import Callable, NamedTuple
@@ -365,10 +366,7 @@ def compare(out: pathlib.Path, config: dict) -> dict:
                 if label in results:
                     continue
                 found = budgeted.blackbox(method, seed, budget, andness_fn(scene), scene.n_disks, config["population"])
-                record = budgeted.confirmed(found.k_fraction[None], scene, GATE, config["confirm"],
-                                            seed + confirm.SEED_OFFSET)[0]
-                results[label] = {"confirmed": record, "wall_s": found.wall_s, "search_andness": found.value,
-                                  "evaluations": found.evaluations, "k_fraction": found.k_fraction.tolist()}
+                results[label] = budgeted.entry(found, scene, GATE, config["confirm"], seed + confirm.SEED_OFFSET)
                 run_folder.write_json(path, results)
                 print(label, {k: v for k, v in results[label].items() if k != "k_fraction"})
         return results
@@ -381,8 +379,6 @@ def write_results(path: pathlib.Path, out: pathlib.Path, results: dict, config: 
     claim's test), a `note` saying what is measured and how wall time is counted, the `provenance` of
     every session that held run folder `out`, the settings, the protocol's loss per epoch of each seed
     and the load average when written. Returns the row."""
-    import os
-
     scene = scene_of(config)
     methods, seeds = {}, range(config["seeds"])
     for m in config["methods"]:

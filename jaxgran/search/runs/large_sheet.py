@@ -145,12 +145,8 @@ def compare(out: pathlib.Path, config: dict) -> dict:
                 label = f"{method}/{seed}"
                 if label in results:
                     continue
-                found = search(method, seed, config)
-                record = budgeted.confirmed(found.k_fraction[None], scene, GATE, config["confirm"],
-                                            seed + confirm.SEED_OFFSET)[0]
-                results[label] = {"confirmed": record, "wall_s": found.wall_s, "search_xorness": found.value if np.isfinite(found.value) else None,
-                                  "evaluations": found.evaluations, "steps": found.steps,
-                                  "k_fraction": found.k_fraction.tolist()}
+                results[label] = budgeted.entry(search(method, seed, config), scene, GATE, config["confirm"],
+                                                seed + confirm.SEED_OFFSET)
                 run_folder.write_json(path, results)
                 print(label, {k: v for k, v in results[label].items() if k != "k_fraction"}, flush=True)
         return results
