@@ -47,6 +47,7 @@ TINY = {
     "experiments/studies/contrast_robustness.py": [GENOME],
     "experiments/studies/evaluate_cluster.py": ["--help"],  # several processes
     "experiments/companions/extract_gecco2023_bests.py": ["--help"],  # the authors' repository
+    "experiments/studies/gradient_informativeness.py": ["--pilot", "--out", "{tmp}/inf", "--results", "{tmp}/inf.json"],
     "experiments/studies/gradients.py": ["--page-only", "--docs", "{tmp}/docs"],
     "experiments/studies/half_adder_arms.py": ["--runs", "1", "--population", "4", "--generations", "1", "--confirm", "2",
                                        "--out", "{tmp}/arms", *SHORT],

@@ -44,7 +44,7 @@ def main():
     folder.mkdir(parents=True, exist_ok=True)
     problems = gradients_page.collect(folder)
     run_folder.write_json(folder / gradients_page.SUMMARY, gradients_page.summary(problems))
-    text = gradients_page.page(problems, "python experiments/studies/gradients.py")
+    text = gradients_page.page(problems, "python experiments/studies/gradients.py", gradients_page.informativeness_record(folder))
     run_folder.write_atomic(args.docs / "gradients.md", lambda f: f.write(text.encode()))
     print(f"{len(problems)} problems: {folder / gradients_page.SUMMARY}, {args.docs / 'gradients.md'}")
 

@@ -13,6 +13,10 @@ was invalid on its fresh replicas: it ranks below every valid one), `summary(pro
 machine-readable summary, `comparison(problem)` the verdict on one problem (the best gradient method
 against the best black-box one by median, one-sided Mann-Whitney p that the gradient's seeds are
 better) and `page(problems)` the markdown page.
+
+How informative a gradient is, apart from any problem, is one results file under docs/gradients/
+(`INFORMATIVENESS`, in a subfolder so that `collect` does not read it as a problem; written by
+experiments/studies/gradient_informativeness.py): `informativeness(record)` is its section of the page.
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ import numpy as np
 KINDS = ("gradient", "black-box")
 BETTER = ("lower", "higher")
 SUMMARY = "summary.json"
+INFORMATIVENESS = "informativeness/informativeness.json"  # under docs/gradients/
+LYAPUNOV_EDGES = (-0.25, 0.0, 0.25, 0.5, 1.0)  # bins of the largest finite-time Lyapunov exponent, 1 / time unit
 
 
 def check(problem: dict, path: str = "problem") -> dict:
@@ -100,8 +106,87 @@ def _number(v) -> str:
     return "invalid" if v is None else f"{v:.4g}"
 
 
-def page(problems: list[dict], command: str) -> str:
-    """docs/gradients.md: per problem the table of methods and the verdict, with where it came from."""
+def _provenance(prov: dict) -> str:
+    """One markdown line of a session's `run_folder.provenance()` record."""
+    return (f"- {prov.get('started', '?')}, commit {str(prov.get('commit', '?'))[:10]}"
+            f"{' (dirty)' if prov.get('dirty') else ''}, {prov.get('devices', '?')} "
+            f"{prov.get('device_kind', '?')} device(s) on {prov.get('host', '?')}: "
+            f"`{' '.join(prov.get('command', ['?'])[1:])}`")
+
+
+def informativeness_record(folder: pathlib.Path) -> dict | None:
+    """The informativeness results of docs/gradients folder `folder` (`INFORMATIVENESS`), None if it has none."""
+    path = pathlib.Path(folder) / INFORMATIVENESS
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def _share(informative: list) -> str:
+    """"share (k of n)" of the sound entries (True/False; None: unsound, left out), "-" for none."""
+    known = [x for x in informative if x is not None]
+    return f"{sum(known) / len(known):.2f} ({sum(known)} of {len(known)})" if known else "-"
+
+
+def informativeness(record: dict, edges: tuple = LYAPUNOV_EDGES) -> list[str]:
+    """Markdown lines of the informativeness section from a gradient_informativeness.py results record:
+
+        {"objectives": [M names], "threshold": float, "settings": {"h": float, ...},
+         "groups": {GROUP: {"horizons": {"<steps>": {"informative": [G][M] true/false/null (unsound),
+                                                     "lyapunov": [G] float or null (not finite),
+                                                     "chaotic": [G] bool}}}},
+         "provenance": [run_folder.provenance() of each session]}
+
+    A table per horizon and group of the share of sound materials whose gradient is informative, per
+    objective; and one per horizon and bin of the largest Lyapunov exponent (`edges`; a null exponent,
+    an overflowed tangent, in the last bin), and one per horizon and chaos flag, all groups together."""
+    names, groups = record["objectives"], record["groups"]
+    horizons = sorted({int(h) for g in groups.values() for h in g["horizons"]})
+    at = lambda g, h: groups[g]["horizons"].get(str(h))
+    lines = ["", "## How informative a gradient is", "",
+             f"The change a gradient predicts at a step of h = {record['settings']['h']:g} in `s` along a unit "
+             "direction `v` (about h / 5.5 per disk; one Adam step of the optimiser, learning rate 0.1 on the "
+             "logits, moves each disk's `s` by up to 0.025), `h * grad . v`, against the measured change "
+             "`f(s + h v) - f(s)` (one-sided: what a step does, so less often within the threshold than "
+             "benchmarks/gradient_check.py's central differences); a gradient is *informative* where their "
+             "relative error is below "
+             f"{record['threshold']:g} (gradient_check.py's threshold). Groups: random interior materials "
+             "(`s ~ U[0.2, 0.8]`), random binary genomes, and the committed NSGA-II front of the physical model "
+             "([paper/physical/nsga2/front.json](paper/physical/nsga2/front.json), evolved at 10000 steps); binary "
+             "materials are stepped inward (`v` points into [0, 1] at every disk). Each horizon is a physical "
+             "scene of that many steps, recorded over its second half. Shares are of the sound materials (FIRE, "
+             "runs and tangent sound at `s` and `s + h v`), with the counts; the results, every material's "
+             f"numbers: [gradients/{INFORMATIVENESS}](gradients/{INFORMATIVENESS}).", "",
+             "| steps | objective | " + " | ".join(groups) + " |", "|---|---|" + "---|" * len(groups)]
+    for h in horizons:
+        for i, name in enumerate(names):
+            cells = [_share([row[i] for row in at(g, h)["informative"]]) if at(g, h) else "-" for g in groups]
+            lines.append(f"| {h} | {name} | " + " | ".join(cells) + " |")
+    labels = [f"< {edges[0]:g}"] + [f"{a:g} .. {b:g}" for a, b in zip(edges, edges[1:])] + [f">= {edges[-1]:g}"]
+    lines += ["", "The same shares by the largest finite-time Lyapunov exponent of the material (`tangent.flags`' "
+                  "`lyapunov` at the same horizon, the largest over frequencies and cases, per unit time; an "
+                  f"overflowed tangent counts in the last bin), all groups together, {' / '.join(names)}:", "",
+              "| steps | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
+    for h in horizons:
+        binned = [[[] for _ in names] for _ in labels]
+        for g in groups:
+            if at(g, h):
+                for row, lyapunov in zip(at(g, h)["informative"], at(g, h)["lyapunov"]):
+                    b = len(edges) if lyapunov is None else int(np.searchsorted(edges, lyapunov, side="right"))
+                    for i, x in enumerate(row):
+                        binned[b][i].append(x)
+        lines.append(f"| {h} | " + " | ".join(" / ".join(_share(x) for x in cell) for cell in binned) + " |")
+    lines += ["", "And by the tangent's chaos flag (`tangent.flags`' `chaotic`, any frequency or case), all groups "
+                  f"together, {' / '.join(names)}:", "", "| steps | regular | chaotic |", "|---|---|---|"]
+    for h in horizons:
+        rows = [(row, c) for g in groups if at(g, h) for row, c in zip(at(g, h)["informative"], at(g, h)["chaotic"])]
+        cells = [" / ".join(_share([row[i] for row, c in rows if c == chaotic]) for i in range(len(names)))
+                 for chaotic in (False, True)]
+        lines.append(f"| {h} | " + " | ".join(cells) + " |")
+    return lines + [""] + [_provenance(prov) for prov in record.get("provenance", [])]
+
+
+def page(problems: list[dict], command: str, informativeness_results: dict | None = None) -> str:
+    """docs/gradients.md: per problem the table of methods and the verdict, with where it came from;
+    then, given a gradient_informativeness.py results record, how informative a gradient is."""
     lines = ["# Gradient design against black-box search", "",
              f"Generated by `{command}` from the problem files under [gradients/](gradients/) "
              "(machine-readable: [gradients/summary.json](gradients/summary.json)); do not edit by hand.",
@@ -127,9 +212,7 @@ def page(problems: list[dict], command: str) -> str:
             verdict = "beats" if c["p_gradient_better"] < 0.05 else "does not beat (at p < 0.05)"
             lines += ["", f"Best gradient method **{c['best_gradient']}** {verdict} the best black-box method "
                           f"**{c['best_black_box']}**: p = {c['p_gradient_better']:.3g}."]
-        for prov in p.get("provenance", []):
-            lines.append(f"- {prov.get('started', '?')}, commit {str(prov.get('commit', '?'))[:10]}"
-                         f"{' (dirty)' if prov.get('dirty') else ''}, {prov.get('devices', '?')} "
-                         f"{prov.get('device_kind', '?')} device(s) on {prov.get('host', '?')}: "
-                         f"`{' '.join(prov.get('command', ['?'])[1:])}`")
+        lines += [_provenance(prov) for prov in p.get("provenance", [])]
+    if informativeness_results is not None:
+        lines += informativeness(informativeness_results)
     return "\n".join(lines) + "\n"
