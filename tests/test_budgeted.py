@@ -88,3 +88,42 @@ def test_an_invalid_start_is_refused():
 def test_an_unknown_method_is_refused():
     with pytest.raises(ValueError, match=r"^method must be one of \('cmaes', 'real_coded_ga', 'random'\), got 'adam'$"):
         budgeted.blackbox("adam", 0, 1.0, peak, N, 4)
+
+
+def plane_problem():
+    """`a(theta) = -|theta - p|^2` on the set where `c(theta) = |u . theta - 1|` vanishes (a sharp
+    constraint, the modulus of a linear residual): its constrained top is p's projection on the plane."""
+    u = jnp.ones(N) / jnp.sqrt(N)
+    p = jnp.linspace(-1.0, 1.0, N)
+
+    def parts(theta):
+        return jnp.stack([-jnp.sum((theta - p) ** 2), jnp.abs(u @ theta - 1)]), True
+
+    jac = jax.jit(jax.jacrev(parts, has_aux=True))
+    value = jax.jit(parts)
+
+    def j(theta):
+        (v, ok), (d, _) = value(theta), jac(theta)
+        return v, ok, d
+
+    top = p + (1 - u @ p) * u
+    return j, np.asarray(top), lambda theta: np.asarray(value(theta)[0])
+
+
+def test_feasible_ascent_reaches_the_constraint_then_climbs_along_it_to_the_top():
+    j, top, parts = plane_problem()
+    lr = 0.01
+    found = budgeted.feasible_ascent(0, 1.0, j, N, learning_rate=lr, tolerance=1e-9)
+    theta = np.log(found.k_fraction) - np.log1p(-found.k_fraction)
+    a, c = parts(jnp.asarray(theta))
+    assert c <= 1e-9  # its best is feasible
+    assert np.linalg.norm(theta - top) < 5 * lr  # and within a few ascent steps of the constrained top
+    assert found.value >= np.exp(a) / 1e-9  # exp(a) / c of a design with c at most the tolerance
+
+
+def test_feasible_ascent_refuses_an_invalid_start():
+    def j(theta):
+        return jnp.zeros(2), False, jnp.zeros((2, N))
+
+    with pytest.raises(RuntimeError, match="starting design is not valid"):
+        budgeted.feasible_ascent(0, 0.0, j, N, learning_rate=0.01, tolerance=1e-9)

@@ -27,8 +27,8 @@ def scene():
     ({"budget_s": 0}, r"^budget_s must be a finite number > 0, got 0$"),
     ({"learning_rate": -0.1}, r"^learning_rate must be a finite number > 0, got -0.1$"),
     ({"seeds": 0}, r"^seeds must be an integer >= 1, got 0$"),
-    ({"methods": ["adam", "sgd"]}, r"^methods must be distinct names of \['adam', 'hybrid', 'cmaes', "
-                                   r"'real_coded_ga', 'random'\], got \['adam', 'sgd'\]$"),
+    ({"methods": ["adam", "sgd"]}, r"^methods must be distinct names of \['adam', 'hybrid', 'feasible_ascent', "
+                                   r"'cmaes', 'real_coded_ga', 'random'\], got \['adam', 'sgd'\]$"),
     ({"frequency": 1e4}, r"^Scene.frequencies: 10000.0 must be in \[0.4761, 1190\] \(one DFT bin up to the Nyquist"),
     ({"epochs": 3}, r"^unknown large-sheet comparison settings \['epochs'\]"),
 ])

@@ -3,13 +3,15 @@ at a small drive, at equal wall time (issue 36, item 4).
 
     python experiments/studies/large_sheet_comparison.py [--pilot] [--seeds 10] [--budget-s 60]
         [--rows 10] [--cols 10] [--amplitude 1e-5] [--frequency 10] [--learning-rate 0.05]
-        [--population 16] [--confirm 16] [--methods adam hybrid cmaes real_coded_ga random]
+        [--population 16] [--confirm 16] [--methods adam hybrid feasible_ascent cmaes
+        real_coded_ga random]
         [--out runs/large-sheet-comparison] [--results docs/gradients/large_sheet.json]
 
 Per seed, each method for `--budget-s` seconds of wall time on the linear-response XOR-ness
 (`jaxgran.search.runs.large_sheet`): Adam on one design, the hybrid (CMA-ES, then Adam from its best),
-CMA-ES, a real-coded GA and random search; every best confirmed by the driven runs on `--confirm` fresh
-replicas. The run folder (`--out`) resumes per (method, seed); more seeds may be added. `--results` gets
+the feasible ascent (Polyak steps to G11 = 0, then up along that set), CMA-ES, a real-coded GA and
+random search; every best confirmed by the driven runs on `--confirm` fresh replicas. The run folder
+(`--out`) resumes per (method, seed); more seeds and methods may be added. `--results` gets
 the problem file (the row of docs/gradients/summary.json: `jaxgran.search.runs.gradients_page` reads it);
 `--pilot` runs a reduced budget and marks it so. It runs on one CPU device (every search is one design
 or one generation at a time; the committed result ran pinned to one core, `taskset -c 1`).

@@ -7,7 +7,9 @@ in `[0, 1]^N` (`-inf` where a material is invalid), on logits `K = sigmoid(theta
 - `blackbox`: evosax's CMA-ES (`cmaes`), a real-coded GA (`real_coded_ga`: `real_coded.ask`'s SBX and
   polynomial mutation, (mu + lambda) survival by `nsga2.tell` on one objective) or uniform random search
   (`random`), `population` materials per generation;
-- `adam`: optax's Adam on the logits of one design, along the gradient of `log f`.
+- `adam`: optax's Adam on the logits of one design, along the gradient of `log f`;
+- `feasible_ascent`: for a ratio `f = exp(a) / c` whose denominator `c` can vanish, a projected gradient
+  method on one design's logits: Polyak steps to `c = 0`, then `a`'s ascent along that set.
 
 Each runs steps for as long as the mean step's time fits in `budget_s` (at least one step), its first two
 steps run once and undone before the clock starts, so that no compilation is timed: `Found.wall_s` is
@@ -17,6 +19,7 @@ the time of its steps alone.
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Callable, NamedTuple
 
@@ -152,6 +155,50 @@ def adam(seed: int, budget_s: float, value_and_grad: Callable, n: int, learning_
 
     steps, wall = _for_budget(budget_s, step, carry)
     return Found(carry["k"], float(np.exp(carry["value"])), steps, steps, wall)
+
+
+def feasible_ascent(seed: int, budget_s: float, jacobian: Callable, n: int, learning_rate: float,
+                    tolerance: float) -> Found:
+    """Maximise `a(theta)` on the set where a sharp constraint `c(theta) >= 0` vanishes, for `budget_s` s,
+    on the logits `theta [n]` of one design from `0.1 * normal(seed)` (K near 0.5): a feasibility-first
+    projected gradient method. `jacobian(theta) -> ((a, c), ok, their gradients [2, n])`, jitted.
+
+    Each step is a Polyak step toward `c = 0`, `-c grad c / |grad c|^2` (Polyak's step for a minimum
+    value known to be 0; it converges linearly where `c` is sharp, as the modulus of a residual is), and,
+    only where the design is feasible (`c <= tolerance`), plus an ascent of `learning_rate` along `grad a`
+    projected off `grad c` and normalised; the step's norm is capped at 1. A step to a design that is not
+    `ok` or not finite is undone and the step size halved from then on. The best design is the feasible
+    one of largest `a`, or while none is feasible the one of largest `exp(a) / c`; `Found.value` is its
+    `exp(a) / c` (the gain ratio, for `a` a log numerator and `c` its denominator)."""
+    theta = 0.1 * jax.random.normal(jax.random.PRNGKey(seed), (n,), jnp.float64)
+    carry = {"theta": theta, "scale": 1.0, "previous": None, "k": np.asarray(jax.nn.sigmoid(theta)),
+             "feasible": False, "best": -np.inf, "value": -np.inf}
+
+    def step(g):
+        (a, c), ok, jac = jacobian(carry["theta"])
+        a, c = float(a), float(c)
+        if not (bool(ok) and np.isfinite(a) and np.isfinite(c) and bool(jnp.all(jnp.isfinite(jac)))):
+            if carry["previous"] is None:
+                raise RuntimeError("feasible_ascent: the starting design is not valid")
+            carry["theta"] = carry["previous"]
+            carry["scale"] /= 2
+            return
+        feasible = c <= tolerance
+        ratio = math.exp(a) / c if c > 0 else math.inf
+        if (feasible and (not carry["feasible"] or a > carry["best"])) or (not carry["feasible"] and ratio > carry["value"]):
+            carry.update(k=np.asarray(jax.nn.sigmoid(carry["theta"])), feasible=feasible, best=a, value=ratio)
+        ga, gc = jac[0], jac[1]
+        norm_c = jnp.maximum(gc @ gc, 1e-300)
+        update = -(c / norm_c) * gc
+        if feasible:
+            along = ga - (ga @ gc / norm_c) * gc
+            update = update + learning_rate * along / jnp.maximum(jnp.linalg.norm(along), 1e-300)
+        update = update / jnp.maximum(jnp.linalg.norm(update), 1.0)
+        carry["previous"] = carry["theta"]
+        carry["theta"] = carry["theta"] + carry["scale"] * update
+
+    steps, wall = _for_budget(budget_s, step, carry)
+    return Found(carry["k"], carry["value"], steps, steps, wall)
 
 
 def stiffness_of(k_fraction: np.ndarray, scene: Scene) -> np.ndarray:
