@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from jaxgran.materials import Materials
-from jaxgran.search import objectives
+from jaxgran.search import confirm, objectives
 from jaxgran.search.runs import budgeted, gradients_page, large_sheet
 
 SMALL = dict(rows=4, cols=6)
@@ -71,6 +71,8 @@ def test_a_tiny_comparison_writes_its_problem_file_and_resumes_without_rerunning
     scene = large_sheet.scene_of(large_sheet.compare_config(**config))
     for r in results.values():
         assert r["confirmed"]["valid"] and r["confirmed"]["replicas"] == 2 and r["wall_s"] < 0.3 + 0.1
+        assert r["remeasured"]["valid"] and r["remeasured"]["seed"] == 2 * confirm.SEED_OFFSET
+        np.testing.assert_allclose(r["remeasured"]["xorness"], r["confirmed"]["xorness"], rtol=1e-2)  # regular at 1e-5
         k = np.array(r["k_fraction"])[None]  # the best it reports is its own measure of the design it saved
         np.testing.assert_allclose(r["search_xorness"], large_sheet.xorness_fn(scene)(k)[0], rtol=1e-12)
     row = large_sheet.write_results(tmp_path / "problem.json", out, results, large_sheet.compare_config(**config), True)

@@ -160,9 +160,11 @@ def search(method: str, seed: int, config: dict) -> budgeted.Found:
 
 
 def compare(out: pathlib.Path, config: dict) -> dict:
-    """Every (method, seed) of `compare_config` in run folder `out` (more seeds may be added later), seed
-    by seed, one method at a time; each best confirmed by the driven runs. Results per (method, seed) in
-    `results.json` as they finish; returns them."""
+    """Every (method, seed) of `compare_config` in run folder `out` (more seeds and methods may be added
+    later), seed by seed, one method at a time; each best confirmed by the driven runs (replica seed: the
+    seed + `confirm.SEED_OFFSET`), then, once all have run, measured again on as many other fresh replicas
+    (`remeasured`, seed + 2 `SEED_OFFSET`). Results per (method, seed) in `results.json` as they finish;
+    returns them."""
     config = compare_config(**config)
     scene = scene_of(config)
     with run_folder.hold(out, config, may_change=("seeds", "methods")):
@@ -177,6 +179,11 @@ def compare(out: pathlib.Path, config: dict) -> dict:
                                                 seed + confirm.SEED_OFFSET)
                 run_folder.write_json(path, results)
                 print(label, {k: v for k, v in results[label].items() if k != "k_fraction"}, flush=True)
+        for label, r in results.items():  # every best measured again on other fresh replicas, once all have run
+            if "remeasured" not in r:
+                seed = int(label.split("/")[1]) + 2 * confirm.SEED_OFFSET
+                r["remeasured"] = budgeted.confirmed(np.array(r["k_fraction"])[None], scene, GATE, config["confirm"], seed)[0]
+                run_folder.write_json(path, results)
         return results
 
 
@@ -195,24 +202,34 @@ def _costs(results: dict, config: dict) -> str:
     return (" Why this problem should favour gradients: the runs are linear at this drive; a linear "
             "sheet's XOR is interference, so the search is for where the two inputs' responses cancel at the "
             "output (G11 -> 0), a root in 100 dimensions that a gradient points to; and, measured in these "
-            "runs, " + " and ".join(parts) + ". Near a cancellation the two measures part: the driven runs' "
-            "G11 does not fall below a few 1e-5 of the drive, so a confirmed XOR-ness is about mean(G01, G10) over "
-            "that floor, and each best's linear XOR-ness (search_xorness) is recorded beside it.")
+            "runs, " + " and ".join(parts) + ". Near a cancellation the two measures part (the driven runs add "
+            "the start's transient, and contacts near their edge are not linear; docs/linear_response.md), so "
+            "each best's linear XOR-ness (search_xorness) is recorded beside the confirmed one.")
+
+
+def _remeasured(remeasured: dict) -> str:
+    """The note's sentence on the bests measured again: each method's median over its seeds."""
+    done = {m: v for m, v in remeasured.items() if v and all(x is not None for x in v)}
+    if not done:
+        return ""
+    return (" Every best measured again on as many other fresh replicas (remeasured), median per method: "
+            + ", ".join(f"{m} {np.median(v):.4g}" for m, v in done.items()) + ".")
 
 
 def write_results(path: pathlib.Path, out: pathlib.Path, results: dict, config: dict, pilot: bool) -> dict:
     """The comparison's problem file (`gradients_page`'s row schema, strict JSON) at `path`: per method the
     confirmed XOR-ness of each seed's best (None where not valid) and its wall time; beside them `pilot`,
     a `note` saying what is measured and how wall time is counted, the `provenance` of every session that
-    held run folder `out`, the settings, each best's linear XOR-ness (`search_xorness`) and the load
-    average when written. Returns the row."""
+    held run folder `out`, the settings, each best's linear XOR-ness (`search_xorness`), its XOR-ness
+    measured again on other fresh replicas (`remeasured`) and the load average when written. Returns the row."""
     scene = scene_of(config)
-    methods, searched, seeds = {}, {}, range(config["seeds"])
+    methods, searched, remeasured, seeds = {}, {}, {}, range(config["seeds"])
     for m in config["methods"]:
         runs = [results[f"{m}/{s}"] for s in seeds if f"{m}/{s}" in results]
         methods[m] = {"kind": KINDS[m], "confirmed": [r["confirmed"]["xorness"] for r in runs],
                       "wall_s": [r["wall_s"] for r in runs]}
         searched[m] = [r["search_xorness"] for r in runs]
+        remeasured[m] = [r["remeasured"]["xorness"] if "remeasured" in r else None for r in runs]
     note = (f"The paper's XOR-ness at w = {scene.frequencies[0]:g} of a {config['rows']}x{config['cols']} physical "
             f"sheet of continuous stiffness 1 + 9 K driven at amplitude {config['amplitude']:g}, where the linear-response "
             "gains agree with the driven runs' on random materials (docs/linear_response.md): every method searched on "
@@ -224,10 +241,10 @@ def write_results(path: pathlib.Path, out: pathlib.Path, results: dict, config: 
             "then Adam from its best; feasible_ascent takes Polyak steps to G11 = 0 and then climbs log "
             "mean(G01, G10) along that set (learning rate {learning_rate:g}, feasible at G11 <= {tolerance:g}; "
             "chosen by hand on seeds 1 and 2 after the other methods had run).".format(**FEASIBLE_ASCENT)
-            + _costs(results, config))
+            + _costs(results, config) + _remeasured(remeasured))
     row = {"name": f"sheet{config['rows']}x{config['cols']}_xor_small_drive", "parameters": scene.n_disks,
            "budget_s": float(config["budget_s"]), "better": "higher", "methods": methods, "pilot": pilot,
            "note": note, "provenance": run_folder.read_json(out / run_folder.CONFIG)[run_folder.PROVENANCE],
-           "settings": config, "search_xorness": searched, "load_average": list(os.getloadavg())}
+           "settings": config, "search_xorness": searched, "remeasured": remeasured, "load_average": list(os.getloadavg())}
     run_folder.write_json(path, row)
     return row
