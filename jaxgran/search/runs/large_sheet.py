@@ -4,9 +4,10 @@ The sheet is `scene.sheet(rows, cols)` (periodic in x, walled in y, the paper's 
 bottom row at columns `cols//3` and `2*cols//3`, output in the middle of the top row), physical contact
 model, each disk's stiffness `1 + 9 K` (`K` in [0, 1], the bilinear "table" pair rule), driven at
 `amplitude` (default 1e-5) at one tone `frequency` (default 10, the paper's XOR tone). The objective is
-the paper's XOR-ness `((G01 + G10)/2) / G11` at that tone. At this amplitude the driven runs are linear
-(docs/linear_response.md: linear and time-domain gains agree on every case at 1e-5), so every method
-evaluates the gains by their linear response (`linear_response.gains_fn`, one complex solve per case,
+the paper's XOR-ness `((G01 + G10)/2) / G11` at that tone. At this amplitude the driven runs of random
+materials are linear (docs/linear_response.md: linear and time-domain gains agree on every case at 1e-5;
+near a cancellation of G11 they part, by the start's transient and contacts at their edge), so every
+method evaluates the gains by their linear response (`linear_response.gains_fn`, one complex solve per case,
 exact gradient); a linear sheet's XOR is interference (`G11 = |T1 + T2|/2` is small where the two
 inputs' responses cancel), which the paper's amplitude, 1e-2, mixes with contact nonlinearity.
 
@@ -15,9 +16,9 @@ the gradient of log XOR-ness), `hybrid` (CMA-ES for half the budget, then Adam f
 `feasible_ascent` (`budgeted.feasible_ascent` on (log mean(G01, G10), G11): Polyak steps to G11 = 0,
 then the numerator's ascent along that set; its settings `FEASIBLE_ASCENT` were chosen by hand on seeds 1
 and 2 of the default problem, after the other methods had run), `cmaes`, `real_coded_ga`, `random`
-(generations of `population` materials). Every seed's best is confirmed by the
-time-domain protocol (`evaluate`: 1e4 steps per case from rest) on `confirm` fresh replicas, with chaos
-flags: what the comparison ranks.
+(generations of `population` materials). Every seed's best is confirmed by the time-domain protocol
+(`evaluate`: 1e4 steps per case from rest) on `confirm` fresh replicas, with chaos flags: what the
+comparison ranks; then measured again on as many other fresh replicas.
 
 `compare(out, config)` runs every (method, seed) in run folder `out` (`results.json`, resumed from);
 `write_results` writes its problem file, the row of docs/gradients/summary.json.
