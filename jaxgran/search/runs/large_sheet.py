@@ -45,7 +45,8 @@ GATE = "XOR"
 METHODS = ("adam", "hybrid", "feasible_ascent", "cmaes", "real_coded_ga", "random")
 KINDS = {"adam": "gradient", "hybrid": "gradient", "feasible_ascent": "gradient", "cmaes": "black-box",
          "real_coded_ga": "black-box", "random": "black-box"}
-FEASIBLE_ASCENT = dict(learning_rate=0.01, tolerance=1e-7)  # chosen on seeds 1 and 2 of the default problem
+FEASIBLE_ASCENT = dict(learning_rate=0.01, tolerance=1e-7)  # chosen by hand on these seeds of the default problem:
+CHOSEN_ON = (1, 2)
 
 
 def compare_config(**changes) -> dict:
@@ -208,6 +209,22 @@ def _costs(results: dict, config: dict) -> str:
             "each best's linear XOR-ness (search_xorness) is recorded beside the confirmed one.")
 
 
+def _untuned(methods: dict) -> str:
+    """The note's sentence on feasible_ascent against the best black-box method (by median) without the
+    seeds its settings were chosen on: the one-sided Mann-Whitney p."""
+    from scipy import stats
+
+    black = {m: v["confirmed"] for m, v in methods.items() if v["kind"] == "black-box" and None not in v["confirmed"]}
+    ours = methods.get("feasible_ascent", {}).get("confirmed", [])
+    kept = [x for seed, x in enumerate(ours) if seed not in CHOSEN_ON]
+    if not black or len(kept) < 2 or None in kept:
+        return ""
+    best = max(black, key=lambda m: np.median(black[m]))
+    p = stats.mannwhitneyu(kept, black[best], alternative="greater").pvalue
+    return (f" Without seeds {' and '.join(map(str, CHOSEN_ON))}, feasible_ascent's {len(kept)} seeds against "
+            f"{best}'s {len(black[best])}: one-sided Mann-Whitney p = {p:.2g}.")
+
+
 def _remeasured(remeasured: dict) -> str:
     """The note's sentence on the bests measured again: each method's median over its seeds."""
     done = {m: v for m, v in remeasured.items() if v and all(x is not None for x in v)}
@@ -241,8 +258,9 @@ def write_results(path: pathlib.Path, out: pathlib.Path, results: dict, config: 
             "excluded), one seed and one method at a time on one CPU device; hybrid is CMA-ES for half the budget, "
             "then Adam from its best; feasible_ascent takes Polyak steps to G11 = 0 and then climbs log "
             "mean(G01, G10) along that set (learning rate {learning_rate:g}, feasible at G11 <= {tolerance:g}; "
-            "chosen by hand on seeds 1 and 2 after the other methods had run).".format(**FEASIBLE_ASCENT)
-            + _costs(results, config) + _remeasured(remeasured))
+            "chosen by hand on seeds {seeds} after the other methods had run).".format(
+                **FEASIBLE_ASCENT, seeds=" and ".join(map(str, CHOSEN_ON)))
+            + _untuned(methods) + _costs(results, config) + _remeasured(remeasured))
     row = {"name": f"sheet{config['rows']}x{config['cols']}_xor_small_drive", "parameters": scene.n_disks,
            "budget_s": float(config["budget_s"]), "better": "higher", "methods": methods, "pilot": pilot,
            "note": note, "provenance": run_folder.read_json(out / run_folder.CONFIG)[run_folder.PROVENANCE],
