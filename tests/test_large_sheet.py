@@ -1,6 +1,7 @@
 """The many-parameter comparison (`jaxgran.search.runs.large_sheet`): bad settings refused in one line
 before any work; what the searches climb, the linear-response XOR-ness, against the driven runs' own
-XOR-ness at the comparison's small drive, and its gradient against central differences (float64); a tiny
+XOR-ness at the comparison's small drive, its gradient and feasible_ascent's Jacobian against central differences
+(float64); a tiny
 comparison that writes a valid problem file and resumes without rerunning.
 
 Provenance of the constants: a 4 x 6 sheet (the paper's port rule) stands for the 10 x 10 one, the same
@@ -60,6 +61,26 @@ def test_the_climbed_gradient_matches_central_differences(scene):
     f = lambda x: float(g(x)[0])
     errors = [abs((f(theta + h * v) - f(theta - h * v)) / (2 * h) / ad - 1) for h in (1e-4, 1e-5, 1e-6)]
     assert min(errors) < 1e-6, errors
+
+
+@pytest.mark.slow  # two reverse passes' compile
+def test_the_cancellation_jacobian_matches_central_differences(scene):
+    """feasible_ascent's (log mean(G01, G10), G11) and their gradients: the values are the searched XOR-ness's
+    parts, each gradient row its own central difference (float64)."""
+    j = large_sheet.cancellation_jacobian_fn(scene)
+    rng = np.random.default_rng(5)
+    theta = rng.normal(size=scene.n_disks)
+    (a, c), ok, jac = j(theta)
+    assert bool(ok) and np.asarray(jac).shape == (2, scene.n_disks)
+    np.testing.assert_allclose(np.exp(a) / c, large_sheet.xorness_fn(scene)(1 / (1 + np.exp(-theta[None])))[0],
+                               rtol=1e-12)
+    v = rng.normal(size=theta.shape)
+    v /= np.linalg.norm(v)
+    for row in range(2):
+        ad = float(np.asarray(jac)[row] @ v)
+        f = lambda x: float(j(x)[0][row])
+        errors = [abs((f(theta + h * v) - f(theta - h * v)) / (2 * h) / ad - 1) for h in (1e-4, 1e-5, 1e-6)]
+        assert min(errors) < 1e-6, (row, errors)
 
 
 @pytest.mark.slow  # every method's compile, then the driven runs of each confirmation
