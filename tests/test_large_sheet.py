@@ -1,8 +1,7 @@
 """The many-parameter comparison (`jaxgran.search.runs.large_sheet`): bad settings refused in one line
 before any work; what the searches climb, the linear-response XOR-ness, against the driven runs' own
-XOR-ness at the comparison's small drive, its gradient and feasible_ascent's Jacobian against central differences
-(float64); a tiny
-comparison that writes a valid problem file and resumes without rerunning.
+XOR-ness at the comparison's small drive; its gradient and feasible_ascent's Jacobian against central
+differences (float64); a tiny comparison that writes a valid problem file and resumes without rerunning.
 
 Provenance of the constants: a 4 x 6 sheet (the paper's port rule) stands for the 10 x 10 one, the same
 code at a twentieth of the cost; rtol 1e-3 between the linear and the driven XOR-ness at amplitude 1e-5
