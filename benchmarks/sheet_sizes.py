@@ -7,7 +7,8 @@ paper's sheet) runs in a fresh process of its own, so that its peak resident mem
 `evaluate` of `--genomes` random genomes (float64, 1 replica, all devices) to compile, then FIRE alone
 (`evaluation.relax`) and the whole `evaluate` timed once each. Printed per size: the disks, FIRE's
 seconds per genome (`evaluation.relax`: FIRE, then the eigendecomposition of each relaxed state's
-dynamical matrix) and of them the eigendecomposition's alone (LAPACK on the host, cubic in the disks),
+dynamical matrix) and of them the eigendecomposition's alone (LAPACK on the host; banded from
+`spectra.BANDED_FROM`), beside it the dense eigendecomposition of the same matrices (cubic in the disks),
 how many genomes converged (and their steps), the whole evaluation's seconds per
 genome and its ratio to the first size's, the genomes retried over a wider table, and the process's peak
 resident memory. The default 32 genomes fill the paper's sheet's per-device calls (64 runs on each of 2
@@ -46,11 +47,15 @@ def measure(rows: int, cols: int, genomes: int, rule: str) -> dict:
     s, mass = materials.fractions(m, scene).astype(scene.dtype), m.mass.astype(scene.dtype)
     matrices = np.asarray(evaluation._relax_batch(s, mass, scene, len(jax.devices()))[1])
     start = time.perf_counter()
-    spectra.eigenfrequencies(matrices)
+    spectra.eigenfrequencies(matrices)  # what relax ran: banded where the sheet is large
     spectrum = time.perf_counter() - start
+    start = time.perf_counter()
+    spectra.eigenfrequencies(matrices, banded_from=None)  # the dense path, side by side
+    dense = time.perf_counter() - start
     return {"size": f"{rows}x{cols}", "disks": scene.n_disks, "fire_s": fire / genomes,
             "converged": int(np.asarray(relaxed.converged).sum()), "steps": np.asarray(relaxed.steps).tolist(),
-            "evaluate_s": whole / genomes, "spectrum_s": spectrum / genomes, "retried": int(out.retried.sum()),
+            "evaluate_s": whole / genomes, "spectrum_s": spectrum / genomes, "dense_spectrum_s": dense / genomes,
+            "retried": int(out.retried.sum()),
             "valid": int(out.valid.sum()),
             "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
@@ -67,8 +72,8 @@ def main():
         print(json.dumps(measure(rows, cols, args.genomes, args.rule)))
         return
     print(f"physical, float64, 1 replica, {args.genomes} genomes per size, FIRE tolerance rule {args.rule!r}\n\n"
-          "| sheet | disks | FIRE s/genome | of which the spectrum | converged (steps) | evaluate s/genome | x the first "
-          "| retried | peak memory |\n|---|---|---|---|---|---|---|---|---|", flush=True)
+          "| sheet | disks | FIRE s/genome | of which the spectrum (dense) | converged (steps) | evaluate s/genome | "
+          "x the first | retried | peak memory |\n|---|---|---|---|---|---|---|---|---|", flush=True)
     first = None
     for size in args.sizes:
         child = subprocess.run([sys.executable, __file__, "--one", size, "--genomes", str(args.genomes),
@@ -78,7 +83,8 @@ def main():
             continue
         r = json.loads(child.stdout.strip().splitlines()[-1])
         first = first or r["evaluate_s"]
-        print(f"| {r['size']} | {r['disks']} | {r['fire_s']:.3f} | {r['spectrum_s']:.3f} | {r['converged']} of {args.genomes} "
+        print(f"| {r['size']} | {r['disks']} | {r['fire_s']:.3f} | {r['spectrum_s']:.3f} ({r['dense_spectrum_s']:.3f}) | "
+              f"{r['converged']} of {args.genomes} "
               f"({min(r['steps'])}-{max(r['steps'])}) | {r['evaluate_s']:.3f} | {r['evaluate_s'] / first:.1f} | "
               f"{r['retried']} | {r['peak_mb']:.0f} MB |", flush=True)
 

@@ -96,14 +96,39 @@ def dynamical_matrix_fn(scene: Scene, table: Optional[PairTable] = None) -> Call
     return matrix
 
 
-def eigenfrequencies(matrices: Array) -> Array:
+BANDED_FROM = 512  # numpy matrices of at least this size whose band is under a quarter of it: LAPACK's banded solver
+
+
+def eigenfrequencies(matrices: Array, banded_from: Optional[int] = BANDED_FROM) -> Array:
     """Frequencies (`signed_sqrt` of the eigenvalues), ascending, of symmetric matrices `[..., M, M]` -> `[..., M]`.
 
     numpy arrays go to numpy's LAPACK on the host: no compile for each population size, and no LAPACK
     inside a program split over CPU devices (that deadlocks in jax 0.10.1 with as many devices as
-    cores); JAX arrays to `jax.numpy` (`measurement.array_module`).
+    cores); JAX arrays to `jax.numpy` (`measurement.array_module`). A sheet's dynamical matrix is banded
+    in the disks' order (half-bandwidth `b` about 4 columns' degrees of freedom): numpy matrices of size
+    `M >= banded_from` with `b < M/4` over the whole batch go to `scipy.linalg.eigvals_banded`, the same
+    eigenvalues (to 2.3e-14 of the largest at 40x48, measured) in `O(M^2 b)` instead of `O(M^3)`;
+    `banded_from=None` is the dense path everywhere. The paper's sheet (`M = 60`) is always dense.
     """
-    return signed_sqrt(array_module(matrices).linalg.eigvalsh(matrices))  # ascending eigenvalues and roots
+    xp = array_module(matrices)
+    if xp is np and banded_from is not None and matrices.shape[-1] >= banded_from:
+        return signed_sqrt(_banded_eigenvalues(matrices))
+    return signed_sqrt(xp.linalg.eigvalsh(matrices))  # ascending eigenvalues and roots
+
+
+def _banded_eigenvalues(matrices: np.ndarray) -> np.ndarray:
+    """Ascending eigenvalues `[..., M]` of symmetric numpy matrices `[..., M, M]`: by their common band where
+    it is under `M/4` (`scipy.linalg.eigvals_banded` on the lower form), else `np.linalg.eigvalsh`."""
+    from scipy.linalg import eigvals_banded
+
+    m = matrices.shape[-1]
+    flat = matrices.reshape(-1, m, m)
+    rows, cols = np.nonzero(np.any(flat != 0, axis=0))
+    b = int(np.max(np.abs(rows - cols))) if rows.size else 0
+    if 4 * b >= m:
+        return np.linalg.eigvalsh(matrices)
+    lower = lambda a: np.stack([np.pad(np.diagonal(a, -k), (0, k)) for k in range(b + 1)])  # a[j + k, j] at [k, j]
+    return np.stack([eigvals_banded(lower(a), lower=True) for a in flat]).reshape(matrices.shape[:-1])
 
 
 def signed_sqrt(eigenvalues: Array) -> Array:

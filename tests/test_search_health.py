@@ -49,6 +49,49 @@ def test_eigenfrequencies_keep_the_sign_and_stable_allows_rounding_only(dtype):
     assert np.asarray(spectra.stable(f)).tolist() == expected
 
 
+def test_banded_eigenfrequencies_equal_the_dense_ones():
+    """Symmetric matrices of a common band (half-bandwidth 40 of 600, as a sheet's dynamical matrix is) go to
+    the banded solver with the dense solver's eigenvalues to 1e-13 of the largest; a full matrix, or a
+    size below `BANDED_FROM`, takes the dense path itself, bit for bit."""
+    rng = np.random.default_rng(7)
+    m, b = 600, 40
+    a = rng.normal(size=(2, m, m))
+    a = np.triu(np.tril(a + a.transpose(0, 2, 1), b), -b)  # banded, symmetric
+    assert m >= spectra.BANDED_FROM
+    banded, dense = spectra.eigenfrequencies(a), spectra.eigenfrequencies(a, banded_from=None)
+    assert not np.array_equal(banded, dense)  # another solver ran
+    scale = np.abs(dense).max() ** 2
+    np.testing.assert_allclose(np.sign(banded) * banded ** 2, np.sign(dense) * dense ** 2, rtol=0, atol=1e-13 * scale)
+    full = a + rng.normal(size=(1, m, m)) * 1e-3
+    full = full + full.transpose(0, 2, 1)
+    np.testing.assert_array_equal(spectra.eigenfrequencies(full), spectra.eigenfrequencies(full, banded_from=None))
+    small = a[:, :100, :100]
+    np.testing.assert_array_equal(spectra.eigenfrequencies(small), spectra.signed_sqrt(np.linalg.eigvalsh(small)))
+
+
+@pytest.mark.slow  # FIRE on a 16 x 16 sheet
+def test_a_large_sheets_spectrum_by_the_banded_solver_is_the_dense_one(monkeypatch):
+    """`evaluation.relax` on a sheet of 256 disks (512 degrees of freedom, the smallest banded size): the
+    eigenfrequencies by the banded solver equal the dense path's to 1e-13 of the largest eigenvalue, and
+    the stability flags and band gaps agree."""
+    import functools
+
+    from jaxgran import evaluation
+    from jaxgran.scene import sheet
+
+    scene = sheet(16, 16)
+    genomes = np.random.default_rng(3).integers(0, 2, (2, scene.n_disks))
+    banded = evaluation.relax(genomes, scene)[1]
+    monkeypatch.setattr(spectra, "eigenfrequencies", functools.partial(spectra.eigenfrequencies, banded_from=None))
+    dense = evaluation.relax(genomes, scene)[1]
+    assert 2 * scene.n_disks >= spectra.BANDED_FROM and not np.array_equal(banded, dense)
+    square = lambda f: np.sign(f) * f ** 2
+    np.testing.assert_allclose(square(banded), square(dense), rtol=0, atol=1e-13 * np.abs(square(dense)).max())
+    assert np.array_equal(spectra.stable(banded), spectra.stable(dense))
+    for a, b in zip(spectra.band_gap(banded, scene.spectrum_cutoff), spectra.band_gap(dense, scene.spectrum_cutoff)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-10)
+
+
 def test_band_gap_when_there_is_none():
     none = spectra.band_gap(jnp.array([-2.0, 0.0, 3.0]), 1e-4)  # one frequency above the cutoff
     assert none.width == -np.inf and np.isnan(none.start) and np.isnan(none.end)
