@@ -37,7 +37,8 @@ def log_peak_grad(valid_below=None):
     return g
 
 
-@pytest.mark.parametrize("method", budgeted.BLACK_BOX)
+@pytest.mark.parametrize("method", [pytest.param(m, marks=pytest.mark.slow) if m != "random" else m  # compiles
+                                    for m in budgeted.BLACK_BOX])
 def test_a_black_box_method_reports_the_value_of_the_design_it_returns(method):
     found = budgeted.blackbox(method, 0, 0.2, peak, N, 8)
     assert found.steps >= 1 and found.evaluations == 8 * found.steps and found.wall_s > 0
