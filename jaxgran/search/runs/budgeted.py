@@ -176,8 +176,8 @@ def feasible_ascent(seed: int, budget_s: float, jacobian: Callable, n: int, lear
 
     def step(g):
         (a, c), ok, jac = jacobian(carry["theta"])
-        a, c = float(a), float(c)
-        if not (bool(ok) and np.isfinite(a) and np.isfinite(c) and bool(jnp.all(jnp.isfinite(jac)))):
+        a, c, jac = float(a), float(c), np.asarray(jac)  # the step's arithmetic on the host, not eager JAX ops
+        if not (bool(ok) and np.isfinite(a) and np.isfinite(c) and np.isfinite(jac).all()):
             if carry["previous"] is None:
                 raise RuntimeError("feasible_ascent: the starting design is not valid")
             carry["theta"] = carry["previous"]
@@ -188,12 +188,12 @@ def feasible_ascent(seed: int, budget_s: float, jacobian: Callable, n: int, lear
         if (feasible and (not carry["feasible"] or a > carry["best"])) or (not carry["feasible"] and ratio > carry["value"]):
             carry.update(k=np.asarray(jax.nn.sigmoid(carry["theta"])), feasible=feasible, best=a, value=ratio)
         ga, gc = jac[0], jac[1]
-        norm_c = jnp.maximum(gc @ gc, 1e-300)
+        norm_c = max(gc @ gc, 1e-300)
         update = -(c / norm_c) * gc
         if feasible:
             along = ga - (ga @ gc / norm_c) * gc
-            update = update + learning_rate * along / jnp.maximum(jnp.linalg.norm(along), 1e-300)
-        update = update / jnp.maximum(jnp.linalg.norm(update), 1.0)
+            update = update + learning_rate * along / max(np.linalg.norm(along), 1e-300)
+        update = update / max(np.linalg.norm(update), 1.0)
         carry["previous"] = carry["theta"]
         carry["theta"] = carry["theta"] + carry["scale"] * update
 

@@ -39,7 +39,7 @@ import numpy as np
 from jaxgran import linear_response, measurement
 from jaxgran.scene import Scene, sheet
 from jaxgran.search import confirm
-from jaxgran.search.runs import budgeted, run_folder
+from jaxgran.search.runs import budgeted, gradients_page, run_folder
 
 GATE = "XOR"
 METHODS = ("adam", "hybrid", "feasible_ascent", "cmaes", "real_coded_ga", "random")
@@ -118,7 +118,7 @@ def log_xorness_grad_fn(scene: Scene) -> Callable:
 def cancellation_jacobian_fn(scene: Scene) -> Callable:
     """`j(theta [N]) -> ((log mean(G01, G10), G11), ok, their gradients [2, N])` of one design `K =
     sigmoid(theta)`: XOR-ness's log numerator and its denominator, what `budgeted.feasible_ascent` moves
-    along (two reverse passes)."""
+    along (one forward pass, two reverse passes)."""
     gains = linear_response.gains_fn(scene)
 
     def parts(theta):
@@ -126,12 +126,10 @@ def cancellation_jacobian_fn(scene: Scene) -> Callable:
         g = out.gains[0, 0]  # cases 01, 10, 11 at the tone
         return jnp.stack([jnp.log((g[0] + g[1]) / 2), g[2]]), out.ok[0]
 
-    jac = jax.jit(jax.jacrev(parts, has_aux=True))
-    value = jax.jit(parts)
-
+    @jax.jit
     def j(theta):
-        (v, ok), (d, _) = value(theta), jac(theta)
-        return v, ok, d
+        v, pull, ok = jax.vjp(parts, theta, has_aux=True)
+        return v, ok, jax.vmap(pull)(jnp.eye(2, dtype=v.dtype))[0]
 
     return j
 
@@ -212,17 +210,16 @@ def _costs(results: dict, config: dict) -> str:
 def _untuned(methods: dict) -> str:
     """The note's sentence on feasible_ascent against the best black-box method (by median) without the
     seeds its settings were chosen on: the one-sided Mann-Whitney p."""
-    from scipy import stats
-
-    black = {m: v["confirmed"] for m, v in methods.items() if v["kind"] == "black-box" and None not in v["confirmed"]}
-    ours = methods.get("feasible_ascent", {}).get("confirmed", [])
-    kept = [x for seed, x in enumerate(ours) if seed not in CHOSEN_ON]
-    if not black or len(kept) < 2 or None in kept:
+    ours = methods.get("feasible_ascent")
+    kept = [seed for seed in range(len(ours["confirmed"])) if seed not in CHOSEN_ON] if ours else []
+    black = {m: v for m, v in methods.items() if v["kind"] == "black-box"}
+    if not black or len(kept) < 2:
         return ""
-    best = max(black, key=lambda m: np.median(black[m]))
-    p = stats.mannwhitneyu(kept, black[best], alternative="greater").pvalue
+    untuned = {key: [ours[key][seed] for seed in kept] for key in ("confirmed", "wall_s")}
+    c = gradients_page.comparison({"better": "higher", "methods": {**black, "feasible_ascent": {**ours, **untuned}}})
+    best = c["best_black_box"]
     return (f" Without seeds {' and '.join(map(str, CHOSEN_ON))}, feasible_ascent's {len(kept)} seeds against "
-            f"{best}'s {len(black[best])}: one-sided Mann-Whitney p = {p:.2g}.")
+            f"{best}'s {len(black[best]['confirmed'])}: one-sided Mann-Whitney p = {c['p_gradient_better']:.2g}.")
 
 
 def _remeasured(remeasured: dict) -> str:
