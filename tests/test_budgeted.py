@@ -22,7 +22,7 @@ def peak(k):
 
 
 def log_peak_grad(valid_below=None):
-    """`g(theta) -> (log f, ok, grad)` of the peak on logits; `ok` False where a fraction exceeds `valid_below`."""
+    """`g(theta) -> ((log f, ok), grad)` of the peak on logits; `ok` False where a fraction exceeds `valid_below`."""
     def value(theta):
         k = jax.nn.sigmoid(theta)
         return -jnp.sum((k - TOP) ** 2) / 0.1, k
@@ -32,7 +32,7 @@ def log_peak_grad(valid_below=None):
     def g(theta):
         (v, k), grad = vg(theta)
         ok = True if valid_below is None else bool(jnp.all(k < valid_below))
-        return v, ok, grad
+        return (v, ok), grad
 
     return g
 
@@ -71,8 +71,8 @@ def test_adam_undoes_a_step_into_an_invalid_region_and_stays_valid():
     climb = log_peak_grad()
 
     def g(theta):
-        v, _, grad = climb(theta)
-        return v, bool(jnp.all(jax.nn.sigmoid(theta) > 0.85)), grad
+        (v, _), grad = climb(theta)
+        return (v, bool(jnp.all(jax.nn.sigmoid(theta) > 0.85))), grad
 
     start = np.full(N, 0.9)
     found = budgeted.adam(0, 0.2, g, N, 0.05, start=start)

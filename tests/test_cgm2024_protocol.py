@@ -9,6 +9,7 @@ float64 numbers come by another path; the finite-difference steps bracket trunca
 as in tests/test_relax.py (best of 1e-5, 1e-6 within 1e-5: measured 2e-6 .. 5e-7 at writing)."""
 
 import math
+import os
 
 import jax
 import numpy as np
@@ -62,6 +63,9 @@ def test_bad_comparison_settings_are_refused_before_any_work(tmp_path):
                             ({"methods": ["cmaes"]}, r"^methods must be 'adam_protocol' \(it sets the wall time\)")):
         with pytest.raises(ValueError, match=message):
             cgm2024.compare(tmp_path / "compare", dict(preset="physical", scene=scene, **change))
+    cores = len(os.sched_getaffinity(0))
+    with pytest.raises(ValueError, match=rf"^workers must be an integer in \[1, {cores}\] \(one core each; "):
+        cgm2024.compare(tmp_path / "compare", dict(preset="physical", scene=scene), workers=cores + 1)
     assert not (tmp_path / "compare").exists()
 
 
@@ -186,9 +190,7 @@ def test_backward_pass_on_the_cgm2024_crystal_equals_central_differences(monkeyp
     """On the preset itself (Hertzian contacts, walls on four sides, the authors' pair rule at interior K
     whose disks all differ), a short window of the protocol from rest positions held fixed: the backward
     pass through the driven steps agrees with central differences (measured 1.5e-7 at h = 1e-6). The
-    relaxation's implicit gradient is not checked here: it reads `spectra.dynamical_matrix_fn`, whose
-    Hessian is still the harmonic, x-periodic one (on this preset its derivative of the FIRE positions
-    is -3.3x the central difference)."""
+    relaxation's implicit gradient is the next test's."""
     from jaxgran import adjoint
 
     config = cgm2024.default_config(protocol=dict(steps=200, window=100, measured_from=50, remat=None))
@@ -210,6 +212,36 @@ def test_backward_pass_on_the_cgm2024_crystal_equals_central_differences(monkeyp
     assert min(errors) < 1e-6, errors
 
 
+@pytest.mark.slow  # FIRE's compile on the 105-disk crystal and five relaxations
+def test_the_relaxations_implicit_gradient_on_the_cgm2024_crystal_equals_central_differences():
+    """FIRE's minimum `R*(K)` and its implicit gradient (`adjoint.relaxed_positions`, through the scene's
+    Hessian: Hertzian, walled on four sides) against central differences of a fixed linear functional
+    of `R*` (measured 1.9e-7 at h = 1e-5 at writing). Larger steps can land FIRE in another minimum of
+    this multistable crystal (at h = 1e-3 and 1e-4 the difference quotient jumps by 70x and 700x: a
+    contact made or lost), so h is small."""
+    import jax.numpy as jnp
+
+    from jaxgran import adjoint
+
+    scene = jaxgran.preset("cgm2024")
+    rng = np.random.default_rng(2024)
+    k, c = rng.uniform(0.3, 0.7, scene.n_disks), rng.normal(size=(scene.n_disks, 2))
+
+    def functional(x):
+        r, converged, minimum, proven = adjoint.relaxed_positions(jnp.asarray(x)[:, None], scene)
+        return jnp.sum(c * r[..., 0]), converged & minimum & proven
+
+    value_and_grad = jax.jit(jax.value_and_grad(functional, has_aux=True))
+    (_, ok), g = value_and_grad(k)
+    assert bool(ok[0])
+    v = rng.normal(size=k.shape)
+    v /= np.linalg.norm(v)
+    ad = float(np.asarray(g) @ v)
+    f = lambda x: float(value_and_grad(x)[0][0])
+    errors = [abs((f(k + h * v) - f(k - h * v)) / (2 * h) / ad - 1) for h in (1e-5, 1e-6)]
+    assert min(errors) < 1e-5, errors
+
+
 @pytest.mark.slow  # evaluate's compile on the tiny sheet, then one generation per method
 @pytest.mark.parametrize("method", ["cmaes", "real_coded_ga", "random"])
 def test_a_black_box_method_runs_one_generation_on_no_budget_and_reports_its_best(tiny, method):
@@ -219,3 +251,25 @@ def test_a_black_box_method_runs_one_generation_on_no_budget_and_reports_its_bes
     assert found.k_fraction.shape == (scene.n_disks,) and (0 <= found.k_fraction).all() and (found.k_fraction <= 1).all()
     again = cgm2024.andness_fn(scene)(found.k_fraction[None])[0]
     assert again == found.value  # its own measure of its best, as evaluate gives it
+
+
+@pytest.mark.slow  # two spawned workers, each compiling the protocol, Adam's gradient and evaluate: minutes
+def test_seeds_run_by_two_workers_are_the_seeds_run_alone(tmp_path):
+    """`compare(workers=2)`: two seeds at once, one process each on its own core. Every (method, seed)
+    is recorded with `workers`; each seed's protocol is the one `train` runs here alone, bit for bit
+    (the same steps from the same seed); our Adam's reported best is `andness_fn`'s value of the design
+    it returns (rtol 1e-9: the gradient path's forward arithmetic is evaluate's)."""
+    config = dict(preset="physical", scene=TINY_SCENE, seeds=2, epochs=1, population=4, confirm=2,
+                  methods=["adam_protocol", "adam", "random"])
+    results = cgm2024.compare(tmp_path / "compare", config, workers=2)
+    assert sorted(results) == [f"{m}/{s}" for m in ("adam", "adam_protocol", "random") for s in (0, 1)]
+    assert all(r["workers"] == 2 and r["confirmed"]["valid"] and r["wall_s"] > 0 for r in results.values())
+    full = cgm2024.compare_config(**config)
+    alone = cgm2024.train(tmp_path / "alone", cgm2024._seed_config(full, 1))
+    assert results["adam_protocol/1"]["k_fraction"] == alone["k_fraction"]
+    scene = cgm2024.scene_of(full)
+    for s in (0, 1):
+        adam = results[f"adam/{s}"]
+        np.testing.assert_allclose(adam["search_andness"],
+                                   cgm2024.andness_fn(scene)(np.array([adam["k_fraction"]]))[0], rtol=1e-9)
+    assert cgm2024.compare(tmp_path / "compare", config, workers=2) == results  # all done: read back

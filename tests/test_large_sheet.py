@@ -50,14 +50,14 @@ def test_the_climbed_gradient_matches_central_differences(scene):
     g = large_sheet.log_xorness_grad_fn(scene)
     rng = np.random.default_rng(4)
     theta = rng.normal(size=scene.n_disks)
-    value, ok, grad = g(theta)
+    (value, ok), grad = g(theta)
     assert bool(ok)
     np.testing.assert_allclose(np.exp(value), large_sheet.xorness_fn(scene)(1 / (1 + np.exp(-theta[None])))[0],
                                rtol=1e-12)
     v = rng.normal(size=theta.shape)
     v /= np.linalg.norm(v)
     ad = float(np.asarray(grad) @ v)
-    f = lambda x: float(g(x)[0])
+    f = lambda x: float(g(x)[0][0])
     errors = [abs((f(theta + h * v) - f(theta - h * v)) / (2 * h) / ad - 1) for h in (1e-4, 1e-5, 1e-6)]
     assert min(errors) < 1e-6, errors
 

@@ -1,16 +1,18 @@
 """The gradient paper's claim on its own crystal, at equal wall time (issue 36, item 3).
 
     python experiments/studies/cgm2024_comparison.py [--pilot] [--seeds 10] [--epochs 500] [--population 16]
-        [--confirm 16] [--methods adam_protocol cmaes real_coded_ga random] [--out runs/cgm2024-comparison]
-        [--results docs/gradients/cgm2024.json]
+        [--confirm 16] [--methods adam_protocol adam cmaes real_coded_ga random] [--workers 1]
+        [--out runs/cgm2024-comparison] [--results docs/gradients/cgm2024.json]
 
 Per seed: their protocol (CGM-Torch's train.py: Adam at 1e-3, MultiStepLR [150, 300, 400] x 0.1 per
 epoch, 6 windows of 3000 steps per epoch, the L1 loss on the probe's energy; `jaxgran.search.runs.cgm2024`)
-for `--epochs`, then CMA-ES, a real-coded GA and random search, each on AND-ness for the protocol's wall
-time of that seed; every method's best confirmed on `--confirm` fresh replicas (AND-ness with chaos
-flags). The run folder (`--out`) resumes: the protocol by epoch, the others per (method, seed); more
-seeds may be added. `--results` gets the problem file (the row of docs/gradients/summary.json, with the loss
-curves and provenance: `jaxgran.search.runs.gradients_page` reads it); `--pilot` marks it as a reduced budget.
+for `--epochs`, then our Adam on the exact gradient of AND-ness, CMA-ES, a real-coded GA and random
+search, each on AND-ness for the protocol's wall time of that seed; every method's best confirmed on
+`--confirm` fresh replicas (AND-ness with chaos flags). The run folder (`--out`) resumes: the protocol by
+epoch, the others per (method, seed); more seeds and methods may be added. `--workers W` runs W seeds at
+once, each in its own process pinned to its own core (so each seed's wall time is still its own).
+`--results` gets the problem file (the row of docs/gradients/summary.json, with the loss curves and
+provenance: `jaxgran.search.runs.gradients_page` reads it); `--pilot` marks it as a reduced budget.
 """
 
 import argparse
@@ -35,6 +37,7 @@ def main():
     parser.add_argument("--methods", nargs="+", default=list(cgm2024.METHODS))
     parser.add_argument("--out", type=pathlib.Path, help="default runs/cgm2024-comparison (runs/cgm2024-pilot)")
     parser.add_argument("--results", type=pathlib.Path, default=pathlib.Path("docs/gradients/cgm2024.json"))
+    parser.add_argument("--workers", type=int, default=1, help="seeds run at once, one process and core each")
     parser.add_argument("--pilot", action="store_true", help="a reduced budget, so labelled in the results")
     args = parser.parse_args()
     budget = PILOT if args.pilot else FULL
@@ -44,7 +47,7 @@ def main():
     args.out = args.out or pathlib.Path("runs/cgm2024-pilot" if args.pilot else "runs/cgm2024-comparison")
     try:
         config = cgm2024.compare_config(**config)
-        results = cgm2024.compare(args.out, config)
+        results = cgm2024.compare(args.out, config, args.workers)
     except ValueError as error:
         parser.exit(2, f"error: {error}\n")
     args.results.parent.mkdir(parents=True, exist_ok=True)

@@ -123,7 +123,8 @@ def adam(seed: int, budget_s: float, value_and_grad: Callable, n: int, learning_
          start: np.ndarray | None = None) -> Found:
     """Adam (optax, `learning_rate`) on the logits `theta [n]` of one design for `budget_s` s, from
     `logit(start)` (K clipped to [1e-6, 1 - 1e-6]) or from `0.1 * normal(seed)` (K near 0.5).
-    `value_and_grad(theta) -> (log f, ok, d log f / d theta)`, jitted. A step whose design is not `ok` or
+    `value_and_grad(theta) -> ((log f, ok), d log f / d theta)` (`jax.value_and_grad(..., has_aux=True)`'s
+    shape), jitted. A step whose design is not `ok` or
     whose value or gradient is not finite is undone and the step size halved from then on; the best
     design is the best `ok` one visited."""
     import optax
@@ -139,7 +140,7 @@ def adam(seed: int, budget_s: float, value_and_grad: Callable, n: int, learning_
              "k": np.asarray(jax.nn.sigmoid(theta)), "value": -np.inf}
 
     def step(g):
-        value, ok, grad = value_and_grad(carry["theta"])
+        (value, ok), grad = value_and_grad(carry["theta"])
         value = float(value)
         if not (bool(ok) and np.isfinite(value) and bool(jnp.all(jnp.isfinite(grad)))):
             if carry["previous"] is None:  # the start itself is invalid: nowhere to go back to

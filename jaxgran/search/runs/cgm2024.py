@@ -24,9 +24,8 @@ Their protocol, as `train.py` and `loadData.py` run it (not as the paper's prose
 
 Gradients: reverse mode through the window's steps (`physics.drive_loop`, rematerialised every `remat`
 steps); the relaxation by the implicit gradient at the FIRE minimum (`adjoint.relaxed_positions`), the
-exact derivative of the loss as defined where `spectra.dynamical_matrix_fn` is the scene's Hessian (on
-cgm2024 it is not yet: harmonic and x-periodic, so that part of the gradient is wrong there). Their FIRE is in the missing file, so whether their gradient
-went through it is unknown. A sample whose simulation is not sound (FIRE not converged to a minimum, a
+exact derivative of the loss (`spectra.dynamical_matrix_fn` is the scene's Hessian: Hertzian, walled on
+four sides). Their FIRE is in the missing file, so whether their gradient went through it is unknown. A sample whose simulation is not sound (FIRE not converged to a minimum, a
 contact search unproven, a run not finite) or whose gradient is not finite moves nothing (Adam's state
 included) and is counted.
 
@@ -36,12 +35,21 @@ at the preset (`budgeted.confirmed`: fresh replicas, chaos flags), `loss.png`). 
 equal-wall-time comparison: per seed, the protocol, then CMA-ES, a real-coded GA and random search, each
 for the protocol's wall time of that seed, every best confirmed alike (`results.json`, per (method, seed),
 resumed from); `write_results` writes its problem file, the row of docs/gradients/summary.json.
+
+Our gradient method there (`adam`): Adam (optax, learning rate `ADAM_LEARNING_RATE`, large_sheet's, not
+tuned) on the logits of one design along the exact gradient of log AND-ness as the black-box methods
+measure it (`gradient.objective_fn`: FIRE's implicit gradient, autodiff through the driven runs in groups
+of 100 steps; the hand-written adjoint is for harmonic sheets), from `K` near 0.5, for the protocol's
+wall time of that seed (`budgeted.adam`).
 """
 
 from __future__ import annotations
 
+import functools
 import math
+import multiprocessing
 import os
+import queue
 import pathlib
 import time
 from typing import Callable, NamedTuple
@@ -63,8 +71,10 @@ Array = jax.Array
 
 PROBLEM = "cgm2024"
 GATE = "AND"
-METHODS = ("adam_protocol", "cmaes", "real_coded_ga", "random")
-KINDS = {"adam_protocol": "gradient", "cmaes": "black-box", "real_coded_ga": "black-box", "random": "black-box"}
+METHODS = ("adam_protocol", "adam", "cmaes", "real_coded_ga", "random")
+KINDS = {"adam_protocol": "gradient", "adam": "gradient", "cmaes": "black-box", "real_coded_ga": "black-box",
+         "random": "black-box"}
+ADAM_LEARNING_RATE = 0.05
 
 
 class Protocol(NamedTuple):
@@ -308,12 +318,28 @@ def _finish(folder, scene, protocol, k, losses, oks, epoch_s) -> dict:
     return summary
 
 
-# ---- what the black-box methods maximise (`budgeted.blackbox`) ----------------------------------
+# ---- what the other methods maximise (`budgeted.blackbox`, `budgeted.adam`) -----------------------
 def andness_fn(scene: Scene) -> Callable[[np.ndarray], np.ndarray]:
     """`f(K [G, N]) -> [G]`: AND-ness at the scene's tone, one unperturbed trajectory per case
     (`evaluate`'s replica 0), `-inf` where invalid: what the black-box methods maximise."""
     goal = Objective((GATE,))
     return lambda k: goal(Materials(budgeted.stiffness_of(k, scene)), scene, replicas=1)[:, 0]
+
+
+@functools.cache
+def log_andness_grad_fn(scene: Scene) -> Callable:
+    """`g(theta [N]) -> ((log AND-ness, ok), its gradient [N])` of one design `K = sigmoid(theta)`, AND-ness
+    as `andness_fn` measures it (`gradient.objective_fn`, autodiff through the runs): what `adam` climbs.
+    Jitted once per scene (`budgeted` compiles before its clock)."""
+    from jaxgran.search.algorithms import gradient
+
+    f = gradient.objective_fn(scene, (GATE,), adjoint="autodiff")
+
+    def value(theta):
+        out = f(jax.nn.sigmoid(theta)[None])
+        return out.value[0, 0], out.ok[0]
+
+    return jax.jit(jax.value_and_grad(value, has_aux=True))
 
 
 # ---- the comparison ------------------------------------------------------------------------------
@@ -342,34 +368,88 @@ def _seed_config(config: dict, seed: int) -> dict:
                 confirm=config["confirm"])
 
 
-def compare(out: pathlib.Path, config: dict) -> dict:
-    """Every (method, seed) of `compare_config` in run folder `out` (more seeds may be added later): per
-    seed the protocol (its own run folder `adam_protocol/seed<s>`, resumable by epoch), then each
-    black-box method for the protocol's wall time of that seed (`Found.wall_s`), each best confirmed
-    (`confirmed`). One seed runs at a time, alone: its wall time is its own. Results per (method, seed)
-    in `results.json` as they finish; returns them."""
+def compare(out: pathlib.Path, config: dict, workers: int = 1) -> dict:
+    """Every (method, seed) of `compare_config` in run folder `out` (more seeds and methods may be added
+    later): per seed the protocol (its own run folder `adam_protocol/seed<s>`, resumable by epoch), then
+    each other method for the protocol's wall time of that seed (`Found.wall_s`), each best confirmed
+    (`confirmed`). A seed's methods run one after another in one process; `workers` processes (spawned,
+    each pinned to its own core of this process's and given one CPU device) take the seeds in turn, so
+    that each seed runs alone on its core and its wall time is its own. Results per (method, seed) in
+    `results.json` as they finish (each entry records `workers`); returns them."""
     config = compare_config(**config)
-    scene = scene_of(config)
-    with run_folder.hold(out, config, may_change=("seeds",)):
+    cores = sorted(os.sched_getaffinity(0))
+    _integer(workers, "workers", 1, len(cores), f" (one core each; this process may run on {len(cores)})")
+    with run_folder.hold(out, config, may_change=("seeds", "methods")):
         path = out / "results.json"
         results = run_folder.read_json(path) if path.exists() else {}
-        for seed in range(config["seeds"]):
-            label = f"{METHODS[0]}/{seed}"
-            if label not in results:
-                s = train(out / METHODS[0] / f"seed{seed}", _seed_config(config, seed))
-                results[label] = {"confirmed": s["confirmed"], "wall_s": s["wall_s"],
-                                  "loss_per_epoch": s["loss_per_epoch"], "k_fraction": s["k_fraction"]}
-                run_folder.write_json(path, results)
-            budget = results[label]["wall_s"]
-            for method in config["methods"][1:]:
-                label = f"{method}/{seed}"
-                if label in results:
-                    continue
-                found = budgeted.blackbox(method, seed, budget, andness_fn(scene), scene.n_disks, config["population"])
-                results[label] = budgeted.entry(found, scene, GATE, config["confirm"], seed + confirm.SEED_OFFSET)
-                run_folder.write_json(path, results)
-                print(label, {k: v for k, v in results[label].items() if k != "k_fraction"})
+
+        def record(label, entry):
+            results[label] = dict(entry, workers=workers)
+            run_folder.write_json(path, results)
+            print(label, {k: v for k, v in entry.items() if k not in ("k_fraction", "loss_per_epoch")}, flush=True)
+
+        todo = [s for s in range(config["seeds"]) if any(f"{m}/{s}" not in results for m in config["methods"])]
+        if workers == 1:
+            for seed in todo:
+                _seed(out, config, seed, results, record)
+            return results
+        spawn = multiprocessing.get_context("spawn")
+        messages = spawn.Queue()
+        processes = [spawn.Process(target=_worker, args=(out, config, todo[w::workers], results, cores[w], messages))
+                     for w in range(min(workers, len(todo)))]
+        for p in processes:
+            p.start()
+        try:
+            while any(p.is_alive() for p in processes) or not messages.empty():
+                try:
+                    record(*messages.get(timeout=5))
+                except queue.Empty:
+                    failed = [p.exitcode for p in processes if p.exitcode not in (None, 0)]
+                    if failed:
+                        raise RuntimeError(f"a worker of the cgm2024 comparison failed (exit codes {failed}); "
+                                           "rerun to resume") from None
+        finally:
+            for p in processes:
+                if p.is_alive():
+                    p.terminate()
+                p.join()
         return results
+
+
+def _worker(out: pathlib.Path, config: dict, seeds: list, done: dict, core: int, messages) -> None:
+    """One worker of `compare`: pinned to `core`, one CPU device, its `seeds` in turn; entries to `messages`."""
+    os.sched_setaffinity(0, {core})
+    jaxgran.configure(cpu_devices=1)
+    for seed in seeds:
+        _seed(out, config, seed, done, lambda label, entry: messages.put((label, entry)))
+
+
+def _seed(out: pathlib.Path, config: dict, seed: int, done: dict, record: Callable) -> None:
+    """The methods of one seed not in `done` (the protocol first: it sets the wall time), each entry to `record`."""
+    scene = scene_of(config)
+    label = f"{METHODS[0]}/{seed}"
+    protocol = done.get(label)
+    if protocol is None:
+        s = train(out / METHODS[0] / f"seed{seed}", _seed_config(config, seed))
+        protocol = {"confirmed": s["confirmed"], "wall_s": s["wall_s"], "loss_per_epoch": s["loss_per_epoch"],
+                    "k_fraction": s["k_fraction"]}
+        record(label, protocol)
+    budget = protocol["wall_s"]
+    for method in config["methods"][1:]:
+        if f"{method}/{seed}" in done:
+            continue
+        if method == "adam":
+            found = budgeted.adam(seed, budget, log_andness_grad_fn(scene), scene.n_disks, ADAM_LEARNING_RATE)
+        else:
+            found = budgeted.blackbox(method, seed, budget, andness_fn(scene), scene.n_disks, config["population"])
+        record(f"{method}/{seed}", budgeted.entry(found, scene, GATE, config["confirm"], seed + confirm.SEED_OFFSET))
+
+
+def _parallel(results: dict) -> str:
+    """How the seeds ran, from the `workers` their entries record (entries of before it: one at a time)."""
+    most = max((r.get("workers", 1) for r in results.values()), default=1)
+    return ("one seed at a time" if most == 1 else
+            f"up to {most} seeds at once, in processes pinned to their own cores, one CPU device each")
 
 
 def write_results(path: pathlib.Path, out: pathlib.Path, results: dict, config: dict, pilot: bool) -> dict:
@@ -388,12 +468,13 @@ def write_results(path: pathlib.Path, out: pathlib.Path, results: dict, config: 
     note = (f"Confirmed AND-ness at w = {scene.frequencies[0]:g} of the {config['preset']} preset (evaluate's gains "
             f"over steps {scene.record_start}..{scene.steps - 1} of one run per case from rest) on {config['confirm']} "
             "fresh replicas of each seed's best: for adam_protocol its final design after "
-            f"{config['epochs']} epochs of CGM-Torch's train.py protocol (its own L1 energy loss), for the black-box "
-            "methods their best by their own one-trajectory AND-ness. Seeds ran alone, one after another; a seed's "
-            "wall_s is the protocol's training epochs (epoch 0, which only measures, and compilation excluded), and "
-            "each black-box method ran as many generations of "
-            f"{config['population']} as fit in that seed's protocol time (compilation excluded); confirmation is not "
-            "counted.")
+            f"{config['epochs']} epochs of CGM-Torch's train.py protocol (its own L1 energy loss), for the other "
+            "methods their best by their own one-trajectory AND-ness (adam: Adam at learning rate "
+            f"{ADAM_LEARNING_RATE:g} on the logits of one design along the exact gradient of log AND-ness, not tuned). "
+            f"Each seed ran alone on its core ({_parallel(results)}); a seed's wall_s is the protocol's training epochs "
+            "(epoch 0, which only measures, and compilation excluded), and each other method ran as many steps (Adam "
+            f"steps, or generations of {config['population']}) as fit in that seed's protocol time (compilation "
+            "excluded); confirmation is not counted.")
     curves = {str(s): results[f"{METHODS[0]}/{s}"]["loss_per_epoch"] for s in seeds if f"{METHODS[0]}/{s}" in results}
     adam_wall = methods[METHODS[0]]["wall_s"]
     row = {"name": PROBLEM, "parameters": scene.n_disks, "budget_s": float(np.mean(adam_wall)), "better": "higher",

@@ -98,7 +98,7 @@ def xorness_fn(scene: Scene) -> Callable[[np.ndarray], np.ndarray]:
 
 
 def log_xorness_grad_fn(scene: Scene) -> Callable:
-    """`g(theta [N]) -> (log XOR-ness, ok, its gradient [N])` of one design `K = sigmoid(theta)`: what Adam
+    """`g(theta [N]) -> ((log XOR-ness, ok), its gradient [N])` of one design `K = sigmoid(theta)`: what Adam
     climbs (`budgeted.adam`)."""
     gains = linear_response.gains_fn(scene)
 
@@ -106,13 +106,7 @@ def log_xorness_grad_fn(scene: Scene) -> Callable:
         out = gains(jax.nn.sigmoid(theta)[None])
         return jnp.log(measurement.xorness(out.gains[:, 0]))[0], out.ok[0]
 
-    vg = jax.jit(jax.value_and_grad(value, has_aux=True))
-
-    def g(theta):
-        (v, ok), grad = vg(theta)
-        return v, ok, grad
-
-    return g
+    return jax.jit(jax.value_and_grad(value, has_aux=True))
 
 
 def cancellation_jacobian_fn(scene: Scene) -> Callable:
