@@ -6,10 +6,11 @@ Each size (ROWSxCOLS, `jaxgran.scene.sheet`: the physical preset, ports by the p
 paper's sheet) runs in a fresh process of its own, so that its peak resident memory is its own: one
 `evaluate` of `--genomes` random genomes (float64, 1 replica, all devices) to compile, then FIRE alone
 (`evaluation.relax`) and the whole `evaluate` timed once each. Printed per size: the disks, FIRE's
-seconds per genome (`evaluation.relax`: FIRE, then the eigendecomposition of each relaxed state's
-dynamical matrix) and of them the eigendecomposition's alone (LAPACK on the host; banded from
-`spectra.BANDED_FROM`), beside it the dense eigendecomposition of the same matrices (cubic in the disks),
-how many genomes converged (and their steps), the whole evaluation's seconds per
+seconds per genome (`evaluation.relax`: FIRE, then the spectrum of each relaxed state's dynamical matrix as
+`Scene.spectrum="auto"` asks: the eigendecomposition below `spectra.BANDED_FROM` degrees of freedom, the
+minimum check alone from there) and of them the spectrum's alone (LAPACK on the host), beside it, on the
+same matrices, the minimum check (`spectra.is_minimum`), the eigendecomposition (banded from
+`spectra.BANDED_FROM`) and the dense one (cubic in the disks), how many genomes converged (and their steps), the whole evaluation's seconds per
 genome and its ratio to the first size's, the genomes retried over a wider table, and the process's peak
 resident memory. The default 32 genomes fill the paper's sheet's per-device calls (64 runs on each of 2
 devices: 4 genomes would be padded to 5x their runs and cost 4x more per genome). `--rule` is `Scene.fire_tolerance_rule` ("sum": the authors' tolerance for the whole
@@ -46,16 +47,17 @@ def measure(rows: int, cols: int, genomes: int, rule: str) -> dict:
     m = materials.validate(population, scene)  # the spectrum alone: relax's eigendecomposition of its matrices
     s, mass = materials.fractions(m, scene).astype(scene.dtype), m.mass.astype(scene.dtype)
     matrices = np.asarray(evaluation._relax_batch(s, mass, scene, len(jax.devices()))[1])
-    start = time.perf_counter()
-    spectra.eigenfrequencies(matrices)  # what relax ran: banded where the sheet is large
-    spectrum = time.perf_counter() - start
-    start = time.perf_counter()
-    spectra.eigenfrequencies(matrices, banded_from=None)  # the dense path, side by side
-    dense = time.perf_counter() - start
+    timed = {}
+    for name, run in (("spectrum_s", lambda: spectra.spectrum(matrices, scene)),  # what relax ran
+                      ("minimum_s", lambda: spectra.is_minimum(matrices)),  # side by side: the check alone,
+                      ("banded_spectrum_s", lambda: spectra.eigenfrequencies(matrices)),  # every eigenvalue,
+                      ("dense_spectrum_s", lambda: spectra.eigenfrequencies(matrices, banded_from=None))):  # dense
+        start = time.perf_counter()
+        run()
+        timed[name] = (time.perf_counter() - start) / genomes
     return {"size": f"{rows}x{cols}", "disks": scene.n_disks, "fire_s": fire / genomes,
             "converged": int(np.asarray(relaxed.converged).sum()), "steps": np.asarray(relaxed.steps).tolist(),
-            "evaluate_s": whole / genomes, "spectrum_s": spectrum / genomes, "dense_spectrum_s": dense / genomes,
-            "retried": int(out.retried.sum()),
+            "evaluate_s": whole / genomes, **timed, "retried": int(out.retried.sum()),
             "valid": int(out.valid.sum()),
             "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
@@ -72,8 +74,8 @@ def main():
         print(json.dumps(measure(rows, cols, args.genomes, args.rule)))
         return
     print(f"physical, float64, 1 replica, {args.genomes} genomes per size, FIRE tolerance rule {args.rule!r}\n\n"
-          "| sheet | disks | FIRE s/genome | of which the spectrum (dense) | converged (steps) | evaluate s/genome | "
-          "x the first | retried | peak memory |\n|---|---|---|---|---|---|---|---|---|", flush=True)
+          "| sheet | disks | FIRE s/genome | of which the spectrum (minimum check, banded, dense) | converged (steps) | "
+          "evaluate s/genome | x the first | retried | peak memory |\n|---|---|---|---|---|---|---|---|---|", flush=True)
     first = None
     for size in args.sizes:
         child = subprocess.run([sys.executable, __file__, "--one", size, "--genomes", str(args.genomes),
@@ -83,7 +85,8 @@ def main():
             continue
         r = json.loads(child.stdout.strip().splitlines()[-1])
         first = first or r["evaluate_s"]
-        print(f"| {r['size']} | {r['disks']} | {r['fire_s']:.3f} | {r['spectrum_s']:.3f} ({r['dense_spectrum_s']:.3f}) | "
+        print(f"| {r['size']} | {r['disks']} | {r['fire_s']:.3f} | {r['spectrum_s']:.4f} ({r['minimum_s']:.4f}, "
+              f"{r['banded_spectrum_s']:.4f}, {r['dense_spectrum_s']:.4f}) | "
               f"{r['converged']} of {args.genomes} "
               f"({min(r['steps'])}-{max(r['steps'])}) | {r['evaluate_s']:.3f} | {r['evaluate_s'] / first:.1f} | "
               f"{r['retried']} | {r['peak_mb']:.0f} MB |", flush=True)

@@ -52,9 +52,10 @@ class Evaluation(NamedTuple):
       one replica); by `chaos="tangent"`, one tangent run predicts that they would (`jaxgran.tangent`,
       docs/tangent.md; with any number of replicas).
     replicas: `R`; replica 0 is the unperturbed run, replicas 1.. start `jitter*D` away (`measurement.jitter`).
-    band_gap: `BandGap` of `[G]` arrays (no gap: width -inf, start and end NaN); eigenfrequencies: `[G, 2N]`,
-      negative where the Hessian has negative curvature; stable: bool `[G]`, the relaxed state is a
-      minimum (`spectra.stable`).
+    band_gap: `BandGap` of `[G]` arrays (no gap: width -inf, start and end NaN; not computed: all NaN);
+      eigenfrequencies: `[G, 2N]`, negative where the Hessian has negative curvature (NaN where
+      `Scene.spectrum` did not ask for them: by default from 256 disks); stable: bool `[G]`, the relaxed
+      state is a minimum (`spectra.stable`'s rule, `spectra.Spectrum.minimum`).
     relaxation: `physics.Relaxation` of the FIRE runs (positions `[G, N, 2]`, converged, steps, residual,
       unproven: a contact outside the lattice bonds may have formed, so FIRE was re-run with all pairs).
     finite: bool `[G]`, every driven run stayed finite; resolved: bool `[G]`, the float type resolved the
@@ -208,10 +209,10 @@ def _device_count(n_devices: int | None) -> int:
 
 def relax(population, scene: Scene | None = None, n_devices: int | None = None):
     """The scene's relaxation (FIRE, or the steepest descent) of every material (`Materials`, or
-    binary genomes), and the eigenfrequencies `[G, 2N]` at the relaxed states.
+    binary genomes), and the spectrum at the relaxed states as `Scene.spectrum` asks.
 
-    Returns `(Relaxation, eigenfrequencies)` as numpy arrays (positions `[G, N, 2]`; converged, steps,
-    residual, unproven `[G]`). FIRE computes the lattice-bond forces only; a material whose moves do not
+    Returns `(Relaxation, spectra.Spectrum)` as numpy arrays (positions `[G, N, 2]`; converged, steps,
+    residual, unproven `[G]`; eigenfrequencies `[G, 2N]` and whether each state is a minimum `[G]`). FIRE computes the lattice-bond forces only; a material whose moves do not
     prove that no other pair touched is relaxed again with all pairs (its `unproven` stays True, as a
     record). `n_devices`: how many devices to split over (default all).
     """
@@ -229,7 +230,7 @@ def relax(population, scene: Scene | None = None, n_devices: int | None = None):
         for name in ("position", "converged", "steps", "residual"):
             getattr(relaxed, name)[gi] = getattr(exact, name)
         matrices[gi] = exact_matrices
-    return relaxed, np.asarray(spectra.eigenfrequencies(matrices))
+    return relaxed, spectra.spectrum(np.asarray(matrices), scene)
 
 
 class Runs(NamedTuple):
@@ -367,7 +368,7 @@ def evaluate(population, scene: Scene | None = None, n_devices: int | None = Non
     replicas, jitter = replica_settings(scene, replicas, jitter, seed)
     m = materials.validate(population, scene)
     check_memory(scene, len(m.stiffness), n_devices)
-    relaxed, freqs = relax(m, scene, n_devices)
+    relaxed, spectrum = relax(m, scene, n_devices)
     plan = measurement.drive_plan(scene)
     outputs, runs = replica_runs(m, relaxed.position, plan, scene, replicas, jitter, seed, n_devices, first_replica)
     g, f, c = len(m.stiffness), len(scene.frequencies), len(measurement.measured_cases(scene))
@@ -377,19 +378,19 @@ def evaluate(population, scene: Scene | None = None, n_devices: int | None = Non
     if chaos == "tangent":
         from jaxgran import tangent  # built on this module
 
-        chaotic = tangent.flags_at(m, relaxed, freqs, scene, seed, jitter, n_devices).chaotic
-    band = spectra.band_gap(freqs, scene.spectrum_cutoff)
+        chaotic = tangent.flags_at(m, relaxed, spectrum, scene, seed, jitter, n_devices).chaotic
+    band = spectra.band_gap(spectrum.frequencies, scene.spectrum_cutoff)
     gate_and, gate_xor = measurement.paper_gates(len(scene.input_disks))
     mean, driven = measurement.driven(stats.mean), measurement.driven(replica_gains)  # 01, 10, 11 for two inputs
     and_ = np.asarray(measurement.gateness(mean[:, 0], gate_and))
     xor_ = np.asarray(measurement.gateness(mean[:, -1], gate_xor))
     finite = runs.finite.all(-1)
-    stable = np.asarray(spectra.stable(freqs))
+    stable = spectrum.minimum
     resolved = runs.resolved.all(-1)
     sound = measurement.sound(np.asarray(relaxed.converged), stable, finite, resolved)
     return Evaluation(m.bits, m, and_, xor_,
                       measurement.gateness_sem(driven[:, :, 0], gate_and),
                       measurement.gateness_sem(driven[:, :, -1], gate_xor), stats.mean, stats.std,
-                      replica_gains, chaotic, replicas, band, np.asarray(freqs), stable, relaxed, finite, resolved,
+                      replica_gains, chaotic, replicas, band, spectrum.frequencies, stable, relaxed, finite, resolved,
                       runs.retried.any(-1), runs.rebuilds.reshape(g, replicas, f, c), sound,
                       measurement.valid(sound, np.stack([and_, xor_], -1)))

@@ -23,7 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from jaxgran import evaluation, materials, measurement, physics, spectra
+from jaxgran import evaluation, materials, measurement, physics
 from jaxgran.measurement import cases
 from jaxgran.scene import Scene
 
@@ -70,7 +70,7 @@ def respond(genomes, scene: Scene | None = None, frequencies=None, drive: str = 
     plan = measurement.drive_plan(scene, drive)
     replicas, jitter = evaluation.replica_settings(scene, replicas, jitter, seed)
     m = materials.validate(genomes, scene)
-    relaxed, freqs = evaluation.relax(m, scene, n_devices)
+    relaxed, spectrum = evaluation.relax(m, scene, n_devices)
     out, runs = evaluation.replica_runs(m, relaxed.position, plan, scene, replicas, jitter, seed, n_devices,
                                         first_replica)
     g, f, c = len(m.stiffness), len(scene.frequencies), len(measurement.measured_cases(scene))
@@ -82,7 +82,7 @@ def respond(genomes, scene: Scene | None = None, frequencies=None, drive: str = 
         per_case = np.concatenate([np.zeros(measured.shape[:-1] + (1,)), measured], axis=-1)
     stats = measurement.replica_summary(per_case, 1, measurement.chaos_floor(scene, jitter))
     finite = runs.finite.all(-1)
-    valid = (measurement.sound(relaxed.converged, np.asarray(spectra.stable(freqs)), finite, runs.resolved.all(-1))
+    valid = (measurement.sound(relaxed.converged, spectrum.minimum, finite, runs.resolved.all(-1))
              & np.isfinite(per_case).all((1, 2, 3)))
     return Response(m.bits, m, np.array(scene.frequencies), drive, stats.mean,
                     stats.std, per_case,

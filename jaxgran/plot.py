@@ -230,10 +230,10 @@ def signals(genome, scene: Scene) -> dict:
     `design` and `adder` draw it and simulate nothing."""
     from jaxgran import evaluation, multifunction
 
-    _, freqs = evaluation.relax(genome, scene)
+    _, spectrum = evaluation.relax(genome, scene.replace(spectrum="full"))  # drawn, so computed at any size
     return {"sequential": multifunction.traces(genome, scene, drive="sequential"),
             "superposed": multifunction.traces(genome, scene, drive="superposed"),
-            "eigenfrequencies": np.asarray(freqs[0])}
+            "eigenfrequencies": spectrum.frequencies[0]}
 
 
 def _undriven(case: str, scene: Scene) -> bool:

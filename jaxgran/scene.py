@@ -34,6 +34,7 @@ DRIVE_AXES = ("x", "y")
 GAIN_REFERENCES = ("inputs", "driven")
 GENOMES = ("stiffness", "mass")  # what a binary genome's bits set: `Scene.genome`
 RELAXATIONS = ("fire", "steepest_descent")  # `Scene.relaxation`
+SPECTRA = ("auto", "full", "minimum")  # `Scene.spectrum`: what `spectra.spectrum` computes at a relaxed state
 LATTICES = ("periodic", "boxed")  # `Scene.lattice`
 
 
@@ -83,6 +84,11 @@ class Scene:
     at most this many neighbour shells apart, and prove every `guard_interval` steps, from the largest
     displacements, that no other pair came into contact; runs that cannot be proven are re-run with
     all pairs. `None` computes all pairs in every run (the exact path, slower).
+    Spectrum at each relaxed state (`spectra.spectrum`): `spectrum="full"` computes its eigenfrequencies
+    (the band gap above `spectrum_cutoff`, and the check that the state is a minimum, read from them);
+    `"minimum"` only the check, by a banded Cholesky factorisation (`spectra.is_minimum`: the same rule,
+    linear in the disks for a fixed sheet width), eigenfrequencies and band gap NaN; `"auto"` (default):
+    "full" below `spectra.BANDED_FROM` degrees of freedom (256 disks; the paper's sheet), "minimum" from there.
     """
 
     rows: int = 5
@@ -135,6 +141,7 @@ class Scene:
     descent_rate: float = 0.1
     descent_steps: int = 100_000
     spectrum_cutoff: float = 1e-4
+    spectrum: str = "auto"
 
     def __post_init__(self):
         object.__setattr__(self, "frequencies", tuple(float(w) for w in self.frequencies))
@@ -401,7 +408,7 @@ def _validate(s: Scene):
     if isinstance(s.tether, bool) or not isinstance(s.tether, (int, float)) or not (math.isfinite(s.tether)
                                                                                    and s.tether >= 0):
         raise ValueError(f"Scene.tether must be a finite number >= 0 (0: no on-site springs), got {s.tether!r}")
-    for name, allowed in (("genome", GENOMES), ("relaxation", RELAXATIONS)):
+    for name, allowed in (("genome", GENOMES), ("relaxation", RELAXATIONS), ("spectrum", SPECTRA)):
         if getattr(s, name) not in allowed:
             raise ValueError(f"Scene.{name} must be one of {allowed}, got {getattr(s, name)!r}")
     if s.genome == "mass" and (s.k_soft != s.k_stiff or s.mass_heavy < s.mass):

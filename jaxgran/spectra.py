@@ -26,7 +26,7 @@ class BandGap(NamedTuple):
     """Largest gap between consecutive eigenfrequencies above the cutoff (angular, same units as `w`).
 
     No gap, when fewer than two frequencies are above the cutoff: `width` is `-inf`, `start` and `end`
-    are NaN.
+    are NaN. Not computed (every frequency NaN, `Scene.spectrum="minimum"`): all three NaN.
     """
 
     start: Array
@@ -99,6 +99,29 @@ def dynamical_matrix_fn(scene: Scene, table: Optional[PairTable] = None) -> Call
 BANDED_FROM = 512  # numpy matrices of at least this size whose band is under a quarter of it: LAPACK's banded solver
 
 
+class Spectrum(NamedTuple):
+    """At each relaxed state: the eigenfrequencies `[G, 2N]` (`eigenfrequencies`; NaN where the scene did
+    not ask for them, `Scene.spectrum`) and whether it is a minimum `[G]` (`stable`'s rule: from the
+    frequencies, or from `is_minimum` without them)."""
+
+    frequencies: np.ndarray
+    minimum: np.ndarray
+
+
+def full(scene: Scene) -> bool:
+    """Whether `Scene.spectrum` asks for the eigenfrequencies (`"full"`, or `"auto"` below `BANDED_FROM`
+    degrees of freedom, where they cost little), not only the minimum check (`"minimum"`, or `"auto"` from it)."""
+    return scene.spectrum == "full" or (scene.spectrum == "auto" and 2 * scene.n_disks < BANDED_FROM)
+
+
+def spectrum(matrices: np.ndarray, scene: Scene) -> Spectrum:
+    """`Spectrum` of dynamical matrices `[G, M, M]` (numpy) as `Scene.spectrum` asks."""
+    if full(scene):
+        f = np.asarray(eigenfrequencies(matrices))
+        return Spectrum(f, np.asarray(stable(f)))
+    return Spectrum(np.full(matrices.shape[:-1], np.nan, matrices.dtype), is_minimum(matrices))
+
+
 def eigenfrequencies(matrices: Array, banded_from: Optional[int] = BANDED_FROM) -> Array:
     """Frequencies (`signed_sqrt` of the eigenvalues), ascending, of symmetric matrices `[..., M, M]` -> `[..., M]`.
 
@@ -116,6 +139,17 @@ def eigenfrequencies(matrices: Array, banded_from: Optional[int] = BANDED_FROM) 
     return signed_sqrt(xp.linalg.eigvalsh(matrices))  # ascending eigenvalues and roots
 
 
+def _band(flat: np.ndarray) -> int:
+    """The common half-bandwidth of matrices `[G, M, M]`: the largest `|i - j|` of a nonzero entry."""
+    rows, cols = np.nonzero(np.any(flat != 0, axis=0))
+    return int(np.max(np.abs(rows - cols))) if rows.size else 0
+
+
+def _lower(a: np.ndarray, b: int) -> np.ndarray:
+    """LAPACK's lower band form `[b + 1, M]` of a symmetric matrix `[M, M]`: `a[j + k, j]` at `[k, j]`."""
+    return np.stack([np.pad(np.diagonal(a, -k), (0, k)) for k in range(b + 1)])
+
+
 def _banded_eigenvalues(matrices: np.ndarray) -> np.ndarray:
     """Ascending eigenvalues `[..., M]` of symmetric numpy matrices `[..., M, M]`: by their common band where
     it is under `M/4` (`scipy.linalg.eigvals_banded` on the lower form), else `np.linalg.eigvalsh`."""
@@ -123,12 +157,49 @@ def _banded_eigenvalues(matrices: np.ndarray) -> np.ndarray:
 
     m = matrices.shape[-1]
     flat = matrices.reshape(-1, m, m)
-    rows, cols = np.nonzero(np.any(flat != 0, axis=0))
-    b = int(np.max(np.abs(rows - cols))) if rows.size else 0
+    b = _band(flat)
     if 4 * b >= m:
         return np.linalg.eigvalsh(matrices)
-    lower = lambda a: np.stack([np.pad(np.diagonal(a, -k), (0, k)) for k in range(b + 1)])  # a[j + k, j] at [k, j]
-    return np.stack([eigvals_banded(lower(a), lower=True) for a in flat]).reshape(matrices.shape[:-1])
+    return np.stack([eigvals_banded(_lower(a, b), lower=True) for a in flat]).reshape(matrices.shape[:-1])
+
+
+def is_minimum(matrices: np.ndarray) -> np.ndarray:
+    """Whether each symmetric numpy matrix `[..., M, M]` is the Hessian of a minimum -> bool `[...]`: `stable`'s
+    rule (no eigenvalue below `-STABLE_EPS` machine epsilons times the largest |eigenvalue|) without the
+    spectrum, in `O(M b^2)` for the matrices' common half-bandwidth `b` instead of `O(M^2 b)`.
+
+    The largest eigenvalue `L` by Lanczos (ARPACK's `eigsh` over the band's matrix-vector product, BLAS
+    `sbmv`, to 1e-6: it sets the rule's scale, not its decision), then whether `H + delta I`, `delta =
+    STABLE_EPS eps L`, is positive definite: its banded Cholesky factorisation (LAPACK `pbtrf`) succeeds
+    exactly where the lowest eigenvalue is above `-delta`. (An eigenvalue below `-L` makes the rule's
+    scale larger than `L`, but it fails either way.) The factorisation rounds by about `b` machine
+    epsilons of `L`, a tenth of `delta` or less here: only a lowest eigenvalue that close to `-delta` may
+    be judged otherwise than by the eigenvalues.
+    """
+    from scipy.linalg import blas, lapack
+    from scipy.sparse.linalg import LinearOperator, eigsh
+
+    m = matrices.shape[-1]
+    flat = matrices.reshape(-1, m, m)
+    b = _band(flat)
+    sbmv, pbtrf = blas.get_blas_funcs("sbmv", (flat,)), lapack.get_lapack_funcs("pbtrf", (flat,))
+    start = np.random.default_rng(0).standard_normal(m)  # a fixed start: the same answer every call
+    delta_per_l = STABLE_EPS * np.finfo(flat.dtype).eps
+    out = []
+    for a in flat:
+        band = _lower(a, b)
+        if not np.any(band):  # every eigenvalue 0
+            out.append(True)
+            continue
+        product = LinearOperator((m, m), matvec=lambda v: sbmv(b, 1.0, band, np.ravel(v), lower=1), dtype=flat.dtype)
+        largest = eigsh(product, k=1, which="LA", tol=1e-6, v0=start, return_eigenvectors=False)[0]
+        if largest <= 0:  # no positive eigenvalue, and a negative one
+            out.append(False)
+            continue
+        shifted = band.copy()
+        shifted[0] += delta_per_l * largest
+        out.append(pbtrf(shifted, lower=1)[1] == 0)
+    return np.array(out, bool).reshape(matrices.shape[:-2])
 
 
 def signed_sqrt(eigenvalues: Array) -> Array:
@@ -166,4 +237,5 @@ def band_gap(frequencies: Array, cutoff: float) -> BandGap:
     at = lambda a: xp.take_along_axis(a, i, axis=-1)[..., 0]
     width = at(gaps)
     none = width == -np.inf
+    width = xp.where(xp.all(xp.isnan(frequencies), axis=-1), np.nan, width)
     return BandGap(xp.where(none, np.nan, at(lower)), xp.where(none, np.nan, at(upper)), width)

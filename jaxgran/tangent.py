@@ -149,14 +149,14 @@ def flags(population, scene: Scene | None = None, seed: int = 0, jitter: float |
     evaluation.replica_settings(scene, 1, jitter, seed)  # refused before any work
     m = materials.validate(population, scene)
     evaluation.check_memory(scene, len(m.stiffness), n_devices)
-    relaxed, freqs = evaluation.relax(m, scene, n_devices)
-    return flags_at(m, relaxed, freqs, scene, seed, jitter, n_devices)
+    relaxed, spectrum = evaluation.relax(m, scene, n_devices)
+    return flags_at(m, relaxed, spectrum, scene, seed, jitter, n_devices)
 
 
-def flags_at(m: Materials, relaxed: physics.Relaxation, eigenfrequencies: np.ndarray, scene: Scene, seed: int = 0,
+def flags_at(m: Materials, relaxed: physics.Relaxation, spectrum: spectra.Spectrum, scene: Scene, seed: int = 0,
              jitter: float | None = None, n_devices: int | None = None) -> TangentResult:
     """`flags` of materials `m` (validated for `scene`) already relaxed: `evaluation.relax`'s
-    `(relaxed, eigenfrequencies [G, 2N])`, so that `evaluate` can add the map to its own relaxation."""
+    `(relaxed, spectrum)`, so that `evaluate` can add the map to its own relaxation."""
     _, jitter = evaluation.replica_settings(scene, 1, jitter, seed)
     direction = measurement.jitter(m, scene, 1, 1.0, int(seed), first=1)[:, 0]
     t = runs(m, relaxed.position, measurement.drive_plan(scene), scene, direction, n_devices)
@@ -166,7 +166,7 @@ def flags_at(m: Materials, relaxed: physics.Relaxation, eigenfrequencies: np.nda
         sensitivity = np.abs(measurement.gains(t.d_outputs.reshape(shape), scene)) / np.abs(gains)
         chaotic = ~(jitter * sensitivity <= measurement.CHAOS_FACTOR * measurement.chaos_floor(scene, jitter))
         lyapunov = np.log(t.growth.reshape(shape)) / (scene.steps * scene.time_step)
-    sound = measurement.sound(np.asarray(relaxed.converged), np.asarray(spectra.stable(eigenfrequencies)),
+    sound = measurement.sound(np.asarray(relaxed.converged), spectrum.minimum,
                               t.finite.all(-1), t.resolved.all(-1))
     return TangentResult(gains, sensitivity, t.growth.reshape(shape), lyapunov, chaotic, t.retried.reshape(shape),
                          sound)

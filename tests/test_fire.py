@@ -80,10 +80,10 @@ def test_default_fire_converges_to_minima_at_every_stiffness_ratio(ratio, paper_
     times `ratio/10`: with both scalings FIRE takes the same steps.
     """
     scene = stiffness_scene(ratio)
-    relaxed, frequencies = relax(GENOMES, scene)
+    relaxed, spectrum = relax(GENOMES, scene)
     assert relaxed.converged.all(), (relaxed.steps, relaxed.residual)
     assert relaxed.steps[-1] == paper_all_stiff_steps
-    assert np.asarray(spectra.stable(frequencies)).all()
+    assert spectrum.minimum.all()
     # the residual again, independently: -grad of the energy over every pair (jax-md soft_sphere)
     k = physics.stiffness(GENOMES.T.astype(float), scene)
     first = physics.batch_first(k)

@@ -76,7 +76,8 @@ def test_mass_weighted_dynamical_matrix_equals_autodiff():
     """`M^-1/2 H M^-1/2` (H of the contacts, walls and tethers) assembled from blocks equals `jax.hessian`
     of the energy plus the tethers' `2*tether*|u|^2/D^2`, weighted by the masses; and its eigenvalues
     are those of `M^-1 H` (numpy's general eigensolver)."""
-    relaxed, freqs = relax(BITS[:2], MASS)
+    relaxed, spectrum = relax(BITS[:2], MASS)
+    freqs = spectrum.frequencies
     energy = physics.energy_fn(MASS)
     k = physics.stiffness(np.zeros(30), MASS)
     for i in range(2):

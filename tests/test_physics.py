@@ -44,7 +44,7 @@ def test_stiffness_extension_exact_at_bits():
 
 def test_stiff_spectrum_is_sqrt10_soft(short):
     """The spectrum is a property of the relaxed state (no driven run needed)."""
-    _, (soft, stiff) = relax(["0" * 30, "1" * 30], short)
+    soft, stiff = relax(["0" * 30, "1" * 30], short)[1].frequencies
     # every k times 10, the same minimum: frequencies times sqrt(10) (to FIRE's accuracy; bound 1e-6)
     np.testing.assert_allclose(stiff[1:], np.sqrt(10) * soft[1:], rtol=1e-6)
     width = lambda f: float(spectra.band_gap(jnp.asarray(f), short.spectrum_cutoff).width)

@@ -115,7 +115,8 @@ def test_pair_block_hessian_equals_autodiff_of_the_energy(short, random_genomes,
     whose matrix is always over all pairs."""
     scene = short.replace(dphi=dphi, mass=2.0, contact_model=model)
     genomes = random_genomes[:5]
-    relaxed, freqs = relax(genomes, scene)
+    relaxed, spectrum = relax(genomes, scene)
+    freqs = spectrum.frequencies
     assert relaxed.unproven.any() == (dphi == 0.2)
     energy = physics.energy_fn(scene)
     autodiff_fn = jax.jit(lambda r, k: jax.hessian(lambda q: energy(q.reshape(r.shape), k))(r.reshape(-1)))

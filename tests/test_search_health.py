@@ -47,6 +47,33 @@ def test_eigenfrequencies_keep_the_sign_and_stable_allows_rounding_only(dtype):
     assert (np.diff(f, axis=-1) >= 0).all()
     expected = [False, dtype == "float32", True]
     assert np.asarray(spectra.stable(f)).tolist() == expected
+    assert spectra.is_minimum(np.asarray(matrices)).tolist() == expected  # the same rule without the spectrum
+
+
+def test_an_unknown_spectrum_setting_is_refused():
+    with pytest.raises(ValueError, match=r"^Scene.spectrum must be one of \('auto', 'full', 'minimum'\), got 'none'$"):
+        jaxgran.physical().replace(spectrum="none")
+
+
+def test_the_minimum_check_without_the_spectrum_is_stables_rule_on_banded_matrices():
+    """`spectra.is_minimum` (Lanczos for the largest eigenvalue, a banded Cholesky factorisation) against
+    the rule read from numpy's dense eigenvalues, on matrices built like a sheet's: the Laplacian of a
+    random weighted graph of half-bandwidth 30 over 600 sites (positive semidefinite, with the zero mode
+    of a translation), shifted down by 0.5 and 2 times the rule's allowance (`STABLE_EPS` machine
+    epsilons of the largest eigenvalue: a minimum within rounding, and a saddle), or by 1e-3 of it (a
+    clear saddle), and the zero matrix (a minimum)."""
+    rng = np.random.default_rng(11)
+    m, b = 600, 30
+    w = np.triu(np.tril(rng.uniform(0, 1, (m, m)), -1), -b)
+    w = w + w.T
+    laplacian = np.diag(w.sum(1)) - w
+    largest = np.linalg.eigvalsh(laplacian)[-1]
+    allowance = spectra.STABLE_EPS * np.finfo(float).eps * largest
+    shifted = [laplacian - c * np.eye(m) for c in (0.0, 0.5 * allowance, 2 * allowance, 1e-3 * largest)]
+    matrices = np.stack(shifted + [np.zeros((m, m))])
+    by_rule = np.asarray(spectra.stable(spectra.signed_sqrt(np.linalg.eigvalsh(matrices))))
+    assert by_rule.tolist() == [True, True, False, False, True]
+    assert spectra.is_minimum(matrices).tolist() == by_rule.tolist()
 
 
 def test_banded_eigenfrequencies_equal_the_dense_ones():
@@ -79,11 +106,13 @@ def test_a_large_sheets_spectrum_by_the_banded_solver_is_the_dense_one(monkeypat
     from jaxgran import evaluation
     from jaxgran.scene import sheet
 
-    scene = sheet(16, 16)
+    scene = sheet(16, 16, spectrum="full")
     genomes = np.random.default_rng(3).integers(0, 2, (2, scene.n_disks))
-    banded = evaluation.relax(genomes, scene)[1]
+    banded = evaluation.relax(genomes, scene)[1].frequencies
+    checked = evaluation.relax(genomes, scene.replace(spectrum="auto"))[1]  # from 256 disks: the check alone
+    assert np.isnan(checked.frequencies).all() and checked.minimum.tolist() == spectra.stable(banded).tolist()
     monkeypatch.setattr(spectra, "eigenfrequencies", functools.partial(spectra.eigenfrequencies, banded_from=None))
-    dense = evaluation.relax(genomes, scene)[1]
+    dense = evaluation.relax(genomes, scene)[1].frequencies
     assert 2 * scene.n_disks >= spectra.BANDED_FROM and not np.array_equal(banded, dense)
     square = lambda f: np.sign(f) * f ** 2
     np.testing.assert_allclose(square(banded), square(dense), rtol=0, atol=1e-13 * np.abs(square(dense)).max())
@@ -103,12 +132,15 @@ def test_a_relaxed_saddle_is_unstable(tiny, short, random_genomes):
     """Two 3 x 4 materials where FIRE converges (|F| < 1e-11) onto a saddle: a frequency near -4.5,
     a clearly negative eigenvalue. The paper's 6 x 5 random materials relax to minima."""
     saddles = ["101010111010", "000111110001"]
-    relaxed, f = jaxgran.evaluation.relax(saddles + ["111000000111"], tiny)
+    relaxed, s = jaxgran.evaluation.relax(saddles + ["111000000111"], tiny)
     assert relaxed.converged.all()
-    assert (f[:2, 0] < -4).all()
-    assert np.asarray(spectra.stable(f)).tolist() == [False, False, True]
-    _, f = jaxgran.evaluation.relax(random_genomes, short)
-    assert np.asarray(spectra.stable(f)).all()
+    assert (s.frequencies[:2, 0] < -4).all()
+    assert np.asarray(spectra.stable(s.frequencies)).tolist() == s.minimum.tolist() == [False, False, True]
+    _, checked = jaxgran.evaluation.relax(saddles + ["111000000111"], tiny.replace(spectrum="minimum"))
+    assert checked.minimum.tolist() == [False, False, True] and np.isnan(checked.frequencies).all()
+    band = spectra.band_gap(checked.frequencies, tiny.spectrum_cutoff)
+    assert all(np.isnan(np.asarray(x)).all() for x in band)  # not computed, not "no gap"
+    assert jaxgran.evaluation.relax(random_genomes, short)[1].minimum.all()
 
 
 # ---- invalid designs stay invalid ------------------------------------------------------------------

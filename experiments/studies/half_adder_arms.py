@@ -46,7 +46,7 @@ def spread_frequencies(samples: int = 64, seed: int = 0) -> tuple[float, float]:
     of `samples` random materials of the paper's sheet, rounded to 0.5."""
     scene = jaxgran.physical()
     genomes = np.random.default_rng(seed).integers(0, 2, (samples, scene.n_disks))
-    _, freqs = evaluation.relax(genomes, scene)
+    freqs = evaluation.relax(genomes, scene)[1].frequencies
     modes = freqs[freqs > scene.spectrum_cutoff]
     return tuple(float(np.round(2 * np.percentile(modes, q)) / 2) for q in (25, 75))
 
