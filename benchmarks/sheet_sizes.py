@@ -6,15 +6,16 @@ Each size (ROWSxCOLS, `jaxgran.scene.sheet`: the physical preset, ports by the p
 paper's sheet) runs in a fresh process of its own, so that its peak resident memory is its own: one
 `evaluate` of `--genomes` random genomes (float64, 1 replica, all devices) to compile, then FIRE alone
 (`evaluation.relax`) and the whole `evaluate` timed once each. Printed per size: the disks, FIRE's
-seconds per genome (`evaluation.relax`: FIRE, then the spectrum of each relaxed state's dynamical matrix as
-`Scene.spectrum="auto"` asks: the eigendecomposition below `spectra.BANDED_FROM` degrees of freedom, the
-minimum check alone from there) and of them the spectrum's alone (LAPACK on the host), beside it, on the
-same matrices, the minimum check (`spectra.is_minimum`), the eigendecomposition (banded from
-`spectra.BANDED_FROM`) and the dense one (cubic in the disks), how many genomes converged (and their steps), the whole evaluation's seconds per
-genome and its ratio to the first size's, the genomes retried over a wider table, and the process's peak
-resident memory. The default 32 genomes fill the paper's sheet's per-device calls (64 runs on each of 2
-devices: 4 genomes would be padded to 5x their runs and cost 4x more per genome). `--rule` is `Scene.fire_tolerance_rule` ("sum": the authors' tolerance for the whole
-sheet at any size).
+seconds per genome (`evaluation.relax`: FIRE, then the spectrum of each relaxed state's dynamical
+matrix as `Scene.spectrum="auto"` asks: the eigendecomposition below `spectra.BANDED_FROM` degrees of
+freedom, the minimum check alone from there) and of them the spectrum's alone (LAPACK on the host),
+beside it, on the same matrices, the minimum check (`spectra.is_minimum`), the eigendecomposition
+(banded from `spectra.BANDED_FROM`) and the dense one (cubic in the disks), how many genomes converged
+(and their steps), the whole evaluation's seconds per genome and its ratio to the first size's, the
+genomes retried over a wider table, and the process's peak resident memory. The default 32 genomes fill
+the paper's sheet's per-device calls (64 runs on each of 2 devices: 4 genomes would be padded to 5x
+their runs and cost 4x more per genome). `--rule` is `Scene.fire_tolerance_rule` ("sum": the authors'
+tolerance for the whole sheet at any size).
 """
 
 import argparse

@@ -212,9 +212,10 @@ def relax(population, scene: Scene | None = None, n_devices: int | None = None):
     binary genomes), and the spectrum at the relaxed states as `Scene.spectrum` asks.
 
     Returns `(Relaxation, spectra.Spectrum)` as numpy arrays (positions `[G, N, 2]`; converged, steps,
-    residual, unproven `[G]`; eigenfrequencies `[G, 2N]` and whether each state is a minimum `[G]`). FIRE computes the lattice-bond forces only; a material whose moves do not
-    prove that no other pair touched is relaxed again with all pairs (its `unproven` stays True, as a
-    record). `n_devices`: how many devices to split over (default all).
+    residual, unproven `[G]`; eigenfrequencies `[G, 2N]` and whether each state is a minimum `[G]`).
+    FIRE computes the lattice-bond forces only; a material whose moves do not prove that no other pair
+    touched is relaxed again with all pairs (its `unproven` stays True, as a record). `n_devices`: how
+    many devices to split over (default all).
     """
     scene = Scene() if scene is None else scene
     config.require_dtype(scene)

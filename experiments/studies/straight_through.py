@@ -1,8 +1,8 @@
 """Binary materials by gradients (issue 36, item 5): the gradient paper's straight-through estimator
 against today's annealed penalty and NSGA-II on the paper's problem, at equal wall time.
 
-    python experiments/studies/straight_through.py [--budget-s 600] [--seeds 5] [--designs 8] [--confirm 16]
-                                           [--pilot] [--out runs/straight-through]
+    python experiments/studies/straight_through.py [--budget-s 600] [--seeds 5] [--first-seed 0] [--designs 8]
+                                           [--confirm 16] [--pilot] [--out runs/straight-through]
                                            [--json docs/gradients/straight_through.json]
 
 The problem (`paper_binary`): 30 binary disks, AND-ness at w1 and XOR-ness at w2, the physical model
@@ -37,7 +37,9 @@ each pair of methods.
 "budget_s", "better", "methods": {NAME: {"kind", "confirmed", "wall_s"}}, "provenance", "note"}`, with
 `"pilot": true` under `--pilot`), rewritten after every method's seed. The folder `--out` is held as every
 search's (`run_folder.hold`): locked while it runs, refused with other settings but `--seeds`, which
-may grow; a rerun resumes, finished seeds read back.
+may grow; a rerun resumes, finished seeds read back. `--first-seed K` runs seeds K.. only, so that
+another core can run them in a folder of its own with the same `calibration.json` (the same plan): the
+seed folders moved into one `--out`, a run of all seeds reads them back and writes the problem file.
 """
 
 import argparse
@@ -136,8 +138,10 @@ def problem(results: dict, config: dict, calibration: dict, sizes: dict, provena
             f"s >= 0.5, identity backward, s clipped to [0, 1]; penalty: today's annealed penalty on logits (lr "
             f"{LEARNING_RATE['penalty']}); both {config['designs']} weights, {sizes['steps']} steps, one "
             f"single-trajectory polish pass; nsga2: population {POPULATION}, {sizes['generations']} generations. "
-            f"Sized to {config['budget_s']:g} s from the measured costs (calibration); two-sided Mann-Whitney p "
-            "per pair under mann_whitney.")
+            f"Sized to {config['budget_s']:g} s from the measured costs (calibration); each method's seed ran alone in "
+            "its process, one method at a time, and a process may have run only some seeds (--first-seed) on a core "
+            "of its own beside another; wall_s is each seed's own. Two-sided Mann-Whitney p per pair under "
+            "mann_whitney.")
     out = {"name": "paper_binary", "parameters": 30, "budget_s": config["budget_s"], "better": "higher",
            "methods": methods, "mann_whitney": tests, "calibration": calibration, "plan": sizes,
            "provenance": provenance, "note": note}
@@ -148,6 +152,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--budget-s", type=float, default=600.0, help="wall seconds per method and seed")
     parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--first-seed", type=int, default=0,
+                        help="run seeds from this one (another folder or core may run the others; a run of "
+                             "all seeds over the folders merged reads them back)")
     parser.add_argument("--designs", type=int, default=8, help="weights each gradient method sweeps")
     parser.add_argument("--confirm", type=int, default=16, help="fresh replicas that confirm every final design")
     parser.add_argument("--pilot", action="store_true", help="label the results a pilot (a reduced budget)")
@@ -162,6 +169,9 @@ def main() -> int:
         for name in ("seeds", "designs"):
             if getattr(args, name) < 1:
                 raise ValueError(f"--{name} must be an integer >= 1, got {getattr(args, name)}")
+        if not 0 <= args.first_seed < args.seeds:
+            raise ValueError(f"--first-seed must be an integer in [0, {args.seeds - 1}] (below --seeds), got "
+                             f"{args.first_seed}")
         if args.confirm < 2:
             raise ValueError(f"--confirm must be an integer >= 2 (a confirmation needs a spread), got {args.confirm}")
         for method in METHODS:  # every setting refused before any work starts
@@ -178,7 +188,7 @@ def main() -> int:
             print(f"calibration {calibration}\nplan {sizes}", flush=True)
             provenance = run_folder.read_json(args.out / run_folder.CONFIG)[run_folder.PROVENANCE]
             results = {m: [] for m in METHODS}
-            for seed in range(args.seeds):  # methods interleaved: a partial run holds paired seeds
+            for seed in range(args.first_seed, args.seeds):  # methods interleaved: a partial run holds paired seeds
                 for method in METHODS:
                     results[method].append(run_seed(folder.out / method / f"seed{seed}", method,
                                                     method_config(method, seed, sizes, args)))

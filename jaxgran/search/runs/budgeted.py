@@ -124,9 +124,8 @@ def adam(seed: int, budget_s: float, value_and_grad: Callable, n: int, learning_
     """Adam (optax, `learning_rate`) on the logits `theta [n]` of one design for `budget_s` s, from
     `logit(start)` (K clipped to [1e-6, 1 - 1e-6]) or from `0.1 * normal(seed)` (K near 0.5).
     `value_and_grad(theta) -> ((log f, ok), d log f / d theta)` (`jax.value_and_grad(..., has_aux=True)`'s
-    shape), jitted. A step whose design is not `ok` or
-    whose value or gradient is not finite is undone and the step size halved from then on; the best
-    design is the best `ok` one visited."""
+    shape), jitted. A step whose design is not `ok` or whose value or gradient is not finite is undone and
+    the step size halved from then on; the best design is the best `ok` one visited."""
     import optax
 
     if start is None:

@@ -25,16 +25,17 @@ Their protocol, as `train.py` and `loadData.py` run it (not as the paper's prose
 Gradients: reverse mode through the window's steps (`physics.drive_loop`, rematerialised every `remat`
 steps); the relaxation by the implicit gradient at the FIRE minimum (`adjoint.relaxed_positions`), the
 exact derivative of the loss (`spectra.dynamical_matrix_fn` is the scene's Hessian: Hertzian, walled on
-four sides). Their FIRE is in the missing file, so whether their gradient went through it is unknown. A sample whose simulation is not sound (FIRE not converged to a minimum, a
-contact search unproven, a run not finite) or whose gradient is not finite moves nothing (Adam's state
-included) and is counted.
+four sides). Their FIRE is in the missing file, so whether their gradient went through it is unknown. A
+sample whose simulation is not sound (FIRE not converged to a minimum, a contact search unproven, a run
+not finite) or whose gradient is not finite moves nothing (Adam's state included) and is counted.
 
 `train(out, config)` runs one seed in a run folder (`run_folder`: `config.json`, `checkpoint.npz` after
 every epoch, resumed from; then `history.npz`, `summary.json` with the final design's confirmed AND-ness
 at the preset (`budgeted.confirmed`: fresh replicas, chaos flags), `loss.png`). `compare(out, config)` is the
-equal-wall-time comparison: per seed, the protocol, then CMA-ES, a real-coded GA and random search, each
-for the protocol's wall time of that seed, every best confirmed alike (`results.json`, per (method, seed),
-resumed from); `write_results` writes its problem file, the row of docs/gradients/summary.json.
+equal-wall-time comparison: per seed, the protocol, then our Adam (below), CMA-ES, a real-coded GA and
+random search, each for the protocol's wall time of that seed, every best confirmed alike (`results.json`,
+per (method, seed), resumed from); `write_results` writes its problem file, the row of
+docs/gradients/summary.json.
 
 Our gradient method there (`adam`): Adam (optax, learning rate `ADAM_LEARNING_RATE`, large_sheet's, not
 tuned) on the logits of one design along the exact gradient of log AND-ness as the black-box methods
@@ -49,8 +50,8 @@ import functools
 import math
 import multiprocessing
 import os
-import queue
 import pathlib
+import queue
 import time
 from typing import Callable, NamedTuple
 
