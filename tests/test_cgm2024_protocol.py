@@ -10,6 +10,7 @@ as in tests/test_relax.py (best of 1e-5, 1e-6 within 1e-5: measured 2e-6 .. 5e-7
 
 import math
 import os
+import shutil
 
 import jax
 import numpy as np
@@ -258,10 +259,12 @@ def test_seeds_run_by_two_workers_are_the_seeds_run_alone(tmp_path):
     """`compare(workers=2)`: two seeds at once, one process each on its own core. Every (method, seed)
     is recorded with `workers`; each seed's protocol is the one `train` runs here alone, bit for bit
     (the same steps from the same seed); our Adam's reported best is `andness_fn`'s value of the design
-    it returns (rtol 1e-9: the gradient path's forward arithmetic is evaluate's)."""
+    it returns (rtol 1e-9: the gradient path's forward arithmetic is evaluate's). The run folder lost,
+    its mirror rebuilds it: nothing runs again, and its provenance keeps the first session's."""
     config = dict(preset="physical", scene=TINY_SCENE, seeds=2, epochs=1, population=4, confirm=2,
                   methods=["adam_protocol", "adam", "random"])
-    results = cgm2024.compare(tmp_path / "compare", config, workers=2)
+    mirror = tmp_path / "kept" / "results.json"
+    results = cgm2024.compare(tmp_path / "compare", config, workers=2, mirror=mirror)
     assert sorted(results) == [f"{m}/{s}" for m in ("adam", "adam_protocol", "random") for s in (0, 1)]
     assert all(r["workers"] == 2 and r["confirmed"]["valid"] and r["wall_s"] > 0 for r in results.values())
     full = cgm2024.compare_config(**config)
@@ -273,3 +276,15 @@ def test_seeds_run_by_two_workers_are_the_seeds_run_alone(tmp_path):
         np.testing.assert_allclose(adam["search_andness"],
                                    cgm2024.andness_fn(scene)(np.array([adam["k_fraction"]]))[0], rtol=1e-9)
     assert cgm2024.compare(tmp_path / "compare", config, workers=2) == results  # all done: read back
+    shutil.rmtree(tmp_path / "compare")
+    assert cgm2024.compare(tmp_path / "compare", config, mirror=mirror) == results
+    assert len(run_folder.read_json(tmp_path / "compare" / run_folder.CONFIG)[run_folder.PROVENANCE]) == 2  # the first and this
+
+
+def test_a_mirror_of_other_settings_is_refused_before_any_work(tmp_path):
+    mirror = tmp_path / "results.json"
+    config = dict(preset="physical", scene={"frequencies": [15.0]}, epochs=1)
+    run_folder.write_json(mirror, {"config": cgm2024.compare_config(**dict(config, epochs=2)), "results": {}})
+    with pytest.raises(ValueError, match=r"holds a comparison with other settings .*use another --mirror$"):
+        cgm2024.compare(tmp_path / "compare", config, mirror=mirror)
+    assert not (tmp_path / "compare").exists()

@@ -47,6 +47,7 @@ wall time of that seed (`budgeted.adam`).
 from __future__ import annotations
 
 import functools
+import json
 import math
 import multiprocessing
 import os
@@ -369,17 +370,21 @@ def _seed_config(config: dict, seed: int) -> dict:
                 confirm=config["confirm"])
 
 
-def compare(out: pathlib.Path, config: dict, workers: int = 1) -> dict:
+def compare(out: pathlib.Path, config: dict, workers: int = 1, mirror: pathlib.Path | None = None) -> dict:
     """Every (method, seed) of `compare_config` in run folder `out` (more seeds and methods may be added
     later): per seed the protocol (its own run folder `adam_protocol/seed<s>`, resumable by epoch), then
     each other method for the protocol's wall time of that seed (`Found.wall_s`), each best confirmed
     (`confirmed`). A seed's methods run one after another in one process; `workers` processes (spawned,
     each pinned to its own core of this process's and given one CPU device) take the seeds in turn, so
     that each seed runs alone on its core and its wall time is its own. Results per (method, seed) in
-    `results.json` as they finish (each entry records `workers`); returns them."""
+    `results.json` as they finish (each entry records `workers`), and in `mirror` too where given: a file
+    to commit, `{"config", "results"}` (the folder's `config.json` with its provenance, and its results),
+    from which a folder without `results.json` (on a new machine) is rebuilt first (`_restore`), so that
+    finished seeds outlive the folder; returns them."""
     config = compare_config(**config)
     cores = sorted(os.sched_getaffinity(0))
     _integer(workers, "workers", 1, len(cores), f" (one core each; this process may run on {len(cores)})")
+    _restore(out, mirror, config)
     with run_folder.hold(out, config, may_change=("seeds", "methods")):
         path = out / "results.json"
         results = run_folder.read_json(path) if path.exists() else {}
@@ -387,6 +392,10 @@ def compare(out: pathlib.Path, config: dict, workers: int = 1) -> dict:
         def record(label, entry):
             results[label] = dict(entry, workers=workers)
             run_folder.write_json(path, results)
+            if mirror is not None:
+                mirror.parent.mkdir(parents=True, exist_ok=True)
+                run_folder.write_json(mirror, {"config": run_folder.read_json(out / run_folder.CONFIG),
+                                               "results": results})
             print(label, {k: v for k, v in entry.items() if k not in ("k_fraction", "loss_per_epoch")}, flush=True)
 
         todo = [s for s in range(config["seeds"]) if any(f"{m}/{s}" not in results for m in config["methods"])]
@@ -415,6 +424,24 @@ def compare(out: pathlib.Path, config: dict, workers: int = 1) -> dict:
                     p.terminate()
                 p.join()
         return results
+
+
+def _restore(out: pathlib.Path, mirror: pathlib.Path | None, config: dict) -> None:
+    """Rebuild run folder `out` from `compare`'s `mirror` (its `config.json`, provenance included, and
+    `results.json`) where the mirror exists and the folder has no `results.json`; a mirror of other
+    settings (seeds and methods aside) is refused before any work."""
+    if mirror is None or not mirror.exists() or (out / "results.json").exists():
+        return
+    saved = run_folder.read_json(mirror)
+    settings = lambda c: {k: v for k, v in json.loads(json.dumps(c)).items()
+                          if k not in ("seeds", "methods", run_folder.PROVENANCE)}
+    if settings(saved["config"]) != settings(config):
+        raise ValueError(f"{mirror} holds a comparison with other settings ({settings(saved['config'])}); use "
+                         "another --mirror")
+    out.mkdir(parents=True, exist_ok=True)
+    if not (out / run_folder.CONFIG).exists():
+        run_folder.write_json(out / run_folder.CONFIG, saved["config"])
+    run_folder.write_json(out / "results.json", saved["results"])
 
 
 def _worker(out: pathlib.Path, config: dict, seeds: list, done: dict, core: int, messages) -> None:
