@@ -63,11 +63,16 @@ POPULATION = 50
 CALIBRATION = "calibration.json"
 
 
+WARM, TIMED = 2, 3  # calibration calls before the clock (compiles), and timed calls (their median counts)
+
+
 def calibrate(designs: int) -> dict:
     """Seconds of one material measured once (`Objective.paper`, a batch of `POPULATION`) and of one
-    gradient step of `designs` designs (`gradient.scalarised_grad_fn` at random `s`), each timed on its
-    second call (the first compiles), with the compile calls' seconds and the machine's load average
-    (1, 5, 15 minutes) at the end."""
+    gradient step of `designs` designs (`gradient.scalarised_grad_fn` at random `s`): the median of
+    `TIMED` calls after `WARM` that compile, each call on a new random population (a population's
+    unproven runs compile the wider tables' re-runs on first use: a 4.6x overestimate of a material's
+    cost when the second call was timed, 2026-12-25), with the calls' seconds and the machine's load
+    average (1, 5, 15 minutes) at the end."""
     import jax.numpy as jnp
 
     from jaxgran.search.algorithms import gradient
@@ -76,21 +81,22 @@ def calibrate(designs: int) -> dict:
     sim = gradient_run.scene(gradient_run.default_config())
     goal = Objective.paper(sim)
     rng = np.random.default_rng(0)
-    timed = {}
-    for name in ("evaluate_compile_s", "evaluate_s"):
-        start = time.perf_counter()
-        goal(rng.integers(0, 2, (POPULATION, sim.n_disks)).astype(np.int8), sim, 1)
-        timed[name] = time.perf_counter() - start
     grad_fn = gradient.scalarised_grad_fn(sim, goal.functions)
     w = jnp.asarray(gradient_run.weights(designs))
-    for name in ("gradient_compile_s", "gradient_s"):
-        s = jnp.asarray(rng.uniform(0, 1, (designs, sim.n_disks)))
-        start = time.perf_counter()
-        jax.block_until_ready(grad_fn(s, w))
-        timed[name] = time.perf_counter() - start
-    return {**timed, "load_average": list(os.getloadavg()), "seconds_per_material": timed["evaluate_s"] / POPULATION,
-            "seconds_per_gradient_step": timed["gradient_s"], "designs": designs, "materials": POPULATION,
-            "gradient_per_material_in_evaluations": timed["gradient_s"] / designs / (timed["evaluate_s"] / POPULATION)}
+    calls = {"evaluate": lambda: goal(rng.integers(0, 2, (POPULATION, sim.n_disks)).astype(np.int8), sim, 1),
+             "gradient": lambda: jax.block_until_ready(grad_fn(jnp.asarray(rng.uniform(0, 1, (designs, sim.n_disks))), w))}
+    seconds = {}
+    for name, call in calls.items():
+        seconds[name] = []
+        for _ in range(WARM + TIMED):
+            start = time.perf_counter()
+            call()
+            seconds[name].append(time.perf_counter() - start)
+    evaluate_s, gradient_s = (float(np.median(seconds[name][WARM:])) for name in calls)
+    return {"evaluate_calls_s": seconds["evaluate"], "gradient_calls_s": seconds["gradient"],
+            "load_average": list(os.getloadavg()), "seconds_per_material": evaluate_s / POPULATION,
+            "seconds_per_gradient_step": gradient_s, "designs": designs, "materials": POPULATION,
+            "gradient_per_material_in_evaluations": gradient_s / designs / (evaluate_s / POPULATION)}
 
 
 def plan(calibration: dict, budget_s: float, designs: int, n_disks: int = 30) -> dict:
