@@ -11,6 +11,7 @@ import stat
 import subprocess
 import sys
 import time
+import types
 
 import jax
 import numpy as np
@@ -246,6 +247,30 @@ def test_resume_extend_and_budget_in_process(tmp_path):
     budget = int(whole["replica_runs"][1]) + 1
     stopped = experiment.run(tmp_path / "budget", experiment.default_config(generations=50, budget=budget, **settings))
     assert stopped["generations"] == 2 and stopped["replica_runs"] >= budget
+
+
+@pytest.mark.parametrize("wall", [0, -1.0, float("inf"), "60", True])
+def test_a_bad_wall_budget_is_refused_in_one_line(wall):
+    with pytest.raises(ValueError, match=r"^wall_budget must be None or a finite number of seconds > 0, got "):
+        experiment.default_config(wall_budget=wall)
+
+
+@pytest.mark.slow  # a tiny NSGA-II run, extended once, and two confirmations
+def test_a_wall_budget_stops_before_a_generation_that_would_end_past_it(tmp_path, monkeypatch):
+    """On a clock where every generation takes 1 s (the first population included), a wall budget of
+    3.5 s stops after generations 0..2 (a fourth would end at 4 s); raised to 5.5 s, the run resumes and
+    stops after generation 4, equal bit for bit to a run of 4 generations."""
+    ticks = iter(np.arange(0.0, 1e4, 1.0))  # two clock reads per generation, 1 s apart
+    monkeypatch.setattr(experiment, "time", types.SimpleNamespace(perf_counter=lambda: next(ticks)))
+    settings = dict(population=2, runs=1, confirm=2, scene=TINY, generations=50)
+    stopped = experiment.run(tmp_path / "clock", experiment.default_config(wall_budget=3.5, **settings))
+    assert stopped["generations"] == 2
+    longer = experiment.run(tmp_path / "clock", experiment.default_config(wall_budget=5.5, **settings))
+    assert longer["generations"] == 4
+    fixed = experiment.run(tmp_path / "fixed", experiment.default_config(**dict(settings, generations=4)))
+    np.testing.assert_array_equal(np.load(tmp_path / "clock" / "history.npz")["genomes"],
+                                  np.load(tmp_path / "fixed" / "history.npz")["genomes"])
+    assert fixed["generations"] == 4
 
 
 @pytest.mark.slow  # a tiny NSGA-II run and its confirmation: a minute on 2 cores

@@ -19,13 +19,15 @@ trajectory in the searches (the paper's protocol). Methods, each seed its own ru
 
 Both gradient methods sweep `--designs` weights and spend one polish pass of single-trajectory bit
 flips (`polish=1, polish_replicas=1`). Equal wall time: before any method runs, the cost of one gradient
-step of `--designs` designs and of one material measured once (in a batch of 50, an NSGA-II
-generation) is measured in this process (`calibrate`, kept in `calibration.json`), and each method is
-sized to `--budget-s` from it (`plan`): gradient steps = (budget - the polish pass) / step, NSGA-II
-generations = budget / generation - 1 (its first population counts as one). Every method then runs warm
-(JAX's persistent compilation cache in `--out/xla_cache`, filled by the calibration), and its measured
-wall time per seed is reported (`wall_s`: gradient_run's steps and polish; NSGA-II's search; neither
-counts the confirmation).
+step of `--designs` designs and of one material measured once (in a batch of 50) is measured in this
+process (`calibrate`, kept in `calibration.json`), and the gradient methods are sized to `--budget-s`
+from it (`plan`): steps = (budget - the polish pass) / step (the penalty's ramp needs its step count in
+advance). NSGA-II, whose generations cost less as its population converges (it simulates only genomes
+it has not seen: 50 new ones at first, 15 to 20 after 150 generations), runs by the clock instead: for
+the mean wall time its seed's two gradient methods took (`experiment`'s `wall_budget`; at most `CAP`
+times the planned generations). Every method runs warm (JAX's persistent compilation cache in
+`--out/xla_cache`, filled by the calibration), and its measured wall time per seed is reported
+(`wall_s`: gradient_run's steps and polish; NSGA-II's generations; neither counts the confirmation).
 
 The scalar compared is each seed's confirmed hypervolume: its final binary designs (the gradient
 methods' polished sweep, NSGA-II's final front) re-measured on `--confirm` fresh replicas
@@ -64,6 +66,7 @@ CALIBRATION = "calibration.json"
 
 
 WARM, TIMED = 2, 3  # calibration calls before the clock (compiles), and timed calls (their median counts)
+CAP = 20  # NSGA-II's generations at most, in planned generations: its wall budget stops it
 
 
 def calibrate(designs: int) -> dict:
@@ -107,10 +110,12 @@ def plan(calibration: dict, budget_s: float, designs: int, n_disks: int = 30) ->
             "generations": max(1, int(budget_s // (POPULATION * material)) - 1), "polish_s": polish_s}
 
 
-def method_config(method: str, seed: int, sizes: dict, args) -> dict:
+def method_config(method: str, seed: int, sizes: dict, args, wall_budget: float | None = None) -> dict:
+    """A method's run settings; NSGA-II's generations are a cap (`CAP` times the plan) where `wall_budget`
+    (the seconds its seed's gradient methods took) stops it."""
     if method == "nsga2":
-        return experiment.default_config(population=POPULATION, generations=sizes["generations"], runs=1, seed=seed,
-                                         preset="physical", confirm=args.confirm)
+        return experiment.default_config(population=POPULATION, generations=CAP * sizes["generations"], runs=1,
+                                         seed=seed, preset="physical", confirm=args.confirm, wall_budget=wall_budget)
     return gradient_run.default_config(designs=args.designs, steps=sizes["steps"], learning_rate=LEARNING_RATE[method],
                                        polish=1, polish_replicas=1, seed=seed, confirm=args.confirm, binarize=method)
 
@@ -119,10 +124,12 @@ def run_seed(folder: pathlib.Path, method: str, config: dict) -> tuple[float, fl
     """`(confirmed hypervolume, wall seconds)` of one method's seed: its run folder's summary, run (or
     resumed) first where it has none."""
     summary_path = folder / "summary.json"
-    if summary_path.exists():
+    if method == "nsga2":  # read back when finished with these settings; extended where its wall budget grew
+        summary = experiment.run(folder, config)
+    elif summary_path.exists():
         summary = run_folder.read_json(summary_path)
     else:
-        summary = (experiment.run if method == "nsga2" else gradient_run.run)(folder, config)
+        summary = gradient_run.run(folder, config)
     hv = summary["confirmed_hypervolume"]
     return float(hv["per_run"][0] if method == "nsga2" else hv), float(summary["wall_seconds"])
 
@@ -143,8 +150,9 @@ def problem(results: dict, config: dict, calibration: dict, sizes: dict, provena
             f"binary designs; straight_through: Adam (lr {LEARNING_RATE['straight_through']}) on s, forward at "
             f"s >= 0.5, identity backward, s clipped to [0, 1]; penalty: today's annealed penalty on logits (lr "
             f"{LEARNING_RATE['penalty']}); both {config['designs']} weights, {sizes['steps']} steps, one "
-            f"single-trajectory polish pass; nsga2: population {POPULATION}, {sizes['generations']} generations. "
-            f"Sized to {config['budget_s']:g} s from the measured costs (calibration); each method's seed ran alone in "
+            f"single-trajectory polish pass, sized to {config['budget_s']:g} s from the measured costs (calibration); "
+            f"nsga2: population {POPULATION}, by the clock for the mean wall time of its seed's two gradient methods "
+            "(its generations cost less as its population converges); each method's seed ran alone in "
             "its process, one method at a time, and a process may have run only some seeds (--first-seed) on a core "
             "of its own beside another; wall_s is each seed's own. Two-sided Mann-Whitney p per pair under "
             "mann_whitney.")
@@ -195,9 +203,11 @@ def main() -> int:
             provenance = run_folder.read_json(args.out / run_folder.CONFIG)[run_folder.PROVENANCE]
             results = {m: [] for m in METHODS}
             for seed in range(args.first_seed, args.seeds):  # methods interleaved: a partial run holds paired seeds
-                for method in METHODS:
+                for method in METHODS:  # the gradient methods first: their mean wall time is NSGA-II's budget
+                    wall = (float(np.mean([results[m][-1][1] for m in METHODS if METHODS[m] == "gradient"]))
+                            if METHODS[method] == "black-box" else None)
                     results[method].append(run_seed(folder.out / method / f"seed{seed}", method,
-                                                    method_config(method, seed, sizes, args)))
+                                                    method_config(method, seed, sizes, args, wall)))
                     print(f"== {method} seed {seed}: confirmed hypervolume {results[method][-1][0]:.4g}, "
                           f"{results[method][-1][1]:.0f} s", flush=True)
                     args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -54,10 +54,13 @@ REFERENCE = 0.0  # hypervolume reference point: every objective 0
 def default_config(**changes) -> dict:
     """The paper's experiment; `functions` (one gate per `Scene.frequencies` entry) and `measure`
     ("gain" or "contrast") say what is maximised (`jaxgran.search.objectives`). `confirm` replicas
-    (seed `confirm_seed`, by default `seed + confirm.SEED_OFFSET`) re-measure the final fronts."""
+    (seed `confirm_seed`, by default `seed + confirm.SEED_OFFSET`) re-measure the final fronts.
+    `budget` (replica-runs) and `wall_budget` (seconds of the generations' wall time, over every session
+    of a resumed run) stop the search early: no generation starts once the replica-runs are spent, or
+    where, at the last generation's cost, it would end past `wall_budget`."""
     config = dict(population=50, generations=250, runs=5, seed=0, preset="physical", dtype=None,
                   crossover=0.2, bit_flip=0.05, distinct=False, functions=["AND", "XOR"], measure="gain",
-                  replicas=None, max_replicas=None, objective="mean", lcb_level=0.975, budget=None,
+                  replicas=None, max_replicas=None, objective="mean", lcb_level=0.975, budget=None, wall_budget=None,
                   confirm=confirm.REPLICAS, confirm_seed=None, confirm_adaptive=None, scene={})
     unknown = set(changes) - set(config)
     if unknown:
@@ -82,6 +85,10 @@ def default_config(**changes) -> dict:
         raise ValueError(f"lcb_level must be a confidence level in [0.5, 1), got {config['lcb_level']!r}")
     if config["budget"] is not None and (not isinstance(config["budget"], int) or config["budget"] < 1):
         raise ValueError(f"budget must be None or an integer >= 1 (replica-runs), got {config['budget']!r}")
+    wall = config["wall_budget"]
+    if wall is not None and (isinstance(wall, bool) or not isinstance(wall, (int, float)) or not np.isfinite(wall)
+                             or wall <= 0):
+        raise ValueError(f"wall_budget must be None or a finite number of seconds > 0, got {wall!r}")
     for name in ("crossover", "bit_flip"):
         if not 0.0 <= config[name] <= 1.0:
             raise ValueError(f"{name} must be a probability in [0, 1], got {config[name]!r}")
@@ -171,11 +178,11 @@ class _Cache:
 
 
 def run(out: pathlib.Path, config: dict) -> dict:
-    """Run (or resume, or extend: `generations` or `budget` may grow) the experiment of `config` in
-    folder `out`; returns the summary. A finished run (every generation done, or the budget spent, and
+    """Run (or resume, or extend: `generations`, `budget` or `wall_budget` may grow) the experiment of
+    `config` in folder `out`; returns the summary. A finished run (every generation done, or the budget spent, and
     its summary written, the last file a run writes) is read back, not confirmed or written again. A
     folder in use or holding other settings is refused (`run_folder.hold`)."""
-    with run_folder.hold(out, config, may_change=("generations", "budget")) as folder:
+    with run_folder.hold(out, config, may_change=("generations", "budget", "wall_budget")) as folder:
         return _run(folder)
 
 
@@ -230,8 +237,15 @@ def _run(folder: run_folder.RunFolder) -> dict:
     log = folder.log()
     for entry in log:
         cache.replay(entry)
-    budget = config["budget"]
-    done = len(log) > config["generations"] or (budget is not None and cache.replica_runs >= budget)
+    budget, wall_budget = config["budget"], config["wall_budget"]
+
+    def out_of_time() -> bool:  # the next generation, at the last one's cost, would end past wall_budget
+        if wall_budget is None or len(log) < 2:
+            return False
+        return 2 * float(log[-1]["wall_seconds"]) - float(log[-2]["wall_seconds"]) > wall_budget
+
+    spent = budget is not None and cache.replica_runs >= budget
+    done = len(log) > config["generations"] or spent or out_of_time()
     summary = folder.out / "summary.json"
     if log and done and summary.exists() and run_folder.read_json(summary)["generations"] == len(log) - 1:
         return run_folder.read_json(summary)  # finished: confirmed and written, left as it is
@@ -246,7 +260,7 @@ def _run(folder: run_folder.RunFolder) -> dict:
     bar = tqdm(total=budget or config["generations"], initial=cache.replica_runs if budget else len(log) - 1,
                unit="replica-runs" if budget else "generation", desc="NSGA-II")
     for g in range(len(log), config["generations"] + 1):
-        if budget is not None and cache.replica_runs >= budget:
+        if (budget is not None and cache.replica_runs >= budget) or out_of_time():
             break
         start, spent = time.perf_counter(), cache.replica_runs
         keys = keys_of(g)
