@@ -134,6 +134,20 @@ def run_seed(folder: pathlib.Path, method: str, config: dict) -> tuple[float, fl
     return float(hv["per_run"][0] if method == "nsga2" else hv), float(summary["wall_seconds"])
 
 
+def provenance(out: pathlib.Path) -> list:
+    """The sessions that held folder `out`, and the first session of each other command found in its seed
+    folders (seeds run by another process in a folder of their own, then moved in), by start time."""
+    top = run_folder.read_json(out / run_folder.CONFIG)[run_folder.PROVENANCE]
+    command = lambda r: " ".join(r["command"])
+    others = {}
+    for path in sorted(out.glob(f"*/seed*/{run_folder.CONFIG}")):
+        for r in run_folder.read_json(path)[run_folder.PROVENANCE]:
+            first = others.get(command(r))
+            if command(r) not in {command(t) for t in top} and (first is None or r["started"] < first["started"]):
+                others[command(r)] = r
+    return sorted(top + list(others.values()), key=lambda r: r["started"])
+
+
 def problem(results: dict, config: dict, calibration: dict, sizes: dict, provenance: list) -> dict:
     """The problem file (module docstring) of `results` (`{method: [(confirmed, wall_s), ...]}`; a method
     with no seed yet left out)."""
@@ -200,7 +214,6 @@ def main() -> int:
                 run_folder.write_json(args.out / CALIBRATION, calibration)
             sizes = plan(calibration, args.budget_s, args.designs)
             print(f"calibration {calibration}\nplan {sizes}", flush=True)
-            provenance = run_folder.read_json(args.out / run_folder.CONFIG)[run_folder.PROVENANCE]
             results = {m: [] for m in METHODS}
             for seed in range(args.first_seed, args.seeds):  # methods interleaved: a partial run holds paired seeds
                 for method in METHODS:  # the gradient methods first: their mean wall time is NSGA-II's budget
@@ -211,7 +224,8 @@ def main() -> int:
                     print(f"== {method} seed {seed}: confirmed hypervolume {results[method][-1][0]:.4g}, "
                           f"{results[method][-1][1]:.0f} s", flush=True)
                     args.json.parent.mkdir(parents=True, exist_ok=True)
-                    run_folder.write_json(args.json, problem(results, config, calibration, sizes, provenance))
+                    run_folder.write_json(args.json, problem(results, config, calibration, sizes,
+                                                             provenance(args.out)))
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
