@@ -16,6 +16,7 @@ arrays of a scene's float type: a float64 scene without 64-bit floats is an erro
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import warnings
@@ -96,6 +97,29 @@ def configure(x64: bool = True, cpu_devices: int | None = None) -> None:
         os.environ["XLA_FLAGS"] = " ".join(flags + [f"{_FLAG}={count}"])
         jax.config.update("jax_num_cpu_devices", count)
     jax.config.update("jax_enable_x64", bool(x64))
+
+
+@contextlib.contextmanager
+def children(cpu_devices: int, cores: set | None = None):
+    """For the `with` block, the environment and CPU affinity that processes started in it inherit: JAX
+    with `cpu_devices` CPU devices (`XLA_FLAGS`' count and `JAXGRAN_CPU_DEVICES`; a spawned child starts
+    JAX as it imports jaxgran's modules, before its own code runs), pinned to `cores` (default this
+    process's). This process's own are restored after; its running JAX is not touched."""
+    count, _ = requested_cpu_devices(cpu_devices)
+    saved, affinity = {k: os.environ.get(k) for k in ("XLA_FLAGS", ENV_DEVICES)}, os.sched_getaffinity(0)
+    os.environ["XLA_FLAGS"] = " ".join(_FLAG_RE.sub("", saved["XLA_FLAGS"] or "").split() + [f"{_FLAG}={count}"])
+    os.environ[ENV_DEVICES] = str(count)
+    if cores is not None:
+        os.sched_setaffinity(0, cores)
+    try:
+        yield
+    finally:
+        os.sched_setaffinity(0, affinity)
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def require_dtype(scene):

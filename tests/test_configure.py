@@ -106,3 +106,22 @@ def test_bad_device_counts(kwargs, env, monkeypatch):
         monkeypatch.setenv(key, value)
     with pytest.raises(ValueError, match="integer >= 1"):
         jaxgran.configure(**kwargs)
+
+
+def test_children_start_with_the_devices_and_core_asked_for_and_this_process_is_restored():
+    """`config.children`: a process started in the block (whose parent runs 2 devices) starts JAX with
+    one device on the one core asked for; after the block the parent's environment and affinity are back."""
+    out = run("""
+        import json, os, subprocess, sys
+        import jaxgran
+        jaxgran.configure(cpu_devices=2)
+        before = (os.environ["XLA_FLAGS"], os.sched_getaffinity(0))
+        core = min(os.sched_getaffinity(0))
+        child = "import json, os, jax; print(json.dumps([len(jax.devices()), sorted(os.sched_getaffinity(0))]))"
+        with jaxgran.config.children(1, {core}):
+            seen = json.loads(subprocess.run([sys.executable, "-c", child], capture_output=True, text=True).stdout)
+        after = (os.environ["XLA_FLAGS"], os.sched_getaffinity(0))
+        print(json.dumps(dict(child=seen, core=core, restored=before == after,
+                              devices_env=os.environ.get("JAXGRAN_CPU_DEVICES"))))
+    """, XLA_FLAGS=SENTINEL)
+    assert out["child"] == [1, [out["core"]]] and out["restored"] and out["devices_env"] is None

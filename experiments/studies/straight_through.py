@@ -86,8 +86,9 @@ def calibrate(designs: int) -> dict:
     rng = np.random.default_rng(0)
     grad_fn = gradient.scalarised_grad_fn(sim, goal.functions)
     w = jnp.asarray(gradient_run.weights(designs))
+    random_s = lambda: jnp.asarray(rng.uniform(0, 1, (designs, sim.n_disks)))
     calls = {"evaluate": lambda: goal(rng.integers(0, 2, (POPULATION, sim.n_disks)).astype(np.int8), sim, 1),
-             "gradient": lambda: jax.block_until_ready(grad_fn(jnp.asarray(rng.uniform(0, 1, (designs, sim.n_disks))), w))}
+             "gradient": lambda: jax.block_until_ready(grad_fn(random_s(), w))}
     seconds = {}
     for name, call in calls.items():
         seconds[name] = []

@@ -405,10 +405,11 @@ def compare(out: pathlib.Path, config: dict, workers: int = 1, mirror: pathlib.P
             return results
         spawn = multiprocessing.get_context("spawn")
         messages = spawn.Queue()
-        processes = [spawn.Process(target=_worker, args=(out, config, todo[w::workers], results, cores[w], messages))
+        processes = [spawn.Process(target=_worker, args=(out, config, todo[w::workers], results, messages))
                      for w in range(min(workers, len(todo)))]
-        for p in processes:
-            p.start()
+        for w, p in enumerate(processes):
+            with jaxgran.config.children(1, {cores[w]}):  # one CPU device, pinned to its core from its start
+                p.start()
         try:
             while any(p.is_alive() for p in processes) or not messages.empty():
                 try:
@@ -444,9 +445,9 @@ def _restore(out: pathlib.Path, mirror: pathlib.Path | None, config: dict) -> No
     run_folder.write_json(out / "results.json", saved["results"])
 
 
-def _worker(out: pathlib.Path, config: dict, seeds: list, done: dict, core: int, messages) -> None:
-    """One worker of `compare`: pinned to `core`, one CPU device, its `seeds` in turn; entries to `messages`."""
-    os.sched_setaffinity(0, {core})
+def _worker(out: pathlib.Path, config: dict, seeds: list, done: dict, messages) -> None:
+    """One worker of `compare` (started on one core with one CPU device): its `seeds` in turn, entries to
+    `messages`."""
     jaxgran.configure(cpu_devices=1)
     for seed in seeds:
         _seed(out, config, seed, done, lambda label, entry: messages.put((label, entry)))
@@ -499,8 +500,8 @@ def write_results(path: pathlib.Path, out: pathlib.Path, results: dict, config: 
             f"{config['epochs']} epochs of CGM-Torch's train.py protocol (its own L1 energy loss), for the other "
             "methods their best by their own one-trajectory AND-ness (adam: Adam at learning rate "
             f"{ADAM_LEARNING_RATE:g} on the logits of one design along the exact gradient of log AND-ness, not tuned). "
-            f"Each seed ran alone on its core ({_parallel(results)}); a seed's wall_s is the protocol's training epochs "
-            "(epoch 0, which only measures, and compilation excluded), and each other method ran as many steps (Adam "
+            f"Each seed ran alone on its core ({_parallel(results)}); a seed's wall_s is the protocol's training "
+            "epochs (epoch 0, which only measures, and compilation excluded), and each other method ran as many steps (Adam "
             f"steps, or generations of {config['population']}) as fit in that seed's protocol time (compilation "
             "excluded); confirmation is not counted.")
     curves = {str(s): results[f"{METHODS[0]}/{s}"]["loss_per_epoch"] for s in seeds if f"{METHODS[0]}/{s}" in results}
