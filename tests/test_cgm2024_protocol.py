@@ -278,7 +278,8 @@ def test_seeds_run_by_two_workers_are_the_seeds_run_alone(tmp_path):
     assert cgm2024.compare(tmp_path / "compare", config, workers=2) == results  # all done: read back
     shutil.rmtree(tmp_path / "compare")
     assert cgm2024.compare(tmp_path / "compare", config, mirror=mirror) == results
-    assert len(run_folder.read_json(tmp_path / "compare" / run_folder.CONFIG)[run_folder.PROVENANCE]) == 2  # the first and this
+    sessions = run_folder.read_json(tmp_path / "compare" / run_folder.CONFIG)[run_folder.PROVENANCE]
+    assert len(sessions) == 2  # the first session's, kept by the mirror, and this one's
 
 
 def test_a_mirror_of_other_settings_is_refused_before_any_work(tmp_path):

@@ -501,9 +501,9 @@ def write_results(path: pathlib.Path, out: pathlib.Path, results: dict, config: 
             "methods their best by their own one-trajectory AND-ness (adam: Adam at learning rate "
             f"{ADAM_LEARNING_RATE:g} on the logits of one design along the exact gradient of log AND-ness, not tuned). "
             f"Each seed ran alone on its core ({_parallel(results)}); a seed's wall_s is the protocol's training "
-            "epochs (epoch 0, which only measures, and compilation excluded), and each other method ran as many steps (Adam "
-            f"steps, or generations of {config['population']}) as fit in that seed's protocol time (compilation "
-            "excluded); confirmation is not counted.")
+            "epochs (epoch 0, which only measures, and compilation excluded), and each other method ran as many "
+            f"steps (Adam steps, or generations of {config['population']}) as fit in that seed's protocol time "
+            "(compilation excluded); confirmation is not counted.")
     curves = {str(s): results[f"{METHODS[0]}/{s}"]["loss_per_epoch"] for s in seeds if f"{METHODS[0]}/{s}" in results}
     adam_wall = methods[METHODS[0]]["wall_s"]
     row = {"name": PROBLEM, "parameters": scene.n_disks, "budget_s": float(np.mean(adam_wall)), "better": "higher",

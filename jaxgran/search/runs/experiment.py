@@ -60,8 +60,8 @@ def default_config(**changes) -> dict:
     where, at the last generation's cost, it would end past `wall_budget`."""
     config = dict(population=50, generations=250, runs=5, seed=0, preset="physical", dtype=None,
                   crossover=0.2, bit_flip=0.05, distinct=False, functions=["AND", "XOR"], measure="gain",
-                  replicas=None, max_replicas=None, objective="mean", lcb_level=0.975, budget=None, wall_budget=None,
-                  confirm=confirm.REPLICAS, confirm_seed=None, confirm_adaptive=None, scene={})
+                  replicas=None, max_replicas=None, objective="mean", lcb_level=0.975, budget=None,
+                  wall_budget=None, confirm=confirm.REPLICAS, confirm_seed=None, confirm_adaptive=None, scene={})
     unknown = set(changes) - set(config)
     if unknown:
         raise ValueError(f"unknown experiment settings {sorted(unknown)}")
@@ -179,9 +179,9 @@ class _Cache:
 
 def run(out: pathlib.Path, config: dict) -> dict:
     """Run (or resume, or extend: `generations`, `budget` or `wall_budget` may grow) the experiment of
-    `config` in folder `out`; returns the summary. A finished run (every generation done, or the budget spent, and
-    its summary written, the last file a run writes) is read back, not confirmed or written again. A
-    folder in use or holding other settings is refused (`run_folder.hold`)."""
+    `config` in folder `out`; returns the summary. A finished run (every generation done, or a budget
+    spent, and its summary written, the last file a run writes) is read back, not confirmed or written
+    again. A folder in use or holding other settings is refused (`run_folder.hold`)."""
     with run_folder.hold(out, config, may_change=("generations", "budget", "wall_budget")) as folder:
         return _run(folder)
 
