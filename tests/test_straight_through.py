@@ -163,10 +163,8 @@ def recording(grad_fn, asked):
     return fn
 
 
-def test_the_study_sizes_each_method_to_the_budget_from_the_measured_costs():
-    """experiments/studies/straight_through.py `plan`, by hand: 0.1 s per material, 2 s per gradient step,
-    100 s, 2 designs of 30 disks: the polish pass measures 2 x 31 materials (6.2 s), leaving 93.8 s for
-    46 steps; NSGA-II's generation of 50 costs 5 s, 20 of them, the first population one."""
+def _study():
+    """experiments/studies/straight_through.py as a module."""
     import importlib.util
     import pathlib
 
@@ -174,6 +172,26 @@ def test_the_study_sizes_each_method_to_the_budget_from_the_measured_costs():
     spec = importlib.util.spec_from_file_location("straight_through_study", path)
     study = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(study)
-    sizes = study.plan({"seconds_per_material": 0.1, "seconds_per_gradient_step": 2.0}, 100.0, 2)
+    return study
+
+
+def test_the_study_sizes_each_method_to_the_budget_from_the_measured_costs():
+    """experiments/studies/straight_through.py `plan`, by hand: 0.1 s per material, 2 s per gradient step,
+    100 s, 2 designs of 30 disks: the polish pass measures 2 x 31 materials (6.2 s), leaving 93.8 s for
+    46 steps; NSGA-II's generation of 50 costs 5 s, 20 of them, the first population one (its cap's unit)."""
+    sizes = _study().plan({"seconds_per_material": 0.1, "seconds_per_gradient_step": 2.0}, 100.0, 2)
     assert (sizes["steps"], sizes["generations"]) == (46, 19)
     assert sizes["polish_s"] == pytest.approx(6.2, rel=1e-12)
+
+
+def test_the_study_runs_nsga2_by_the_clock_for_its_seeds_gradient_methods_time():
+    """NSGA-II's settings: the wall budget handed to it (its seed's gradient methods' mean wall time),
+    generations capped at `CAP` times the plan; a gradient method gets its planned steps and no clock."""
+    import types
+
+    study = _study()
+    args = types.SimpleNamespace(confirm=4, designs=2)
+    sizes = {"steps": 46, "generations": 19}
+    nsga2 = study.method_config("nsga2", 3, sizes, args, 255.5)
+    assert (nsga2["wall_budget"], nsga2["generations"], nsga2["seed"]) == (255.5, study.CAP * 19, 3)
+    assert study.method_config("straight_through", 3, sizes, args)["steps"] == 46

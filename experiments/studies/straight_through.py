@@ -1,7 +1,7 @@
 """Binary materials by gradients (issue 36, item 5): the gradient paper's straight-through estimator
 against today's annealed penalty and NSGA-II on the paper's problem, at equal wall time.
 
-    python experiments/studies/straight_through.py [--budget-s 600] [--seeds 5] [--first-seed 0] [--designs 8]
+    python experiments/studies/straight_through.py [--budget-s 400] [--seeds 5] [--first-seed 0] [--designs 8]
                                            [--confirm 16] [--pilot] [--out runs/straight-through]
                                            [--json docs/gradients/straight_through.json]
 
@@ -179,7 +179,7 @@ def problem(results: dict, config: dict, calibration: dict, sizes: dict, provena
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--budget-s", type=float, default=600.0, help="wall seconds per method and seed")
+    parser.add_argument("--budget-s", type=float, default=400.0, help="wall seconds per method and seed")
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--first-seed", type=int, default=0,
                         help="run seeds from this one (another folder or core may run the others; a run of "
