@@ -6,7 +6,7 @@
                                     [--crossover 0.2] [--bit-flip 0.05] [--distinct] [--set FIELD=VALUE ...]
                                     [--functions AND XOR] [--measure gain|contrast]
                                     [--replicas 1] [--max-replicas 1] [--objective mean|lcb] [--lcb-level 0.975]
-                                    [--budget REPLICA_RUNS] [--confirm 16] [--confirm-seed S]
+                                    [--budget REPLICA_RUNS] [--wall-budget SECONDS] [--confirm 16] [--confirm-seed S]
                                     [--confirm-adaptive spread|tangent]
                                     [--out runs/nsga2-...]
 
@@ -20,7 +20,9 @@ paper's protocol). With --max-replicas above --replicas, survival is guarded: an
 demote a member of the first front is measured again (its replicas doubled, up to --max-replicas) while
 it is measured once or chaotic, and the selection is made again. --objective lcb selects on the lower
 confidence bound at --lcb-level. --budget stops at that many replica-runs (one replica-run: one material
-measured once), so that protocols compare at equal simulation cost.
+measured once), so that protocols compare at equal simulation cost; --wall-budget stops before a
+generation that would end past that many seconds of the generations' wall time (at the last one's cost),
+so that methods compare at equal wall time.
 
 At the end every final-front material is measured again with --confirm fresh replicas (seed
 --confirm-seed, default seed + 10000; replica 0 excluded): `front.json` gives both values, and
@@ -28,8 +30,8 @@ At the end every final-front material is measured again with --confirm fresh rep
 them, 2 to the others: those regular on 2 replicas (`spread`), or on one tangent run per case
 (`tangent`; not with --measure contrast); each record says its replicas (docs/chaos.md).
 
-Re-running the same command on the same --out resumes; a larger --generations or --budget extends a
-finished run. A replica already simulated in the run is never simulated again (all are logged).
+Re-running the same command on the same --out resumes; a larger --generations, --budget or --wall-budget
+extends a finished run. A replica already simulated in the run is never simulated again (all are logged).
 """
 
 import argparse
@@ -56,6 +58,8 @@ def parser() -> argparse.ArgumentParser:
                         help="replicas a guarded entrant may accumulate (default: --replicas, no guard)")
     parser.add_argument("--objective", default=defaults["objective"], choices=["mean", "lcb"])
     parser.add_argument("--budget", type=int, default=None, help="stop after this many replica-runs")
+    parser.add_argument("--wall-budget", type=float, default=None,
+                        help="stop before a generation that would end past this many seconds")
     return parser
 
 
