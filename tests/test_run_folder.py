@@ -13,6 +13,8 @@ import pytest  # noqa: E402
 
 from jaxgran.search.runs import run_folder  # noqa: E402
 
+import experiment_scripts  # noqa: E402
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
@@ -129,20 +131,10 @@ def test_a_random_search_on_one_frequency_is_refused_before_any_work(tmp_path, p
         random_search.default_config(preset=preset)
 
 
-def _script(name: str):
-    """The module of script `experiments/*/<name>.py`, imported."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(name, next((ROOT / "experiments").rglob(f"{name}.py")))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_the_chaos_study_refuses_results_of_other_settings(tmp_path, monkeypatch, capsys):
     """chaos_study.py records its settings with its results: a rerun with other settings is refused in one
     line before any work, instead of printing the old results as if they were the new ones."""
-    study = _script("chaos_study")
+    study = experiment_scripts.load("chaos_study")
     calls = []
     for name in ("nudge", "sem", "jitter_scan"):
         monkeypatch.setattr(study, name, lambda name=name: calls.append(name) or {"study": name})
@@ -169,7 +161,7 @@ ONE_FREQUENCY = ("evoapps2022_mass", "evoapps2022_stiffness")
 
 def _main(script: str, flags: list, out: pathlib.Path, monkeypatch) -> int:
     monkeypatch.setattr("sys.argv", [f"{script}.py", *flags, "--out", str(out)])
-    return _script(script).main()
+    return experiment_scripts.load(script).main()
 
 
 @pytest.mark.parametrize("script, flags", [("run_nsga2", NSGA2), ("run_random_search", RANDOM)])

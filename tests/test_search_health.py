@@ -1,8 +1,6 @@
 """What the searches report is what is there: unstable states, invalid designs, presets evaluated;
 and the searches themselves (CMA-ES, random search) against references found independently."""
 
-import importlib.util
-import pathlib
 import sys
 import types
 
@@ -18,20 +16,13 @@ from jaxgran.search.algorithms import cmaes, gradient
 from jaxgran.search.runs import random_search, run_folder
 from jaxgran.search.objectives import Objective
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+import experiment_scripts
 
 
 @pytest.fixture(scope="module")
 def tiny():
     """A 3 x 4 sheet on a 1000-step record: a few seconds per search step."""
     return sheet(3, 4, steps=1000, record_start=500)
-
-
-def experiment_script(name: str) -> types.ModuleType:
-    spec = importlib.util.spec_from_file_location(name, next((ROOT / "experiments").rglob(f"{name}.py")))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 # ---- spectra: a saddle is reported, a missing gap is said ------------------------------------------
@@ -153,7 +144,7 @@ def test_the_minimum_check_alone_judges_the_saddles_so_too(tiny):
 def test_compare_search_keeps_invalid_polished_designs_out_of_the_front(tiny, monkeypatch):
     """CMA-ES's rounded designs, polished: one invalid everywhere (all its flips too) comes back with
     -inf objectives, not 1e-300, and the front leaves it out."""
-    compare = experiment_script("compare_search")
+    compare = experiment_scripts.load("compare_search")
     start = np.array([[0] * 12, [1] * 12], np.int8)
 
     def objective(self, genomes, scene, replicas=None):  # design 1 and its neighbours (>= 11 ones) are invalid
@@ -171,7 +162,7 @@ def test_compare_search_keeps_invalid_polished_designs_out_of_the_front(tiny, mo
 
 
 def test_contact_model_comparison_evaluates_only_what_it_compares(tmp_path, monkeypatch):
-    compare = experiment_script("compare_contact_models")
+    compare = experiment_scripts.load("compare_contact_models")
     evaluated = []
 
     def evaluate(genomes, scene, replicas):
@@ -243,7 +234,7 @@ def test_continuous_comparison_holds_its_folder_and_keeps_a_seed_with_nothing_va
     """compare_continuous.py: a seed whose search found no valid design is recorded as such (the table
     says so, the summary skips it), and a rerun in the same folder with another budget is refused
     instead of reusing the old results; more seeds may be added."""
-    script = experiment_script("compare_continuous")
+    script = experiment_scripts.load("compare_continuous")
     monkeypatch.setattr(script, "gradient_cost", lambda scene: 2.0)
     monkeypatch.setattr(script, "METHODS", {"nothing": lambda seed, budget, scene: (None, np.inf)})
     config = dict(budget=10, seeds=1, confirm=2, inputs=[11, 26])

@@ -18,6 +18,8 @@ from jaxgran.search import confirm
 from jaxgran.search.algorithms import gradient
 from jaxgran.search.runs import gradient_run
 
+import experiment_scripts
+
 
 def test_forward_is_the_hard_threshold_exactly():
     below = np.nextafter(0.5, 0.0)
@@ -163,23 +165,11 @@ def recording(grad_fn, asked):
     return fn
 
 
-def _study():
-    """experiments/studies/straight_through.py as a module."""
-    import importlib.util
-    import pathlib
-
-    path = pathlib.Path(__file__).parents[1] / "experiments" / "studies" / "straight_through.py"
-    spec = importlib.util.spec_from_file_location("straight_through_study", path)
-    study = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(study)
-    return study
-
-
 def test_the_study_sizes_each_method_to_the_budget_from_the_measured_costs():
     """experiments/studies/straight_through.py `plan`, by hand: 0.1 s per material, 2 s per gradient step,
     100 s, 2 designs of 30 disks: the polish pass measures 2 x 31 materials (6.2 s), leaving 93.8 s for
     46 steps; NSGA-II's generation of 50 costs 5 s, 20 of them, the first population one (its cap's unit)."""
-    sizes = _study().plan({"seconds_per_material": 0.1, "seconds_per_gradient_step": 2.0}, 100.0, 2)
+    sizes = experiment_scripts.load("straight_through").plan({"seconds_per_material": 0.1, "seconds_per_gradient_step": 2.0}, 100.0, 2)
     assert (sizes["steps"], sizes["generations"]) == (46, 19)
     assert sizes["polish_s"] == pytest.approx(6.2, rel=1e-12)
 
@@ -189,7 +179,7 @@ def test_the_study_runs_nsga2_by_the_clock_for_its_seeds_gradient_methods_time()
     generations capped at `CAP` times the plan; a gradient method gets its planned steps and no clock."""
     import types
 
-    study = _study()
+    study = experiment_scripts.load("straight_through")
     args = types.SimpleNamespace(confirm=4, designs=2)
     sizes = {"steps": 46, "generations": 19}
     nsga2 = study.method_config("nsga2", 3, sizes, args, 255.5)
