@@ -223,10 +223,11 @@ def relax(population, scene: Scene | None = None, n_devices: int | None = None):
     s, mass = materials.fractions(m, scene).astype(scene.dtype), m.mass.astype(scene.dtype)
     n_dev = _device_count(n_devices)
     call = lambda sc: (lambda s, mass: _relax_batch(s, mass, sc, n_dev))
-    relaxed, matrices = _blocks(call(scene), [s, mass], per_device(RELAX_CHUNK, scene), n_dev)
+    compiled = scene.replace(spectrum=Scene.spectrum)  # the spectrum is computed on the host: one program for all
+    relaxed, matrices = _blocks(call(compiled), [s, mass], per_device(RELAX_CHUNK, scene), n_dev)
     if relaxed.unproven.any():  # relaxed over the lattice bonds, these could not be proven: all pairs
         (gi,) = np.nonzero(relaxed.unproven)
-        exact, exact_matrices = _blocks(call(scene.replace(candidate_shells=None)), [s[gi], mass[gi]],
+        exact, exact_matrices = _blocks(call(compiled.replace(candidate_shells=None)), [s[gi], mass[gi]],
                                         per_device(RELAX_CHUNK, scene), n_dev)
         for name in ("position", "converged", "steps", "residual"):
             getattr(relaxed, name)[gi] = getattr(exact, name)

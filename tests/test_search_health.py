@@ -124,16 +124,13 @@ SADDLES = ["101010111010", "000111110001"]  # 3 x 4 materials FIRE relaxes onto 
 
 def test_a_relaxed_saddle_is_unstable(tiny, short, random_genomes):
     """Two 3 x 4 materials where FIRE converges (|F| < 1e-11) onto a saddle: a frequency near -4.5,
-    a clearly negative eigenvalue. The paper's 6 x 5 random materials relax to minima."""
+    a clearly negative eigenvalue. The paper's 6 x 5 random materials relax to minima. The minimum check
+    alone (`spectrum="minimum"`: the same compiled relaxation, the spectrum left out) judges them alike."""
     relaxed, s = jaxgran.evaluation.relax(SADDLES + ["111000000111"], tiny)
     assert relaxed.converged.all()
     assert (s.frequencies[:2, 0] < -4).all()
     assert np.asarray(spectra.stable(s.frequencies)).tolist() == s.minimum.tolist() == [False, False, True]
     assert jaxgran.evaluation.relax(random_genomes, short)[1].minimum.all()
-
-
-@pytest.mark.slow  # FIRE compiled again for the other Scene
-def test_the_minimum_check_alone_judges_the_saddles_so_too(tiny):
     _, checked = jaxgran.evaluation.relax(SADDLES + ["111000000111"], tiny.replace(spectrum="minimum"))
     assert checked.minimum.tolist() == [False, False, True] and np.isnan(checked.frequencies).all()
     band = spectra.band_gap(checked.frequencies, tiny.spectrum_cutoff)
