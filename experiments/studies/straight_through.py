@@ -140,11 +140,11 @@ def provenance(out: pathlib.Path) -> list:
     folders (seeds run by another process in a folder of their own, then moved in), by start time."""
     top = run_folder.read_json(out / run_folder.CONFIG)[run_folder.PROVENANCE]
     command = lambda r: " ".join(r["command"])
-    others = {}
+    own, others = {command(t) for t in top}, {}
     for path in sorted(out.glob(f"*/seed*/{run_folder.CONFIG}")):
         for r in run_folder.read_json(path)[run_folder.PROVENANCE]:
             first = others.get(command(r))
-            if command(r) not in {command(t) for t in top} and (first is None or r["started"] < first["started"]):
+            if command(r) not in own and (first is None or r["started"] < first["started"]):
                 others[command(r)] = r
     return sorted(top + list(others.values()), key=lambda r: r["started"])
 

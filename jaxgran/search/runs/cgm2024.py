@@ -388,14 +388,15 @@ def compare(out: pathlib.Path, config: dict, workers: int = 1, mirror: pathlib.P
     with run_folder.hold(out, config, may_change=("seeds", "methods")):
         path = out / "results.json"
         results = run_folder.read_json(path) if path.exists() else {}
+        if mirror is not None:
+            mirror.parent.mkdir(parents=True, exist_ok=True)
+            held = run_folder.read_json(out / run_folder.CONFIG)  # as this session's hold wrote it
 
         def record(label, entry):
             results[label] = dict(entry, workers=workers)
             run_folder.write_json(path, results)
             if mirror is not None:
-                mirror.parent.mkdir(parents=True, exist_ok=True)
-                run_folder.write_json(mirror, {"config": run_folder.read_json(out / run_folder.CONFIG),
-                                               "results": results})
+                run_folder.write_json(mirror, {"config": held, "results": results})
             print(label, {k: v for k, v in entry.items() if k not in ("k_fraction", "loss_per_epoch")}, flush=True)
 
         todo = [s for s in range(config["seeds"]) if any(f"{m}/{s}" not in results for m in config["methods"])]
