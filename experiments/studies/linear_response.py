@@ -38,7 +38,7 @@ jaxgran.configure()
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxgran import evaluation, linear_response, materials, measurement, spectra  # noqa: E402
+from jaxgran import evaluation, linear_response, materials, measurement  # noqa: E402
 from jaxgran.search.runs import run_folder  # noqa: E402
 
 
@@ -73,8 +73,8 @@ def cost(m, scene, linear_fn, replicas: int, repeats: int = 2) -> dict:
     s = materials.fractions(m, scene)
 
     def runs():
-        relaxed, frequencies = evaluation.relax(m, scene)
-        return evaluate_at(m, relaxed, frequencies, scene, scene.amplitude, replicas)
+        relaxed, spectrum = evaluation.relax(m, scene)
+        return evaluate_at(m, relaxed, spectrum, scene, scene.amplitude, replicas)
 
     calls = {"linear": lambda: jax.block_until_ready(linear_fn(s)), "evaluate": runs}
     best = {name: np.inf for name in calls}
@@ -181,7 +181,7 @@ def figure(runs: dict, linear: dict, amplitudes, scene, path: pathlib.Path) -> N
     run_folder.save_figure(fig, path, dpi=120, bbox_inches="tight")
 
 
-def evaluate_at(m, relaxed, frequencies, scene, amplitude: float, replicas: int) -> dict:
+def evaluate_at(m, relaxed, spectrum, scene, amplitude: float, replicas: int) -> dict:
     """`evaluate(m, scene.replace(amplitude=amplitude), replicas=replicas)`'s gains, their replica std,
     chaos flags and soundness, from one relaxation and with the driven runs compiled once for every
     amplitude (`Scene.amplitude` enters only the drive plan's amplitudes and the gains' input spectrum;
@@ -193,7 +193,7 @@ def evaluate_at(m, relaxed, frequencies, scene, amplitude: float, replicas: int)
     g, f, c = len(m.stiffness), len(scene.frequencies), len(measurement.measured_cases(scene))
     stats = measurement.replica_summary(measurement.gains(outputs.reshape(g, replicas, f, c), at), 1,
                                         measurement.chaos_floor(at, jitter))
-    sound = measurement.sound(np.asarray(relaxed.converged), np.asarray(spectra.stable(frequencies)),
+    sound = measurement.sound(np.asarray(relaxed.converged), spectrum.minimum,
                               runs.finite.all(-1), runs.resolved.all(-1))
     return dict(gains=stats.mean, gains_std=stats.std, chaotic=stats.chaotic, sound=sound)
 
@@ -205,12 +205,12 @@ def run(out: pathlib.Path, config: dict, figure_path: pathlib.Path | None) -> di
     m = materials.validate(genomes, base)
     with run_folder.hold(out, config) as folder:
         sessions = run_folder.read_json(folder.out / run_folder.CONFIG)[run_folder.PROVENANCE]
-        relaxed, frequencies = evaluation.relax(m, base)
+        relaxed, spectrum = evaluation.relax(m, base)
         runs = {}
         for a in amplitudes:
             path = folder.out / f"runs_{a:.0e}.npz"
             if not path.exists():
-                part, seconds = timed(evaluate_at, m, relaxed, frequencies, base, a, config["replicas"])
+                part, seconds = timed(evaluate_at, m, relaxed, spectrum, base, a, config["replicas"])
                 folder.write(path.name, lambda file: np.savez(file, seconds=seconds, **part))
                 print(f"amplitude {a:g}: {seconds:.1f} s", flush=True)
             with np.load(path) as saved:
