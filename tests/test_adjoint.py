@@ -61,6 +61,7 @@ def _runs(scene, b):
     return r0, s, rows(plan.w), rows(plan.amplitudes), rows(plan.bin0)
 
 
+@pytest.mark.slow
 def test_value_is_the_plain_runs_bit_for_bit(small):
     r0, s, w, amplitudes, bin0 = _runs(small, 3)
     k = physics.stiffness(s, small)

@@ -212,9 +212,8 @@ def test_close_pairs_compare_stiffness_as_the_authors_floats():
 THREE = jaxgran.gecco2023(input_disks=(11, 26, 12))  # a scene of three inputs
 
 
-@pytest.mark.parametrize("k_soft, k_stiff", [pytest.param(0.1, 0.3, marks=pytest.mark.slow),
-                                            pytest.param(1.0, 1.1, marks=pytest.mark.slow),
-                                            pytest.param(9.9, 10.0, marks=pytest.mark.slow), (0.7, 2.3)])
+@pytest.mark.slow
+@pytest.mark.parametrize("k_soft, k_stiff", [(0.1, 0.3), (1.0, 1.1), (9.9, 10.0), (0.7, 2.3)])
 def test_genomes_keep_any_stiffness_range_and_reach_both_ends(k_soft, k_stiff):
     """On a scene of range `[k_soft, k_stiff]` (the ends of the authors' [1, 10] and ranges beyond it, two
     grid points the narrowest), random genomes and their mutations hold exactly the 0.1 grid's values

@@ -1,9 +1,6 @@
 """experiments/paper/animate.py: its trajectory is drive_fn's, it writes a GIF of the frames asked for, and bad
 input exits 2 with one line on stderr (`main`'s return value, which the script exits with)."""
 
-import importlib.util
-import pathlib
-
 import numpy as np
 import pytest
 from PIL import Image
@@ -11,14 +8,12 @@ from PIL import Image
 import jaxgran
 from jaxgran import evaluation, materials, physics
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-SCRIPT = ROOT / "experiments" / "paper" / "animate.py"
+import experiment_scripts
+
 GENOME = "110100001011110111010000001000"
 SHORT = ["--set", "steps=600", "--set", "record_start=300"]  # window 300: w = 10 is inside [7.9, 1190]
 
-spec = importlib.util.spec_from_file_location("animate", SCRIPT)
-animate = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(animate)
+animate = experiment_scripts.load("animate")
 
 
 @pytest.mark.slow  # recorded trajectories: half a minute or more on 2 cores

@@ -74,6 +74,7 @@ def numpy_energy_forces(r, k, scene):
     return u, f
 
 
+@pytest.mark.slow
 def test_hertzian_contacts_and_four_walls_against_numpy():
     """A disordered sheet (contacts open and closed, disks pushed into all four walls): energy, its
     gradient and the written-out forces (plain and in offsets from a rest state) all equal the numpy

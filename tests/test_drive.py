@@ -226,8 +226,8 @@ def test_gecco2022_list_check_covers_the_exact_one():
     assert not (exact & ~linear).any() and exact.any() and (~exact).any()
 
 
-@pytest.mark.parametrize("changes", [{"dphi": 0.2},
-                                     pytest.param({"amplitude": 0.03, "guard_interval": 500}, marks=pytest.mark.slow)],
+@pytest.mark.slow
+@pytest.mark.parametrize("changes", [{"dphi": 0.2}, {"amplitude": 0.03, "guard_interval": 500}],
                          ids=["FIRE rearranges", "coarse guard"])
 def test_unproven_runs_fall_back_to_all_pairs(short, random_genomes, changes):
     """Sheets where contacts beyond the lattice bonds form (dphi = 0.2: FIRE rearranges the disks,
@@ -244,7 +244,8 @@ def test_unproven_runs_fall_back_to_all_pairs(short, random_genomes, changes):
     np.testing.assert_allclose(guarded.bins, exact.bins, rtol=1e-12, atol=0)
 
 
-@pytest.mark.parametrize("preset", ["physical", pytest.param("gecco2022", marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", ["physical", "gecco2022"])
 def test_resumed_run_equals_the_run_from_the_start(preset, random_genomes):
     """A run resumed over all pairs from the checkpoint its lattice-bond pass proved (`DriveResult.proven`)
     is the all-pairs run from the start, bit for bit (bins, end state, list rebuilds), at every step

@@ -2,7 +2,6 @@
 reduction loop (AtoosaParsa/AcousticLogicGates, `genome_seed_binary.py`, `afpo_seed_binary.py`), and
 their experiment's run folder: resume bit for bit, confirmation by the exact preset."""
 
-import importlib.util
 import json
 import pathlib
 import shutil
@@ -15,6 +14,8 @@ import pytest
 from jaxgran.search.algorithms import afpo
 from jaxgran.search.objectives import Objective
 from jaxgran.search.runs import evoapps2022
+
+import experiment_scripts
 
 
 def their_dominates(a, b):
@@ -75,6 +76,7 @@ def test_reduction_removes_what_theirs_removes():
     assert ours.min() < trials  # the test can fail: some genome is removed in some trial
 
 
+@pytest.mark.slow
 def test_a_generation_adds_p_minus_2_mutants_and_a_newcomer():
     prob = evoapps2022.problem(30, 0.05)
     state = afpo.init(jax.random.PRNGKey(0), 6, prob, 1)
@@ -132,9 +134,7 @@ def test_a_run_whose_bests_are_all_invalid_writes_strict_json(tmp_path, monkeypa
 def test_the_comparison_is_strict_json_and_ranks_an_invalid_best_lowest(tmp_path):
     """An arm whose best is invalid when confirmed: null in comparison.json, ranked below every valid best
     in the Mann-Whitney test (U counted by hand: pairs stiffness > mass, ties a half)."""
-    script = importlib.util.spec_from_file_location("run_evoapps2022", ROOT / "experiments" / "companions" / "run_evoapps2022.py")
-    module = importlib.util.module_from_spec(script)
-    script.loader.exec_module(module)
+    module = experiment_scripts.load("run_evoapps2022")
     arm = lambda values: {"objective": "xorness", "bests": [
         {"confirmed": {"valid": v is not None, "xorness": v}} for v in values]}
     module.compare(tmp_path, {("mass", "XOR"): arm([3.0, None, None]), ("stiffness", "XOR"): arm([1.0, 2.0, 4.0])})

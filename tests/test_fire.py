@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran import physics, spectra
+from jaxgran import physics
 from jaxgran.evaluation import relax
 from jaxgran.scene import sheet
 

@@ -3,7 +3,6 @@ docs/gradients.md): the page's tables counted by hand on a small made-up record,
 out of the problem files, bad settings refused in one line, and (slow) the study's measurement on two
 regular materials, whose predicted change must match the measured one at a small step."""
 
-import importlib.util
 import json
 import pathlib
 
@@ -13,15 +12,13 @@ import pytest
 import jaxgran
 from jaxgran.search.runs import gradients_page
 
+import experiment_scripts
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def study():
-    spec = importlib.util.spec_from_file_location("gradient_informativeness",
-                                                  ROOT / "experiments/studies/gradient_informativeness.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return experiment_scripts.load("gradient_informativeness")
 
 
 RECORD = {  # made up: 3 interior materials (one unsound), 2 binary at 2000 steps (one tangent overflowed), 1 at 5000

@@ -12,7 +12,6 @@ code, and that a path that is not their code is refused in one line before any w
 """
 
 import contextlib
-import importlib.util
 import pathlib
 import sys
 import types
@@ -22,16 +21,15 @@ import pytest
 
 from jaxgran.search.runs import evoapps2022, paper, paper_page, run_folder
 
+import experiment_scripts
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PAPER = ROOT / "docs" / "paper" / "gecco2022"
 
 
 def _script(monkeypatch, path: str):
     monkeypatch.syspath_prepend(str(ROOT / "experiments" / "paper"))  # authors_code.py
-    spec = importlib.util.spec_from_file_location(pathlib.Path(path).stem, ROOT / path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return experiment_scripts.load(pathlib.Path(path).stem)
 
 
 def _their_code(monkeypatch, tmp_path, folder: str) -> tuple[pathlib.Path, list]:

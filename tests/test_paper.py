@@ -10,6 +10,8 @@ import pytest
 
 from jaxgran.search.runs import paper, random_search, run_folder
 
+import experiment_scripts
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs" / "paper"
 
@@ -146,10 +148,7 @@ def test_the_total_wall_time_counts_every_segment_of_a_resumed_part(tmp_path, mo
 def test_plot_design_chooses_from_a_random_search_front():
     """A random search's front.json (docs/paper/gecco2022/random): no `_sem` beside the searched values;
     the confirmed AND-ness x XOR-ness decides (the authors' XOR-ness at w1 is no objective)."""
-    import importlib.util
-    spec = importlib.util.spec_from_file_location("plot_design", ROOT / "experiments/paper/plot_design.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = experiment_scripts.load("plot_design")
     member = lambda genome, confirmed: {
         "sample": 1, "genome": genome, "andness": 1.0, "xorness": 1.0, "xorness_w1": 50.0,
         "confirmed": {"andness": confirmed[0], "xorness": confirmed[1], "xorness_w1": confirmed[2],

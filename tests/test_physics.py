@@ -51,6 +51,7 @@ def test_stiff_spectrum_is_sqrt10_soft(short):
     np.testing.assert_allclose(width(stiff), np.sqrt(10) * width(soft), rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_mirror_symmetry(short):
     """A genome symmetric under x -> 0.6 - x: case 10 driven with +A equals case 01 with -A."""
     rows, cols = np.divmod(np.arange(30), 6)

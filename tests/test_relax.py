@@ -179,6 +179,7 @@ def test_frozen_designs_keep_their_adam_state():
     np.testing.assert_array_equal(alone.theta[0], state.theta[0])
 
 
+@pytest.mark.slow
 def test_polish_reaches_a_local_optimum_of_the_exact_objectives():
     """On a 3 x 4 sheet, polished designs are local optima of `w . log f` under single bit flips,
     checked by evaluating every flip with `evaluate`; the objectives returned are the polished

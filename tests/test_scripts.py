@@ -6,13 +6,14 @@ code) runs `--help` instead, which still imports it and builds its command line;
 the files that are modules.
 """
 
-import importlib.util
 import json
 import pathlib
 import subprocess
 import sys
 
 import pytest
+
+import experiment_scripts
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SHORT = ["--set", "steps=1000", "--set", "record_start=500"]  # a 1000-step record, window 500
@@ -91,9 +92,7 @@ def test_script_runs_at_a_tiny_size(script, tmp_path):
 
 def test_plot_design_chooses_from_a_confirmed_front():
     """`--front` reads today's front.json: the confirmed values decide, a null one comes last."""
-    spec = importlib.util.spec_from_file_location("plot_design", ROOT / "experiments/paper/plot_design.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = experiment_scripts.load("plot_design")
     member = lambda genome, searched, confirmed: {
         "run": 0, "genome": genome, "and_contrast": searched[0], "xor_contrast": searched[1],
         "and_contrast_sem": None, "xor_contrast_sem": None, "replicas": 1,
@@ -108,9 +107,7 @@ def test_plot_design_leaves_out_a_member_invalid_in_the_search(tmp_path):
     """A member whose search value is null (invalid in the search) is not chosen, whatever its confirmed
     values; a front of nothing else is refused in one line. A random search's front is read in the
     objectives its summary names."""
-    spec = importlib.util.spec_from_file_location("plot_design", ROOT / "experiments/paper/plot_design.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = experiment_scripts.load("plot_design")
     member = lambda genome, searched, confirmed: {
         "run": 0, "genome": genome, "andness": searched, "xorness": searched, "andness_sem": None,
         "xorness_sem": None, "replicas": 1,

@@ -3,7 +3,6 @@ they did before they shared it (names, defaults, choices and help, recorded from
 81805c9), and parsed options give the settings the scripts gave then."""
 
 import argparse
-import importlib.util
 import json
 import pathlib
 
@@ -13,9 +12,9 @@ import pytest
 import jaxgran
 from jaxgran.search.runs import experiment, gradient_run, options, random_search
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-SCRIPTS = {"run_nsga2": "experiments/paper/run_nsga2.py", "run_random_search": "experiments/paper/run_random_search.py",
-           "run_relax": "experiments/studies/run_relax.py"}
+import experiment_scripts
+
+SCRIPTS = ("run_nsga2", "run_random_search", "run_relax")  # experiments/paper/ and experiments/studies/
 PRESETS = sorted(jaxgran.PRESETS)
 FLOATS = ["float64", "float32"]
 DTYPE = "float type (default: the preset's, float32 in fast and float64 otherwise)"
@@ -70,10 +69,7 @@ RECORDED = {
 
 
 def _script(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / SCRIPTS[name])
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return experiment_scripts.load(name)
 
 
 def _signature(action) -> tuple:

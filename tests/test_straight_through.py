@@ -128,6 +128,7 @@ def sha256(a: np.ndarray) -> str:
     return hashlib.sha256(np.ascontiguousarray(a, "<f8").tobytes()).hexdigest()
 
 
+@pytest.mark.slow
 def test_default_run_is_the_recorded_penalty_run_bit_for_bit(tmp_path, monkeypatch):
     _, history, theta = stand_in_run(tmp_path, monkeypatch)
     assert theta.shape == (3, 30) and history["objectives"].shape == (5, 3, 2)
