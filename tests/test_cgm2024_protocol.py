@@ -18,7 +18,7 @@ import pytest
 
 import jaxgran
 from jaxgran import measurement
-from jaxgran.search.runs import budgeted, cgm2024, run_folder
+from jaxgran.search.runs import budgeted, cgm2024, gradients_page, run_folder
 
 from numpy_reference import numpy_forces
 
@@ -260,7 +260,8 @@ def test_seeds_run_by_two_workers_are_the_seeds_run_alone(tmp_path):
     is recorded with `workers`; each seed's protocol is the one `train` runs here alone, bit for bit
     (the same steps from the same seed); our Adam's reported best is `andness_fn`'s value of the design
     it returns (rtol 1e-9: the gradient path's forward arithmetic is evaluate's). The run folder lost,
-    its mirror rebuilds it: nothing runs again, and its provenance keeps the first session's."""
+    its mirror rebuilds it: nothing runs again, and its provenance keeps the first session's. Its problem
+    file holds each best's confirmed gains and chaotic cases, and the protocol's loss curves, for the page."""
     config = dict(preset="physical", scene=TINY_SCENE, seeds=2, epochs=1, population=4, confirm=2,
                   methods=["adam_protocol", "adam", "random"])
     mirror = tmp_path / "kept" / "results.json"
@@ -280,6 +281,12 @@ def test_seeds_run_by_two_workers_are_the_seeds_run_alone(tmp_path):
     assert cgm2024.compare(tmp_path / "compare", config, mirror=mirror) == results
     sessions = run_folder.read_json(tmp_path / "compare" / run_folder.CONFIG)[run_folder.PROVENANCE]
     assert len(sessions) == 2  # the first session's, kept by the mirror, and this one's
+    row = cgm2024.write_results(tmp_path / "cgm2024.json", tmp_path / "compare", results, full, True)
+    assert gradients_page.check(row)["methods"]["adam"]["gains"] == [results[f"adam/{s}"]["confirmed"]["gains"]
+                                                                     for s in (0, 1)]
+    assert row["methods"]["random"]["chaotic"] == [int(np.sum(results[f"random/{s}"]["confirmed"]["chaotic"]))
+                                                   for s in (0, 1)]
+    assert "adam_protocol's own loss over its epochs (median over 2 seeds" in gradients_page.page([row], "test")
 
 
 def test_a_mirror_of_other_settings_is_refused_before_any_work(tmp_path):

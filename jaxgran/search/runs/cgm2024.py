@@ -484,7 +484,8 @@ def _parallel(results: dict) -> str:
 
 def write_results(path: pathlib.Path, out: pathlib.Path, results: dict, config: dict, pilot: bool) -> dict:
     """The comparison's problem file (`gradients_page`'s row schema, strict JSON) at `path`: per method
-    the confirmed AND-ness of each seed's best (None where not valid) and each seed's wall time,
+    the confirmed AND-ness of each seed's best (None where not valid), its confirmed gains (None where not
+    valid) and chaotic cases, and each seed's wall time,
     `budget_s` the protocol's mean wall time per seed; beside them `pilot` (a reduced budget, not the
     claim's test), a `note` saying what is measured and how wall time is counted, the `provenance` of
     every session that held run folder `out`, the settings, the protocol's loss per epoch of each seed
@@ -494,7 +495,8 @@ def write_results(path: pathlib.Path, out: pathlib.Path, results: dict, config: 
     for m in config["methods"]:
         runs = [results[f"{m}/{s}"] for s in seeds if f"{m}/{s}" in results]
         methods[m] = {"kind": KINDS[m], "confirmed": [r["confirmed"]["andness"] for r in runs],
-                      "wall_s": [r["wall_s"] for r in runs]}
+                      "wall_s": [r["wall_s"] for r in runs], "gains": [r["confirmed"]["gains"] for r in runs],
+                      "chaotic": [int(np.sum(r["confirmed"]["chaotic"])) for r in runs]}
     note = (f"Confirmed AND-ness at w = {scene.frequencies[0]:g} of the {config['preset']} preset (evaluate's gains "
             f"over steps {scene.record_start}..{scene.steps - 1} of one run per case from rest) on {config['confirm']} "
             "fresh replicas of each seed's best: for adam_protocol its final design after "
@@ -510,6 +512,6 @@ def write_results(path: pathlib.Path, out: pathlib.Path, results: dict, config: 
     row = {"name": PROBLEM, "parameters": scene.n_disks, "budget_s": float(np.mean(adam_wall)), "better": "higher",
            "methods": methods, "pilot": pilot, "note": note,
            "provenance": run_folder.read_json(out / run_folder.CONFIG)[run_folder.PROVENANCE],
-           "settings": config, "loss_per_epoch": curves, "load_average": list(os.getloadavg())}
+           "settings": config, "loss_per_epoch": curves, "loss_of": METHODS[0], "load_average": list(os.getloadavg())}
     run_folder.write_json(path, row)
     return row

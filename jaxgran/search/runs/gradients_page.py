@@ -8,11 +8,15 @@ Each comparison of gradient design against black-box search is one *problem file
                         "wall_s": [one per seed]}},
      "provenance": [run_folder.provenance() of each session], optional "pilot": true, "note": str}
 
+Optional, shown on the page where present: per method `"gains"` (one `{case: confirmed gain}` per seed, null where invalid)
+and `"chaotic"` (one count of chaotic cases per seed) of each seed's best, and a problem's
+`"loss_per_epoch"` (`{seed: [a method's own loss per epoch]}`, with `"loss_of"` naming the method).
+
 `collect(folder)` reads and checks every problem file (a confirmed best is null where the seed's best
 was invalid on its fresh replicas: it ranks below every valid one), `summary(problems)` is the
 machine-readable summary, `comparison(problem)` the verdict on one problem (the best gradient method
 against the best black-box one by median, one-sided Mann-Whitney p that the gradient's seeds are
-better) and `page(problems)` the markdown page.
+better, and that they are worse) and `page(problems)` the markdown page.
 
 How informative a gradient is, apart from any problem, is one results file under docs/gradients/
 (`INFORMATIVENESS`, in a subfolder so that `collect` does not read it as a problem; written by
@@ -49,6 +53,10 @@ def check(problem: dict, path: str = "problem") -> dict:
         if len(m.get("confirmed", [])) != len(m.get("wall_s", [])) or not m.get("confirmed"):
             raise ValueError(f"{path}: methods[{name!r}] needs one confirmed value and one wall_s per seed, "
                              f"got {len(m.get('confirmed', []))} and {len(m.get('wall_s', []))}")
+        for key in ("gains", "chaotic"):
+            if key in m and len(m[key]) != len(m["confirmed"]):
+                raise ValueError(f"{path}: methods[{name!r}].{key} needs one entry per seed, got "
+                                 f"{len(m[key])} for {len(m['confirmed'])} seeds")
     return problem
 
 
@@ -67,8 +75,8 @@ def _ranked(values: list, better: str) -> np.ndarray:
 def comparison(problem: dict) -> dict:
     """Per method its seed count, median and quartiles of the confirmed bests (linear interpolation; null
     where one falls on, or between, an invalid seed) and median wall time; the best method of each kind by median, and the one-sided
-    Mann-Whitney p that the best gradient method's seeds are better than the best black-box method's
-    (null when a kind is missing)."""
+    Mann-Whitney p that the best gradient method's seeds are better than the best black-box method's, and
+    the one that they are worse (both null when a kind is missing)."""
     from scipy import stats
 
     better = problem["better"]
@@ -86,15 +94,15 @@ def comparison(problem: dict) -> dict:
     for kind in KINDS:
         named = [n for n, m in methods.items() if m["kind"] == kind]
         best[kind] = max(named, key=lambda n: methods[n]["_rank"]) if named else None
-    p = None
+    p = {"greater": None, "less": None}
     if best["gradient"] and best["black-box"]:
         a = _ranked(problem["methods"][best["gradient"]]["confirmed"], better)
         b = _ranked(problem["methods"][best["black-box"]]["confirmed"], better)
-        p = float(stats.mannwhitneyu(a, b, alternative="greater").pvalue)
+        p = {side: float(stats.mannwhitneyu(a, b, alternative=side).pvalue) for side in p}
     for m in methods.values():
         del m["_rank"]
     return {"methods": methods, "best_gradient": best["gradient"], "best_black_box": best["black-box"],
-            "p_gradient_better": p}
+            "p_gradient_better": p["greater"], "p_gradient_worse": p["less"]}
 
 
 def summary(problems: list[dict]) -> dict:
@@ -184,6 +192,33 @@ def informativeness(record: dict, edges: tuple = LYAPUNOV_EDGES) -> list[str]:
     return lines + [""] + [_provenance(prov) for prov in record.get("provenance", [])]
 
 
+def _details(problem: dict) -> list[str]:
+    """The page's lines for a problem's optional records: the confirmed gains and chaotic cases of each
+    method's bests (medians over seeds), and a method's own loss per epoch (median and range over seeds
+    at six epochs)."""
+    lines = []
+    with_gains = {n: m for n, m in problem["methods"].items() if "gains" in m}
+    if with_gains:
+        cases = list(next(g for m in with_gains.values() for g in m["gains"] if g is not None))
+        lines += ["", "Confirmed gains of each seed's best (median over seeds) and its chaotic cases (all seeds):", "",
+                  "| method | " + " | ".join(f"gain {c}" for c in cases) + " | chaotic cases |",
+                  "|---|" + "---|" * (len(cases) + 1)]
+        for name, m in with_gains.items():
+            valid = [g for g in m["gains"] if g is not None and None not in g.values()]
+            medians = [_number(float(np.median([g[c] for g in valid])) if valid else None) for c in cases]
+            chaotic = f"{sum(m['chaotic'])} of {len(m['chaotic']) * len(cases)}" if "chaotic" in m else "?"
+            lines.append(f"| {name} | " + " | ".join(medians) + f" | {chaotic} |")
+    if problem.get("loss_per_epoch"):
+        curves = np.array(list(problem["loss_per_epoch"].values()), float)  # [seeds, epochs]
+        epochs = np.unique(np.linspace(0, curves.shape[1] - 1, 6).round().astype(int))
+        lines += ["", f"{problem.get('loss_of', 'The gradient method')}'s own loss over its epochs "
+                      f"(median over {len(curves)} seeds, min .. max):", "",
+                  "| epoch | " + " | ".join(str(e) for e in epochs) + " |", "|---|" + "---|" * len(epochs),
+                  "| loss | " + " | ".join(f"{np.median(curves[:, e]):.3g} ({curves[:, e].min():.3g} .. "
+                                            f"{curves[:, e].max():.3g})" for e in epochs) + " |"]
+    return lines
+
+
 def page(problems: list[dict], command: str, informativeness_results: dict | None = None) -> str:
     """docs/gradients.md: per problem the table of methods and the verdict, with where it came from;
     then, given a gradient_informativeness.py results record, how informative a gradient is."""
@@ -211,7 +246,9 @@ def page(problems: list[dict], command: str, informativeness_results: dict | Non
         if c["p_gradient_better"] is not None:
             verdict = "beats" if c["p_gradient_better"] < 0.05 else "does not beat (at p < 0.05)"
             lines += ["", f"Best gradient method **{c['best_gradient']}** {verdict} the best black-box method "
-                          f"**{c['best_black_box']}**: p = {c['p_gradient_better']:.3g}."]
+                          f"**{c['best_black_box']}**: p = {c['p_gradient_better']:.3g} (that it is worse: "
+                          f"p = {c['p_gradient_worse']:.3g})."]
+        lines += _details(p)
         lines += [_provenance(prov) for prov in p.get("provenance", [])]
     if informativeness_results is not None:
         lines += informativeness(informativeness_results)
