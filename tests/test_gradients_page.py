@@ -1,10 +1,13 @@
 """docs/gradients.md's summary: the verdict on a problem against hand-worked rank statistics."""
 
 import json
+import pathlib
 
 import pytest
 
 from jaxgran.search.runs import gradients_page
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def problem(better="higher", grad=(3.0, 4.0, 5.0), box=(0.0, 1.0, 2.0)):
@@ -74,3 +77,15 @@ def test_the_page_shows_the_gains_chaotic_cases_and_loss_curve_a_problem_records
 def test_a_malformed_problem_file_is_refused_in_one_line(change, message):
     with pytest.raises(ValueError, match=message):
         gradients_page.check({**problem(), **change})
+
+
+def test_the_committed_page_and_summary_are_those_of_the_committed_problem_files():
+    """docs/gradients.md and docs/gradients/summary.json are what `gradients.py --page-only` writes from
+    the problem files beside them: regenerated whenever a result lands."""
+    folder = ROOT / "docs" / "gradients"
+    problems = gradients_page.collect(folder)
+    text = gradients_page.page(problems, "python experiments/studies/gradients.py",
+                               gradients_page.informativeness_record(folder))
+    assert text == (ROOT / "docs" / "gradients.md").read_text(), "run python experiments/studies/gradients.py --page-only"
+    assert json.loads((folder / gradients_page.SUMMARY).read_text()) == json.loads(
+        json.dumps(gradients_page.summary(problems)))
