@@ -248,7 +248,8 @@ def page(problems: list[dict], command: str, informativeness_results: dict | Non
             lines += ["", f"Best gradient method **{c['best_gradient']}** {verdict} the best black-box method "
                           f"**{c['best_black_box']}**: p = {c['p_gradient_better']:.3g} (that it is worse: "
                           f"p = {c['p_gradient_worse']:.3g})."]
-        lines += _details(p)
+        details = _details(p)
+        lines += details + [""] * bool(details)  # the provenance list apart from a table
         lines += [_provenance(prov) for prov in p.get("provenance", [])]
     if informativeness_results is not None:
         lines += informativeness(informativeness_results)
