@@ -83,9 +83,6 @@ def test_the_committed_page_and_summary_are_those_of_the_committed_problem_files
     """docs/gradients.md and docs/gradients/summary.json are what `gradients.py --page-only` writes from
     the problem files beside them: regenerated whenever a result lands."""
     folder = ROOT / "docs" / "gradients"
-    problems = gradients_page.collect(folder)
-    text = gradients_page.page(problems, "python experiments/studies/gradients.py",
-                               gradients_page.informativeness_record(folder))
-    assert text == (ROOT / "docs" / "gradients.md").read_text(), "run python experiments/studies/gradients.py --page-only"
-    assert json.loads((folder / gradients_page.SUMMARY).read_text()) == json.loads(
-        json.dumps(gradients_page.summary(problems)))
+    text, summary = gradients_page.of_folder(folder)
+    assert text == (ROOT / "docs" / "gradients.md").read_text(), f"run {gradients_page.COMMAND} --page-only"
+    assert json.loads((folder / gradients_page.SUMMARY).read_text()) == json.loads(json.dumps(summary))

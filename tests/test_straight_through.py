@@ -170,7 +170,8 @@ def test_the_study_sizes_each_method_to_the_budget_from_the_measured_costs():
     """experiments/studies/straight_through.py `plan`, by hand: 0.1 s per material, 2 s per gradient step,
     100 s, 2 designs of 30 disks: the polish pass measures 2 x 31 materials (6.2 s), leaving 93.8 s for
     46 steps; NSGA-II's generation of 50 costs 5 s, 20 of them, the first population one (its cap's unit)."""
-    sizes = experiment_scripts.load("straight_through").plan({"seconds_per_material": 0.1, "seconds_per_gradient_step": 2.0}, 100.0, 2)
+    costs = {"seconds_per_material": 0.1, "seconds_per_gradient_step": 2.0}
+    sizes = experiment_scripts.load("straight_through").plan(costs, 100.0, 2)
     assert (sizes["steps"], sizes["generations"]) == (46, 19)
     assert sizes["polish_s"] == pytest.approx(6.2, rel=1e-12)
 

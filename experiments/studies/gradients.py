@@ -42,11 +42,10 @@ def main():
             command = [sys.executable, str(HERE / script), option, str(folder / f"{name}.json")]
             subprocess.run(command + (["--pilot"] if args.pilot else []), check=True)
     folder.mkdir(parents=True, exist_ok=True)
-    problems = gradients_page.collect(folder)
-    run_folder.write_json(folder / gradients_page.SUMMARY, gradients_page.summary(problems))
-    text = gradients_page.page(problems, "python experiments/studies/gradients.py", gradients_page.informativeness_record(folder))
+    text, summary = gradients_page.of_folder(folder)
+    run_folder.write_json(folder / gradients_page.SUMMARY, summary)
     run_folder.write_atomic(args.docs / "gradients.md", lambda f: f.write(text.encode()))
-    print(f"{len(problems)} problems: {folder / gradients_page.SUMMARY}, {args.docs / 'gradients.md'}")
+    print(f"{len(summary['problems'])} problems: {folder / gradients_page.SUMMARY}, {args.docs / 'gradients.md'}")
 
 
 if __name__ == "__main__":

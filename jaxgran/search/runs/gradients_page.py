@@ -34,6 +34,7 @@ import numpy as np
 KINDS = ("gradient", "black-box")
 BETTER = ("lower", "higher")
 SUMMARY = "summary.json"
+COMMAND = "python experiments/studies/gradients.py"  # what writes the page, named on it
 INFORMATIVENESS = "informativeness/informativeness.json"  # under docs/gradients/
 LYAPUNOV_EDGES = (-0.25, 0.0, 0.25, 0.5, 1.0)  # bins of the largest finite-time Lyapunov exponent, 1 / time unit
 
@@ -120,6 +121,13 @@ def _provenance(prov: dict) -> str:
             f"{' (dirty)' if prov.get('dirty') else ''}, {prov.get('devices', '?')} "
             f"{prov.get('device_kind', '?')} device(s) on {prov.get('host', '?')}: "
             f"`{' '.join(prov.get('command', ['?'])[1:])}`")
+
+
+def of_folder(folder: pathlib.Path) -> tuple[str, dict]:
+    """docs/gradients.md's text and summary.json's record from docs/gradients folder `folder`: its problem
+    files (`collect`) and its informativeness results, if any."""
+    problems = collect(folder)
+    return page(problems, COMMAND, informativeness_record(folder)), summary(problems)
 
 
 def informativeness_record(folder: pathlib.Path) -> dict | None:
