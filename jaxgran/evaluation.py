@@ -57,7 +57,7 @@ class Evaluation(NamedTuple):
       `Scene.spectrum` did not ask for them: by default from 256 disks); stable: bool `[G]`, the relaxed
       state is a minimum (`spectra.stable`'s rule, `spectra.Spectrum.minimum`).
     relaxation: `physics.Relaxation` of the FIRE runs (positions `[G, N, 2]`, converged, steps, residual,
-      unproven: a contact outside the lattice bonds may have formed, so FIRE was re-run with all pairs).
+      unproven: a contact outside the lattice bonds may have formed, so FIRE was re-run over wider tables).
     finite: bool `[G]`, every driven run stayed finite; resolved: bool `[G]`, the float type resolved the
       output's motion in every run (float32 may not, for tiny motions: `physics.DriveResult`).
     retried: bool `[G]`, some driven run was re-run over a wider table (the lattice-shell shortcut
@@ -192,7 +192,15 @@ def _relax_batch(s: Array, mass: Array, scene: Scene, n_devices: int):
     return _sharded(lambda si, mi: _materials(si, mi, scene), 2, n_devices)(s, mass)
 
 
-@functools.partial(jax.jit, static_argnums=(8, 9))
+# XLA's CPU code generator vectorises at most 256 bits wide unless told (LLVM's prefer-vector-width). The
+# driven runs' program, elementwise over its batch axis, runs about 1.3x faster at AVX-512's full width,
+# bit for bit the same numbers (tests/test_evaluate.py; docs/performance.md); on a machine without AVX-512
+# it changes nothing. FIRE's program keeps XLA's default: at 512 bits its sums change order and it gains
+# nothing measurable.
+DRIVE_COMPILER_OPTIONS = {"xla_cpu_prefer_vector_width": "512"}
+
+
+@functools.partial(jax.jit, static_argnums=(8, 9), compiler_options=DRIVE_COMPILER_OPTIONS)
 def _drive_batch(s, mass, ports, r, w, amplitudes, bin0, resume, scene: Scene, n_devices: int):
     """`_runs` split over devices."""
     return _sharded(lambda *a: _runs(scene, *a), 8, n_devices)(s, mass, ports, r, w, amplitudes, bin0, resume)
@@ -214,7 +222,9 @@ def relax(population, scene: Scene | None = None, n_devices: int | None = None):
     Returns `(Relaxation, spectra.Spectrum)` as numpy arrays (positions `[G, N, 2]`; converged, steps,
     residual, unproven `[G]`; eigenfrequencies `[G, 2N]` and whether each state is a minimum `[G]`).
     FIRE computes the lattice-bond forces only; a material whose moves do not prove that no other pair
-    touched is relaxed again with all pairs (its `unproven` stays True, as a record). `n_devices`: how
+    touched is relaxed again over the wider tables in turn (`wider_tables`: two and three lattice shells,
+    each with its own proof, then all pairs), as `drive` re-runs its runs; its `unproven` stays True, as
+    a record. `n_devices`: how
     many devices to split over (default all).
     """
     scene = Scene() if scene is None else scene
@@ -225,13 +235,17 @@ def relax(population, scene: Scene | None = None, n_devices: int | None = None):
     call = lambda sc: (lambda s, mass: _relax_batch(s, mass, sc, n_dev))
     compiled = scene.replace(spectrum=Scene.spectrum)  # the spectrum is computed on the host: one program for all
     relaxed, matrices = _blocks(call(compiled), [s, mass], per_device(RELAX_CHUNK, scene), n_dev)
-    if relaxed.unproven.any():  # relaxed over the lattice bonds, these could not be proven: all pairs
-        (gi,) = np.nonzero(relaxed.unproven)
-        exact, exact_matrices = _blocks(call(compiled.replace(candidate_shells=None)), [s[gi], mass[gi]],
-                                        per_device(RELAX_CHUNK, scene), n_dev)
+    pending = relaxed.unproven
+    for wider in wider_tables(compiled):  # unproven over the table: relaxed again over the next
+        (gi,) = np.nonzero(pending)
+        if not len(gi):
+            break
+        again, again_matrices = _blocks(call(wider), [s[gi], mass[gi]], per_device(RELAX_CHUNK, scene), n_dev)
         for name in ("position", "converged", "steps", "residual"):
-            getattr(relaxed, name)[gi] = getattr(exact, name)
-        matrices[gi] = exact_matrices
+            getattr(relaxed, name)[gi] = getattr(again, name)
+        matrices[gi] = again_matrices
+        pending = np.zeros_like(pending)
+        pending[gi] = again.unproven
     return relaxed, spectra.spectrum(np.asarray(matrices), scene)
 
 
@@ -248,10 +262,10 @@ class Runs(NamedTuple):
 
 
 def wider_tables(scene: Scene) -> list[Scene]:
-    """The scenes an unproven run is re-run in, in turn: one and two more lattice shells (each with its
-    own proof), then all pairs (`candidate_shells=None`, nothing to prove); none for a scene already
-    exact. On 64 random genomes of the paper's sheet, 22 of 384 runs were unproven over the lattice
-    bonds, 2 of them over two shells, none over three (docs/performance.md)."""
+    """The scenes an unproven run or relaxation is run again in, in turn: one and two more lattice
+    shells (each with its own proof), then all pairs (`candidate_shells=None`, nothing to prove); none
+    for a scene already exact. On 64 random genomes of the paper's sheet, 22 of 384 runs were unproven
+    over the lattice bonds, 2 of them over two shells, none over three (docs/performance.md)."""
     if scene.candidate_shells is None:
         return []
     shells = scene.candidate_shells
