@@ -11,13 +11,17 @@ frequency and case, `replicas=1`) + spectrum.
    (best round; median in brackets), CPU ms per evaluation (all threads of the process, best round), and
    jaxgran/numba; then the marginal wall ms per evaluation between the smallest and the largest size,
    and how many gains the two agree on to 1e-6 (the others are chaotic cases, where any two float64
-   implementations differ by percent).
+   implementations differ by percent). With `--default-width`, a third runner in the same rounds:
+   jaxgran with its driven runs compiled at XLA's default vector width instead of
+   `evaluation.DRIVE_COMPILER_OPTIONS`' 512 bits, its time beside the others' and whether its gains
+   equal the wide program's bit for bit.
 2. Unless `--numba-only`: a plain all-pairs NumPy run of one driven run (one run at a time, the way the
    authors' simulator runs; its per-evaluation time counts the 6 runs only), and jaxgran for each float
    type, contact model, device count and batch size: microseconds per simulated run-step, ms per
    evaluation, and the ratio to NumPy.
 
     python benchmarks/bench_evaluate.py --numba-only --sizes 64 256 --repeats 3
+    python benchmarks/bench_evaluate.py --numba-only --sizes 128 --repeats 5 --default-width
     python benchmarks/bench_evaluate.py --quick      # also the table: batches of 6 and 300 runs
     python benchmarks/bench_evaluate.py              # also the table: batches of 6, 300 and 1500 runs
 
@@ -55,6 +59,18 @@ def numba_evaluate(genomes, scene, threads):
     return numba_reference.evaluate(genomes, scene, threads=threads)
 
 
+DEFAULT_WIDTH_DRIVE = jax.jit(jaxgran.evaluation._drive_batch.__wrapped__, static_argnums=(8, 9))
+
+
+def default_width_evaluate(genomes, scene, n_devices):
+    """`jax_evaluate` with the driven runs compiled without `evaluation.DRIVE_COMPILER_OPTIONS`."""
+    wide, jaxgran.evaluation._drive_batch = jaxgran.evaluation._drive_batch, DEFAULT_WIDTH_DRIVE
+    try:
+        return jax_evaluate(genomes, scene, n_devices)
+    finally:
+        jaxgran.evaluation._drive_batch = wide
+
+
 def timed(fn):
     """`(wall s, CPU s of the process, result)` of one call."""
     wall, cpu = time.perf_counter(), time.process_time()
@@ -62,8 +78,9 @@ def timed(fn):
     return time.perf_counter() - wall, time.process_time() - cpu, out
 
 
-def side_by_side(sizes, repeats, n_devices):
-    """Table 1: jaxgran and numba at each population size, timed alternately in this process."""
+def side_by_side(sizes, repeats, n_devices, default_width=False):
+    """Table 1: jaxgran and numba (and jaxgran at XLA's default vector width) at each population size,
+    timed alternately in this process."""
     scene = jaxgran.physical()
     genomes = np.random.default_rng(1).integers(0, 2, (max(sizes), scene.n_disks))
     print(f"jaxgran against numba (physical preset, float64, {n_devices} JAX devices, {n_devices} numba threads): "
@@ -76,11 +93,13 @@ def side_by_side(sizes, repeats, n_devices):
         batch = genomes[:g]
         runners = {"jaxgran": lambda batch=batch: jax_evaluate(batch, scene, n_devices),
                    "numba": lambda batch=batch: numba_evaluate(batch, scene, n_devices)}
+        if default_width:
+            runners["default width"] = lambda batch=batch: default_width_evaluate(batch, scene, n_devices)
         for run in runners.values():
             run()  # compile and warm up at this size
         walls, cpus, outs = {k: [] for k in runners}, {k: [] for k in runners}, {}
         for r in range(repeats):
-            for name in (("jaxgran", "numba") if r % 2 == 0 else ("numba", "jaxgran")):
+            for name in (list(runners) if r % 2 == 0 else list(runners)[::-1]):
                 wall, cpu, outs[name] = timed(runners[name])
                 walls[name].append(wall)
                 cpus[name].append(cpu)
@@ -94,6 +113,13 @@ def side_by_side(sizes, repeats, n_devices):
         print(f"{g:>7}  {ms['jaxgran']:>8.2f} ({med['jaxgran']:>6.2f})  {ms['numba']:>6.2f} ({med['numba']:>6.2f})  "
               f"{ms['jaxgran'] / ms['numba']:>13.2f}  {cpu['jaxgran']:>12.2f}, {cpu['numba']:>11.2f}  "
               f"{int(jx.retried.sum()):>18}, {fallback_nb:>4} of {g:<4}  {agree.mean():>17.0%}", flush=True)
+        if default_width:
+            same = np.array_equal(outs["default width"].replica_gains, jx.replica_gains)
+            print(f"{'':>7}  at XLA's default vector width: {ms['default width']:.2f} "
+                  f"({med['default width']:.2f}) ms, CPU {cpu['default width']:.2f}; /numba "
+                  f"{ms['default width'] / ms['numba']:.2f} wall, {cpu['default width'] / cpu['numba']:.2f} CPU; "
+                  f"jaxgran / it {ms['jaxgran'] / ms['default width']:.2f} wall, "
+                  f"{cpu['jaxgran'] / cpu['default width']:.2f} CPU; gains bit for bit: {same}", flush=True)
     if len(sizes) > 1:
         lo, hi = min(sizes), max(sizes)
         marginal = {k: 1e3 * (best[hi][k] - best[lo][k]) / (hi - lo) for k in ("jaxgran", "numba")}
@@ -153,11 +179,13 @@ def main():
     parser.add_argument("--numba-only", action="store_true", help="only the jaxgran-against-numba table")
     parser.add_argument("--quick", action="store_true", help="table 2 without the 1500-run batch")
     parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--default-width", action="store_true",
+                        help="table 1 also times jaxgran's driven runs at XLA's default vector width")
     args = parser.parse_args()
     all_devices = len(jax.devices())
     print(f"devices: {all_devices} x {jax.devices()[0].device_kind}; jax {jax.__version__}; "
           f"numba {numba.__version__}")
-    side_by_side(sorted(set(args.sizes)), args.repeats, all_devices)
+    side_by_side(sorted(set(args.sizes)), args.repeats, all_devices, args.default_width)
     if not args.numba_only:
         jaxgran_table((1, 50) if args.quick else (1, 50, 250), args.repeats, all_devices)
 

@@ -107,7 +107,8 @@ def test_default_fire_step_is_the_authors_at_their_stiffnesses():
 def test_gecco2022_list_beyond_the_lattice_bonds_is_checked():
     """With `verlet_cutoff*D` past the second neighbours (`sqrt(3)*d0`, cutoff 1.64), the authors' FIRE list
     holds pairs outside the lattice bonds: FIRE over the bonds reports every material `unproven`, and
-    `relax` re-runs them with all pairs, so its result is the all-pairs emulation's, bit for bit. The two
+    `relax` relaxes them again over wider tables until one is proven, so its result is the all-pairs
+    emulation's, bit for bit (a pair off the authors' list feels no force). The two
     genomes (found among 4000 random ones) are rearranged until second neighbours touch: without the
     all-pairs re-run their relaxed positions would be off by ~0.1."""
     genomes = np.array([[int(c) for c in g] for g in ("111011101101001101011111001111",

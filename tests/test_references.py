@@ -235,7 +235,7 @@ def test_remat_gradient_equals_the_plain_gradient(random_genomes):
     np.testing.assert_allclose(remat, plain, rtol=1e-10, atol=1e-12 * np.abs(np.asarray(plain)).max())
 
 
-# ---- FIRE's all-pairs fallback ------------------------------------------------------------------
+# ---- FIRE's fallback ------------------------------------------------------------------------------
 @pytest.mark.slow
 def test_fire_fallback_equals_the_all_pairs_relaxation(random_genomes):
     """dphi = 0.2 (twice the paper's overcompression): FIRE rearranges some sheets so far that disks
