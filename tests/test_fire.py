@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import jaxgran
-from jaxgran import physics
+from jaxgran import evaluation, physics
 from jaxgran.evaluation import relax
 from jaxgran.scene import sheet
 
@@ -101,6 +101,28 @@ def test_default_fire_step_is_the_authors_at_their_stiffnesses():
     np.testing.assert_allclose(stiff.fire_dt_initial, paper.fire_dt_initial / 10, rtol=1e-15)
     np.testing.assert_allclose(stiff.fire_tol, 100 * paper.fire_tol, rtol=1e-15)
     assert stiff.replace(fire_dt0=1e-3).fire_dt_initial == 1e-3
+
+
+def test_an_unproven_relaxation_climbs_the_wider_tables(monkeypatch):
+    """The paper's sheet, physical model: genomes 96 and 2068 of `default_rng(5)`'s 4000 (found among
+    them: 31 are unproven over the lattice bonds, 2 of those over two shells) are relaxed again over two
+    lattice shells, and 2068, unproven there too, over three, as `evaluation.wider_tables` orders, and
+    never over all pairs. Each result is that table's relaxation bit for bit; on this sheet that is also
+    the all-pairs one (measured: a pair off the table adds exact zeros to the same sums)."""
+    genomes = np.random.default_rng(5).integers(0, 2, (4000, 30))[[96, 2068]]
+    scene = jaxgran.physical()
+    over = {shells: relax(genomes, scene.replace(candidate_shells=shells))[0] for shells in (2, 3, None)}
+    calls, relax_batch = [], evaluation._relax_batch
+    monkeypatch.setattr(evaluation, "_relax_batch",
+                        lambda s, mass, sc, n: calls.append((len(s), sc.candidate_shells)) or relax_batch(s, mass, sc, n))
+    out = relax(genomes, scene)[0]
+    size = evaluation.per_device(evaluation.RELAX_CHUNK, scene) * jax.local_device_count()  # a call's, padded
+    assert calls == [(size, 1), (size, 2), (size, 3)], calls
+    assert out.unproven.all() and over[2].unproven.tolist() == [False, True] and not over[3].unproven.any()
+    for i, shells in enumerate((2, 3)):
+        for name in ("position", "converged", "steps", "residual"):
+            np.testing.assert_array_equal(getattr(out, name)[i], getattr(over[shells], name)[i], err_msg=name)
+            np.testing.assert_array_equal(getattr(out, name)[i], getattr(over[None], name)[i], err_msg=name)
 
 
 @pytest.mark.slow  # FIRE over all pairs: half a minute or more on 2 cores
