@@ -193,10 +193,10 @@ def _relax_batch(s: Array, mass: Array, scene: Scene, n_devices: int):
 
 
 # XLA's CPU code generator vectorises at most 256 bits wide unless told (LLVM's prefer-vector-width). The
-# driven runs' program, elementwise over its batch axis, runs about 1.3x faster at AVX-512's full width,
-# bit for bit the same numbers (tests/test_evaluate.py; docs/performance.md); on a machine without AVX-512
-# it changes nothing. FIRE's program keeps XLA's default: at 512 bits its sums change order and it gains
-# nothing measurable.
+# driven runs' program, elementwise over its batch axis, takes 0.81x the time at AVX-512's full width (an
+# evaluation beside the numba port, docs/performance.md), the same numbers bit for bit on the shapes used
+# (tests/test_evaluate.py); on a machine without AVX-512 it changes nothing. FIRE's program keeps XLA's
+# default: at 512 bits its sums over the disks change order, and it gains nothing measurable.
 DRIVE_COMPILER_OPTIONS = {"xla_cpu_prefer_vector_width": "512"}
 
 
@@ -224,8 +224,7 @@ def relax(population, scene: Scene | None = None, n_devices: int | None = None):
     FIRE computes the lattice-bond forces only; a material whose moves do not prove that no other pair
     touched is relaxed again over the wider tables in turn (`wider_tables`: two and three lattice shells,
     each with its own proof, then all pairs), as `drive` re-runs its runs; its `unproven` stays True, as
-    a record. `n_devices`: how
-    many devices to split over (default all).
+    a record. `n_devices`: how many devices to split over (default all).
     """
     scene = Scene() if scene is None else scene
     config.require_dtype(scene)

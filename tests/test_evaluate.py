@@ -47,18 +47,21 @@ def test_gecco2022_lattice_bonds_with_list_check_equal_all_pairs(random_genomes)
     assert fast.retried.any() and not fast.retried.all()
 
 
-@pytest.mark.parametrize("model", ["physical", "gecco2022"])
+@pytest.mark.parametrize("model", ["physical", pytest.param("gecco2022", marks=pytest.mark.slow)])
 def test_wide_vectors_give_the_same_bits(short, random_genomes, monkeypatch, model):
     """The driven runs compiled at 512-bit vectors (`DRIVE_COMPILER_OPTIONS`) give XLA's default
-    program's numbers bit for bit: the program is elementwise over its batch axis. (On a machine without
-    AVX-512 the two programs are the same.)"""
+    program's numbers bit for bit: the program is elementwise over its batch axis. Twice the paper's
+    drive, so that most materials have runs re-run over wider tables. (On a machine without AVX-512 the
+    two programs are the same.)"""
     scene = short if model == "physical" else jaxgran.gecco2022(steps=short.steps, record_start=short.record_start)
+    scene = scene.replace(amplitude=2 * scene.amplitude)
     wide = jaxgran.evaluate(random_genomes[:6], scene, replicas=2)
     default = jax.jit(evaluation._drive_batch.__wrapped__, static_argnums=(8, 9))
     monkeypatch.setattr(evaluation, "_drive_batch", default)
     narrow = jaxgran.evaluate(random_genomes[:6], scene, replicas=2)
     np.testing.assert_array_equal(wide.replica_gains, narrow.replica_gains)
     np.testing.assert_array_equal(wide.retried, narrow.retried)
+    assert wide.retried.sum() >= 3
 
 
 def test_batched_equals_one_at_a_time(short, random_genomes):

@@ -113,8 +113,12 @@ def test_an_unproven_relaxation_climbs_the_wider_tables(monkeypatch):
     scene = jaxgran.physical()
     over = {shells: relax(genomes, scene.replace(candidate_shells=shells))[0] for shells in (2, 3, None)}
     calls, relax_batch = [], evaluation._relax_batch
-    monkeypatch.setattr(evaluation, "_relax_batch",
-                        lambda s, mass, sc, n: calls.append((len(s), sc.candidate_shells)) or relax_batch(s, mass, sc, n))
+
+    def recorded(s, mass, sc, n_devices):  # each call's materials and table
+        calls.append((len(s), sc.candidate_shells))
+        return relax_batch(s, mass, sc, n_devices)
+
+    monkeypatch.setattr(evaluation, "_relax_batch", recorded)
     out = relax(genomes, scene)[0]
     size = evaluation.per_device(evaluation.RELAX_CHUNK, scene) * jax.local_device_count()  # a call's, padded
     assert calls == [(size, 1), (size, 2), (size, 3)], calls
