@@ -71,6 +71,7 @@ def test_value_is_the_plain_runs_bit_for_bit(small):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
+@pytest.mark.slow  # 15 s on 2 cores: the fast tier's longest
 def test_gradient_equals_autodiff_and_central_differences(small):
     """A loss of the bins (their magnitudes and real parts, weighted at random): its gradient in the rest
     positions and the materials by the adjoint equals autodiff's through the plain runs to 1e-10, and its

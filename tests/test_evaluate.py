@@ -47,7 +47,8 @@ def test_gecco2022_lattice_bonds_with_list_check_equal_all_pairs(random_genomes)
     assert fast.retried.any() and not fast.retried.all()
 
 
-@pytest.mark.parametrize("model", ["physical", pytest.param("gecco2022", marks=pytest.mark.slow)])
+@pytest.mark.slow  # 13 and 15 s on 2 cores
+@pytest.mark.parametrize("model", ["physical", "gecco2022"])
 def test_wide_vectors_give_the_same_bits(short, random_genomes, monkeypatch, model):
     """The driven runs compiled at 512-bit vectors (`DRIVE_COMPILER_OPTIONS`) give XLA's default
     program's numbers bit for bit: the program is elementwise over its batch axis. Twice the paper's
