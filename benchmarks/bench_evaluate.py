@@ -59,7 +59,7 @@ def numba_evaluate(genomes, scene, threads):
     return numba_reference.evaluate(genomes, scene, threads=threads)
 
 
-DEFAULT_WIDTH_DRIVE = jax.jit(jaxgran.evaluation._drive_batch.__wrapped__, static_argnums=(8, 9))
+DEFAULT_WIDTH_DRIVE = jaxgran.evaluation.drive_program({})
 
 
 def default_width_evaluate(genomes, scene, n_devices):

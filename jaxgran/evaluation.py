@@ -200,10 +200,18 @@ def _relax_batch(s: Array, mass: Array, scene: Scene, n_devices: int):
 DRIVE_COMPILER_OPTIONS = {"xla_cpu_prefer_vector_width": "512"}
 
 
-@functools.partial(jax.jit, static_argnums=(8, 9), compiler_options=DRIVE_COMPILER_OPTIONS)
-def _drive_batch(s, mass, ports, r, w, amplitudes, bin0, resume, scene: Scene, n_devices: int):
+def _drive_sharded(s, mass, ports, r, w, amplitudes, bin0, resume, scene: Scene, n_devices: int):
     """`_runs` split over devices."""
     return _sharded(lambda *a: _runs(scene, *a), 8, n_devices)(s, mass, ports, r, w, amplitudes, bin0, resume)
+
+
+def drive_program(compiler_options: dict):
+    """`_drive_sharded` jitted with XLA's `compiler_options` (`{}`: XLA's defaults); `evaluate`'s is
+    `_drive_batch`, at `DRIVE_COMPILER_OPTIONS`."""
+    return jax.jit(_drive_sharded, static_argnums=(8, 9), compiler_options=compiler_options)
+
+
+_drive_batch = drive_program(DRIVE_COMPILER_OPTIONS)
 
 
 def _device_count(n_devices: int | None) -> int:
@@ -233,13 +241,14 @@ def relax(population, scene: Scene | None = None, n_devices: int | None = None):
     n_dev = _device_count(n_devices)
     call = lambda sc: (lambda s, mass: _relax_batch(s, mass, sc, n_dev))
     compiled = scene.replace(spectrum=Scene.spectrum)  # the spectrum is computed on the host: one program for all
-    relaxed, matrices = _blocks(call(compiled), [s, mass], per_device(RELAX_CHUNK, scene), n_dev)
+    chunk = per_device(RELAX_CHUNK, scene)
+    relaxed, matrices = _blocks(call(compiled), [s, mass], chunk, n_dev)
     pending = relaxed.unproven
     for wider in wider_tables(compiled):  # unproven over the table: relaxed again over the next
         (gi,) = np.nonzero(pending)
         if not len(gi):
             break
-        again, again_matrices = _blocks(call(wider), [s[gi], mass[gi]], per_device(RELAX_CHUNK, scene), n_dev)
+        again, again_matrices = _blocks(call(wider), [s[gi], mass[gi]], chunk, n_dev)
         for name in ("position", "converged", "steps", "residual"):
             getattr(relaxed, name)[gi] = getattr(again, name)
         matrices[gi] = again_matrices

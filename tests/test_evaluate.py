@@ -12,7 +12,6 @@ import os
 import subprocess
 import sys
 
-import jax
 import numpy as np
 import pytest
 
@@ -57,8 +56,7 @@ def test_wide_vectors_give_the_same_bits(short, random_genomes, monkeypatch, mod
     scene = short if model == "physical" else jaxgran.gecco2022(steps=short.steps, record_start=short.record_start)
     scene = scene.replace(amplitude=2 * scene.amplitude)
     wide = jaxgran.evaluate(random_genomes[:6], scene, replicas=2)
-    default = jax.jit(evaluation._drive_batch.__wrapped__, static_argnums=(8, 9))
-    monkeypatch.setattr(evaluation, "_drive_batch", default)
+    monkeypatch.setattr(evaluation, "_drive_batch", evaluation.drive_program({}))
     narrow = jaxgran.evaluate(random_genomes[:6], scene, replicas=2)
     np.testing.assert_array_equal(wide.replica_gains, narrow.replica_gains)
     np.testing.assert_array_equal(wide.retried, narrow.retried)
